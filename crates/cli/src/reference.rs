@@ -1,12 +1,14 @@
-//! Reference operators through the CLI (`--operator NAME`). The global ones whose parameters
-//! come from whole-image statistics (tumblin1999, reinhard2002, drago2003) stream in two
-//! passes when the image is large (as the default operator does); the others are decoded
-//! into memory (local operators need the whole image), mapped by `hdrtm_core::operators` and
-//! encoded row by row.
+//! Reference operators through the CLI (`--operator NAME`). Those that stream
+//! (`hdrtm_core::operators::streaming`: tumblin1999, reinhard2002, drago2003, ward1997,
+//! reinhard2002-local, durand2002) do so when the image is large or `--streaming always` says
+//! so (as the default operator does): the file is read once per pass, and memory is what the
+//! operator keeps between rows. fattal2002 (and any file that cannot stream) is decoded into
+//! memory, mapped by `hdrtm_core::operators` and encoded row by row. Both paths run the same
+//! passes, so their outputs are the same bytes.
 
 use crate::pipeline::{write_block, Block, Job, Report};
 use anyhow::{Context, Result};
-use hdrtm_core::{operators, srgb, ImageView, Params, Sampler};
+use hdrtm_core::{operators, srgb, ImageView, Sampler};
 use hdrtm_io::SampleKind;
 use std::time::Instant;
 
@@ -30,11 +32,21 @@ pub fn run(job: Job<'_>) -> Result<Report> {
         let stream = job
             .stream
             .map_or(info.prefers_streaming(), |s| s && info.streaming);
-        if let (true, Some(setup)) = (
-            stream,
-            operators::global_setup(job.operator, k, &job.params),
-        ) {
-            return run_streaming(job, reader, setup, start);
+        if stream {
+            let (w, h, c) = (info.width, info.height, info.channels);
+            let first = operators::streaming(
+                job.operator,
+                w,
+                h,
+                c,
+                k,
+                &job.params,
+                &operators::OperatorParams::default(),
+            )
+            .with_context(|| job.input.display().to_string())?;
+            if let Some(first) = first {
+                return run_streaming(job, reader, first, start);
+            }
         }
     }
     let (info, data) = hdrtm_io::read_image(job.input, job.open)?;
@@ -50,13 +62,12 @@ pub fn run(job: Job<'_>) -> Result<Report> {
     }
     let estimate = sampler.finish();
     let seconds_estimate = start.elapsed().as_secs_f64();
-    let out = operators::run(
+    let out = operators::run_with(
         job.operator,
         &view,
         estimate.luminance_scale,
-        &Params {
-            ..job.params.clone()
-        },
+        &job.params,
+        &operators::OperatorParams::default(),
     )
     .with_context(ctx)?;
     drop(data);
@@ -86,46 +97,67 @@ pub fn run(job: Job<'_>) -> Result<Report> {
     })
 }
 
-/// A global operator in two streaming passes: statistics over every pixel, then row by row.
+/// A streaming operator's passes, each reading the file from the top: the gathering passes
+/// (the first also feeds the sampler, for the report's estimate), then the mapping pass,
+/// which writes output rows as the operator releases them.
 fn run_streaming(
     job: Job<'_>,
     mut reader: Box<dyn hdrtm_io::RowReader>,
-    setup: operators::GlobalSetup,
+    first: Box<dyn operators::Gather>,
     start: Instant,
 ) -> Result<Report> {
     let info = reader.info().clone();
     let (w, h, c) = (info.width, info.height, info.channels);
     let ctx = || job.input.display().to_string();
-    let mut stats = operators::LumStats::new(setup.delta);
     let mut sampler = Sampler::new(w, h, &job.params, info.luminance_scale).with_context(ctx)?;
     let mut row = vec![0f32; info.row_len()];
-    for y in 0..h {
-        reader.read_row(&mut row)?;
-        stats.push_row(&row, c, &setup.colour);
-        if sampler.wants_row(y) {
-            sampler.push_row(y, &row, c).with_context(ctx)?;
+    let mut gather = first;
+    let mut pass = 0;
+    let mut emit = loop {
+        if pass > 0 {
+            reader = reopen(&job, &info)?;
         }
-    }
+        for y in 0..h {
+            reader.read_row(&mut row)?;
+            gather.push_row(&row);
+            if pass == 0 && sampler.wants_row(y) {
+                sampler.push_row(y, &row, c).with_context(ctx)?;
+            }
+        }
+        pass += 1;
+        match gather.finish() {
+            operators::Pass::Gather(g) => gather = g,
+            operators::Pass::Emit(e) => break e,
+        }
+    };
     drop(reader);
     let estimate = sampler.finish();
     let seconds_estimate = start.elapsed().as_secs_f64();
-    let (mapper, operator_params) = operators::global_mapper(&setup, &stats, &job.params);
     let path = job.output.as_ref().expect("streaming needs an output");
     let mut writer = hdrtm_io::create_writer(path, w, h, 3, job.out_options)?;
-    let mut reader = hdrtm_io::open(job.input, job.open)?;
+    let mut reader = reopen(&job, &info)?;
     let mut lin = vec![0f32; w * 3];
     let mut block = Block::new(writer.sample_kind(), w * 3);
+    let mut written = 0;
     for _ in 0..h {
         reader.read_row(&mut row)?;
-        mapper.map_row(&row, c, &mut lin);
-        encode_row(&lin, &mut block, writer.sample_kind());
-        write_block(writer.as_mut(), &block, w * 3, 1)?;
+        emit.push_row(&row);
+        while emit.pop_row(&mut lin) {
+            encode_row(&lin, &mut block, writer.sample_kind());
+            write_block(writer.as_mut(), &block, w * 3, 1)?;
+            written += 1;
+        }
     }
+    anyhow::ensure!(
+        written == h || w == 0,
+        "{}: the operator emitted {written} of {h} rows",
+        ctx()
+    );
     writer.finish()?;
     Ok(Report {
         info,
         operator: job.operator,
-        operator_params,
+        operator_params: emit.params(),
         output: job.output,
         streamed: true,
         params: job.params,
@@ -134,6 +166,23 @@ fn run_streaming(
         seconds_estimate,
         seconds_total: start.elapsed().as_secs_f64(),
     })
+}
+
+/// The input opened again for the next pass, checked to be the same image.
+fn reopen(job: &Job<'_>, info: &hdrtm_io::ImageInfo) -> Result<Box<dyn hdrtm_io::RowReader>> {
+    let reader = hdrtm_io::open(job.input, job.open)?;
+    let b = reader.info();
+    if (info.width, info.height, info.channels) != (b.width, b.height, b.channels) {
+        anyhow::bail!(
+            "{}: the file changed between two passes ({}×{} became {}×{})",
+            job.input.display(),
+            info.width,
+            info.height,
+            b.width,
+            b.height
+        );
+    }
+    Ok(reader)
 }
 
 /// Encodes one row of linear display values into `block` for the writer's sample kind.

@@ -70,49 +70,58 @@ fn every_operator_maps_a_corpus_image() {
 }
 
 #[test]
-fn global_operators_stream_like_they_map_in_memory() {
-    // tumblin1999, reinhard2002 and drago2003 take whole-image statistics only: streamed in two
-    // passes they give the in-memory result (to one level: the statistics are summed in
-    // another order).
+fn streaming_operators_write_the_in_memory_bytes() {
+    // Every operator that streams runs the same passes over the file's rows as over the
+    // image in memory: the files are the same bytes, 8-bit PNG and float PFM alike. Sizes:
+    // one taller than reinhard2002-local's 67-row window, one shorter; odd widths.
     let dir = tempfile::tempdir().unwrap();
-    let (w, h) = (120, 90);
-    let px: Vec<f32> = (0..w * h)
-        .flat_map(|i| {
-            let (x, y) = ((i % w) as f32, (i / w) as f32);
-            let l = 10f32.powf(5.0 * x / w as f32 - 2.0) * (1.0 + 0.3 * (y / 7.0).sin());
-            [l * 1.2, l, l * 0.7]
-        })
-        .collect();
-    let input = dir.path().join("g.pfm");
-    write_pfm(&input, w, h, &px);
-    for op in ["tumblin1999", "reinhard2002", "drago2003"] {
-        let mut outs = Vec::new();
-        for mode in ["always", "never"] {
-            let out = dir.path().join(format!("{op}-{mode}.png"));
-            let o = hdrtm_os([
-                input.as_os_str(),
-                "-o".as_ref(),
-                out.as_os_str(),
-                "--operator".as_ref(),
-                op.as_ref(),
-                "--streaming".as_ref(),
-                mode.as_ref(),
-                "--json".as_ref(),
-            ]);
-            assert!(o.status.success(), "{op} {mode}: {}", stderr(&o));
-            let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-            assert_eq!(j["streamed"], mode == "always", "{op} {mode}");
-            outs.push(read_png(&out).4);
+    for (w, h) in [(121, 83), (45, 20)] {
+        let px: Vec<f32> = (0..w * h)
+            .flat_map(|i| {
+                let (x, y) = ((i % w) as f32, (i / w) as f32);
+                let l = 10f32.powf(5.0 * x / w as f32 - 2.0) * (1.0 + 0.3 * (y / 7.0).sin());
+                let l = if i % 97 == 5 { 0.0 } else { l };
+                [l * 1.2, l, l * 0.7]
+            })
+            .collect();
+        let input = dir.path().join(format!("g{w}.pfm"));
+        write_pfm(&input, w, h, &px);
+        for op in [
+            "tumblin1999",
+            "reinhard2002",
+            "drago2003",
+            "ward1997",
+            "durand2002",
+            "reinhard2002-local",
+        ] {
+            for ext in ["png", "pfm"] {
+                let mut outs = Vec::new();
+                for mode in ["always", "never"] {
+                    let out = dir.path().join(format!("{op}-{w}-{mode}.{ext}"));
+                    let o = hdrtm_os([
+                        input.as_os_str(),
+                        "-o".as_ref(),
+                        out.as_os_str(),
+                        "--operator".as_ref(),
+                        op.as_ref(),
+                        "--streaming".as_ref(),
+                        mode.as_ref(),
+                        "--json".as_ref(),
+                        "-v".as_ref(),
+                    ]);
+                    assert!(o.status.success(), "{op} {mode}: {}", stderr(&o));
+                    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+                    assert_eq!(j["streamed"], mode == "always", "{op} {mode}");
+                    let said = if mode == "always" {
+                        "streamed"
+                    } else {
+                        "decoded into memory"
+                    };
+                    assert!(stderr(&o).contains(said), "{op} {mode}: {}", stderr(&o));
+                    outs.push(std::fs::read(&out).unwrap());
+                }
+                assert!(outs[0] == outs[1], "{op} {w}×{h} .{ext}: files differ");
+            }
         }
-        let worst = outs[0]
-            .iter()
-            .zip(&outs[1])
-            .map(|(a, b)| (i32::from(*a) - i32::from(*b)).abs())
-            .max()
-            .unwrap();
-        assert!(
-            worst <= 1,
-            "{op}: streamed and in-memory differ by {worst} levels"
-        );
     }
 }

@@ -140,6 +140,202 @@ fn row_mappers_match_the_whole_image_path() {
     }
 }
 
+/// The operators that stream through [`operators::streaming`].
+const STREAMING: [Operator; 6] = [
+    Operator::Tumblin1999,
+    Operator::Reinhard2002,
+    Operator::Reinhard2002Local,
+    Operator::Ward1997,
+    Operator::Drago2003,
+    Operator::Durand2002,
+];
+
+/// Sizes around the local operator's 67-row window: shorter, equal, taller; odd widths.
+const SIZES: [(usize, usize); 7] = [
+    (1, 1),
+    (5, 3),
+    (3, 80),
+    (37, 20),
+    (67, 67),
+    (29, 68),
+    (101, 75),
+];
+
+/// Drives the passes of `op` as a file reader would: every pass re-reads the rows from the
+/// top (a copy of each row, so nothing can see the buffer), the mapping pass pops after each
+/// push. Returns the output and the largest lag (rows pushed but not yet emitted).
+fn stream(op: Operator, px: &[f32], w: usize, h: usize) -> (Vec<f32>, usize) {
+    let mut g = operators::streaming(op, w, h, 3, 179.0, &Params::default(), &Default::default())
+        .unwrap()
+        .unwrap_or_else(|| panic!("{} streams", op.name()));
+    let row = |y: usize| px[y * w * 3..(y + 1) * w * 3].to_vec();
+    let mut e = loop {
+        for y in 0..h {
+            g.push_row(&row(y));
+        }
+        match g.finish() {
+            operators::Pass::Gather(n) => g = n,
+            operators::Pass::Emit(e) => break e,
+        }
+    };
+    let mut out = Vec::new();
+    let mut lag = 0;
+    let mut o = vec![0f32; w * 3];
+    for y in 0..h {
+        e.push_row(&row(y));
+        while e.pop_row(&mut o) {
+            out.extend_from_slice(&o);
+        }
+        lag = lag.max(y + 1 - out.len() / (w * 3));
+    }
+    assert!(!e.pop_row(&mut o), "{}: a row after the last", op.name());
+    assert_eq!(out.len(), w * h * 3, "{}", op.name());
+    (out, lag)
+}
+
+/// Bit patterns, so that a NaN or −0 difference would show.
+fn bits(v: &[f32]) -> Vec<u32> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+#[test]
+fn streamed_passes_give_the_in_memory_bits() {
+    for (w, h) in SIZES {
+        let px = if w == 1 { vec![0.5; 3 * h] } else { ramp(w, h) };
+        for op in STREAMING {
+            let (streamed, lag) = stream(op, &px, w, h);
+            assert_eq!(
+                bits(&streamed),
+                bits(&run(op, &px, w, h)),
+                "{} {w}×{h}",
+                op.name()
+            );
+            // Only the local operator waits for rows below: the radius of its 67-row window.
+            let max_lag = if op == Operator::Reinhard2002Local {
+                33
+            } else {
+                0
+            };
+            assert!(lag <= max_lag, "{} {w}×{h}: lag {lag}", op.name());
+            if op == Operator::Reinhard2002Local && h > 40 {
+                assert_eq!(lag, 33, "{w}×{h}");
+            }
+        }
+    }
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let (w, h) = (2100, 9);
+    let px = ramp(w, h);
+    let on = |threads: usize, op: Operator| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| bits(&run(op, &px, w, h)))
+    };
+    for op in ops() {
+        assert_eq!(on(1, op), on(2, op), "{}", op.name());
+        assert_eq!(on(1, op), on(3, op), "{}", op.name());
+    }
+}
+
+/// The local operator as it was computed on whole planes (each blur over whole rows, then
+/// whole columns), from the key and log-average it reports: the windowed column blurs must
+/// give the same bits.
+#[test]
+fn local_reinhard_window_matches_whole_plane_blurs() {
+    fn kernel(sigma: f64) -> Vec<f32> {
+        let r = (3.0 * sigma).ceil() as i64;
+        let mut k: Vec<f32> = (-r..=r)
+            .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp() as f32)
+            .collect();
+        let s: f32 = k.iter().sum();
+        k.iter_mut().for_each(|v| *v /= s);
+        k
+    }
+    fn blur(v: &[f32], w: usize, h: usize, k: &[f32]) -> Vec<f32> {
+        let r = (k.len() / 2) as isize;
+        let pass = |get: &dyn Fn(isize) -> f32, n: usize| {
+            let mut s = 0f32;
+            for (j, &kv) in k.iter().enumerate() {
+                s += kv * get((n as isize - r + j as isize).clamp(0, 1 << 40));
+            }
+            s
+        };
+        let mut a = vec![0f32; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                a[y * w + x] = pass(&|i| v[y * w + (i as usize).min(w - 1)], x);
+            }
+        }
+        let mut b = vec![0f32; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                b[y * w + x] = pass(&|i| a[(i as usize).min(h - 1) * w + x], y);
+            }
+        }
+        b
+    }
+    for (w, h) in [(37, 20), (29, 90)] {
+        let px = ramp(w, h);
+        let view = ImageView::new(&px, w, h, 3).unwrap();
+        let out = operators::run(
+            Operator::Reinhard2002Local,
+            &view,
+            179.0,
+            &Params::default(),
+        )
+        .unwrap();
+        let get = |n: &str| out.params.iter().find(|p| p.0 == n).unwrap().1;
+        let (key, log_avg) = (get("key"), get("log_average"));
+        let weights = Params::default().luminance_weights;
+        let colour = operators::Colour {
+            luminance_scale: 179.0,
+            weights,
+            saturation: 1.0,
+        };
+        let f = (key / log_avg) as f32;
+        let lum: Vec<f32> = px
+            .chunks_exact(3)
+            .map(|p| colour.world(p) as f32 * f)
+            .collect();
+        let sigma = |s: f64| s / (2.0 * 2f64.sqrt()) / 2f64.sqrt();
+        let mut s = 1.0f64;
+        let mut v1 = blur(&lum, w, h, &kernel(sigma(1.0)));
+        let mut chosen = vec![0f32; w * h];
+        let mut done = vec![false; w * h];
+        for i in 0..8 {
+            let v2 = blur(&lum, w, h, &kernel(sigma(s * 1.6)));
+            let c = (2f64.powf(8.0) * key / (s * s)) as f32;
+            for j in 0..w * h {
+                if done[j] {
+                    continue;
+                }
+                let v = (v1[j] - v2[j]) / (c + v1[j]);
+                let ok = v.abs() < 0.05;
+                if ok || i == 0 {
+                    chosen[j] = v1[j];
+                }
+                done[j] = !ok;
+            }
+            v1 = v2;
+            s *= 1.6;
+        }
+        let mut want = vec![0f32; w * h * 3];
+        for j in 0..w * h {
+            let ld = f64::from(lum[j]) / (1.0 + f64::from(chosen[j].max(0.0)));
+            colour.write(
+                &px[j * 3..j * 3 + 3],
+                ld.min(1.0),
+                &mut want[j * 3..j * 3 + 3],
+            );
+        }
+        assert_eq!(bits(&out.linear), bits(&want), "{w}×{h}");
+    }
+}
+
 // ------------------------------------------------------------------ cross-checks
 
 fn corpus() -> Option<PathBuf> {

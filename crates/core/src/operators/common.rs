@@ -1,5 +1,5 @@
 //! What the reference operators share: clean luminance, streaming statistics, colour by
-//! ratio, the row-mapping trait of the global operators, and separable Gaussian blurs.
+//! ratio, the row-mapping trait of the global operators, and sampled Gaussian kernels.
 // `!(x > y)` is meant where it appears: it is also true for NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
@@ -184,19 +184,14 @@ impl LumStats {
         self
     }
 
-    /// The statistics of a whole image, rows in parallel.
+    /// The statistics of a whole image, rows in order (as a streaming pass adds them, so
+    /// that both agree to the bit).
     pub fn of_image(image: &ImageView<'_>, colour: &Colour, delta: f64) -> LumStats {
-        (0..image.height())
-            .into_par_iter()
-            .with_min_len(32)
-            .fold(
-                || LumStats::new(delta),
-                |mut s, y| {
-                    s.push_row(image.row(y), image.channels(), colour);
-                    s
-                },
-            )
-            .reduce(|| LumStats::new(delta), LumStats::merge)
+        let mut s = LumStats::new(delta);
+        for y in 0..image.height() {
+            s.push_row(image.row(y), image.channels(), colour);
+        }
+        s
     }
 
     /// `exp(mean(ln(L + δ)))`, or `δ` for no pixels.
@@ -254,129 +249,40 @@ pub(crate) fn luminance_image(image: &ImageView<'_>, colour: &Colour) -> Vec<f32
     out
 }
 
-/// `src` (`w × h`) transposed into `dst` (`h × w`), output rows in parallel.
-pub(crate) fn transpose(src: &[f32], w: usize, h: usize, dst: &mut [f32]) {
-    dst.par_chunks_mut(h).enumerate().for_each(|(x, row)| {
-        for (y, d) in row.iter_mut().enumerate() {
-            *d = src[y * w + x];
-        }
-    });
-}
-
-/// Below this σ (pixels) a sampled FIR kernel is used; above, the recursive filter.
-const FIR_MAX_SIGMA: f64 = 12.0;
-
-/// A 1-D Gaussian of standard deviation `sigma` pixels, edges clamped (replicated).
-///
-/// For `σ < 12` a sampled kernel of radius `⌈3σ⌉`, normalised to sum 1. For `σ >= 12` the
-/// recursive third-order filter of Young and van Vliet, "Recursive implementation of the
-/// Gaussian filter", Signal Processing 44, 1995 (eq. 8a/8b for `q`, eq. 10 for the
-/// coefficients): a causal then an anti-causal pass, O(1) per pixel whatever σ, started
-/// in the steady state of a replicated edge. (The 1995 filter's impulse response is
-/// about 10 % wider than σ by its second moment, heavier tails; hence the FIR up to 12.)
-#[derive(Debug, Clone)]
-pub(crate) enum Gauss1d {
-    Identity,
-    Fir(Vec<f32>),
-    Recursive { b: f64, a: [f64; 3] },
-}
-
-impl Gauss1d {
-    pub(crate) fn new(sigma: f64) -> Self {
-        if !(sigma > 0.05) {
-            return Gauss1d::Identity;
-        }
-        if sigma < FIR_MAX_SIGMA {
-            let r = (3.0 * sigma).ceil() as i64;
-            let mut k: Vec<f32> = (-r..=r)
-                .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp() as f32)
-                .collect();
-            let s: f32 = k.iter().sum();
-            k.iter_mut().for_each(|v| *v /= s);
-            return Gauss1d::Fir(k);
-        }
-        // Young & van Vliet 1995, eq. 8b (σ >= 2.5) and eq. 10.
-        let q = 0.98711 * sigma - 0.96330;
-        let b0 = 1.57825 + 2.44413 * q + 1.4281 * q * q + 0.422205 * q * q * q;
-        let b1 = 2.44413 * q + 2.85619 * q * q + 1.26661 * q * q * q;
-        let b2 = -(1.4281 * q * q + 1.26661 * q * q * q);
-        let b3 = 0.422205 * q * q * q;
-        let b = 1.0 - (b1 + b2 + b3) / b0;
-        Gauss1d::Recursive {
-            b,
-            a: [b1 / b0, b2 / b0, b3 / b0],
-        }
+/// A sampled 1-D Gaussian of standard deviation `sigma` pixels: radius `⌈3σ⌉`, normalised
+/// to sum 1 (`[1]` for `σ <= 0.05`).
+pub(crate) fn fir_kernel(sigma: f64) -> Vec<f32> {
+    if !(sigma > 0.05) {
+        return vec![1.0];
     }
+    let r = (3.0 * sigma).ceil() as i64;
+    let mut k: Vec<f32> = (-r..=r)
+        .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp() as f32)
+        .collect();
+    let s: f32 = k.iter().sum();
+    k.iter_mut().for_each(|v| *v /= s);
+    k
+}
 
-    /// Filters `row` into `out` (same length); `tmp` is scratch of the same length.
-    pub(crate) fn apply(&self, row: &[f32], out: &mut [f32], tmp: &mut [f64]) {
-        let n = row.len();
-        match self {
-            Gauss1d::Identity => out.copy_from_slice(row),
-            Gauss1d::Fir(k) => {
-                let r = (k.len() / 2) as isize;
-                let last = n as isize - 1;
-                for (i, o) in out.iter_mut().enumerate() {
-                    let i = i as isize;
-                    let mut s = 0f32;
-                    if i >= r && i + r <= last {
-                        for (j, &kv) in k.iter().enumerate() {
-                            s += kv * row[(i - r) as usize + j];
-                        }
-                    } else {
-                        for (j, &kv) in k.iter().enumerate() {
-                            let x = (i - r + j as isize).clamp(0, last) as usize;
-                            s += kv * row[x];
-                        }
-                    }
-                    *o = s;
-                }
+/// Filters `row` into `out` (same length) with the odd-length kernel `k`, edges replicated.
+pub(crate) fn fir_row(k: &[f32], row: &[f32], out: &mut [f32]) {
+    let r = (k.len() / 2) as isize;
+    let last = row.len() as isize - 1;
+    for (i, o) in out.iter_mut().enumerate() {
+        let i = i as isize;
+        let mut s = 0f32;
+        if i >= r && i + r <= last {
+            for (j, &kv) in k.iter().enumerate() {
+                s += kv * row[(i - r) as usize + j];
             }
-            Gauss1d::Recursive { b, a } => {
-                let (b, [a1, a2, a3]) = (*b, *a);
-                // Causal pass, started as if row[0] extended to the left for ever (the
-                // filter's gain is 1, so its steady state is the input value).
-                let x0 = f64::from(row[0]);
-                let (mut w1, mut w2, mut w3) = (x0, x0, x0);
-                for (t, &x) in tmp.iter_mut().zip(row) {
-                    let w = b * f64::from(x) + a1 * w1 + a2 * w2 + a3 * w3;
-                    *t = w;
-                    w3 = w2;
-                    w2 = w1;
-                    w1 = w;
-                }
-                let xe = tmp[n - 1];
-                let (mut y1, mut y2, mut y3) = (xe, xe, xe);
-                for i in (0..n).rev() {
-                    let y = b * tmp[i] + a1 * y1 + a2 * y2 + a3 * y3;
-                    out[i] = y as f32;
-                    y3 = y2;
-                    y2 = y1;
-                    y1 = y;
-                }
+        } else {
+            for (j, &kv) in k.iter().enumerate() {
+                let x = (i - r + j as isize).clamp(0, last) as usize;
+                s += kv * row[x];
             }
         }
+        *o = s;
     }
-}
-
-/// Blurs every row of `src` (`rows` rows of `len` values) into `dst`, rows in parallel.
-pub(crate) fn blur_rows(src: &[f32], len: usize, g: &Gauss1d, dst: &mut [f32]) {
-    dst.par_chunks_mut(len)
-        .zip(src.par_chunks(len))
-        .for_each_init(|| vec![0f64; len], |tmp, (o, r)| g.apply(r, o, tmp));
-}
-
-/// A 2-D isotropic Gaussian blur of standard deviation `sigma` pixels of a `w × h` image,
-/// edges replicated. Separable: rows, transpose, rows, transpose.
-pub(crate) fn gaussian_blur(src: &[f32], w: usize, h: usize, sigma: f64) -> Vec<f32> {
-    let g = Gauss1d::new(sigma);
-    let mut a = vec![0f32; w * h];
-    blur_rows(src, w, &g, &mut a);
-    let mut t = vec![0f32; w * h];
-    transpose(&a, w, h, &mut t);
-    blur_rows(&t, h, &g, &mut a);
-    transpose(&a, h, w, &mut t);
-    t
 }
 
 #[cfg(test)]
@@ -385,19 +291,17 @@ mod tests {
 
     #[test]
     fn gaussian_preserves_constants_and_mass() {
-        for sigma in [0.3, 1.0, 2.9, 8.0, 11.9, 12.0, 40.0] {
-            let g = Gauss1d::new(sigma);
+        for sigma in [0.01, 0.3, 1.0, 2.9, 8.0, 11.9, 12.0, 20.0] {
+            let k = fir_kernel(sigma);
             let row = vec![2.5f32; 200];
             let mut out = vec![0f32; 200];
-            let mut tmp = vec![0f64; 200];
-            g.apply(&row, &mut out, &mut tmp);
+            fir_row(&k, &row, &mut out);
             assert!(out.iter().all(|v| (v - 2.5).abs() < 1e-4), "σ {sigma}");
             // An impulse far from the edges: unit mass, variance ≈ σ².
             let mut row = vec![0f32; 601];
             row[300] = 1.0;
             let mut out = vec![0f32; 601];
-            let mut tmp = vec![0f64; 601];
-            g.apply(&row, &mut out, &mut tmp);
+            fir_row(&k, &row, &mut out);
             let mass: f64 = out.iter().map(|&v| f64::from(v)).sum();
             let var: f64 = out
                 .iter()
@@ -407,11 +311,15 @@ mod tests {
             assert!((mass - 1.0).abs() < 1e-3, "σ {sigma} mass {mass}");
             // (A sampled kernel of σ < 1 is narrower than σ: only its mass is checked.)
             assert!(
-                sigma < 1.0 || (var.sqrt() - sigma).abs() < 0.12 * sigma + 0.05,
+                sigma < 1.0 || (var.sqrt() - sigma).abs() < 0.02 * sigma + 0.05,
                 "σ {sigma} measured {}",
                 var.sqrt()
             );
         }
+        // Edges replicated: [1, 2, 1]/4 at the first sample of 3, 5 sees 3, 3, 5.
+        let mut out = [0f32; 2];
+        fir_row(&[0.25, 0.5, 0.25], &[3.0, 5.0], &mut out);
+        assert_eq!(out, [3.5, 4.5]);
     }
 
     #[test]

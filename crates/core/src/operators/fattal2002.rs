@@ -15,6 +15,11 @@
 //! - `Lout = exp(I)`, normalised so its 0.1st and 99.5th percentiles map to 0 and 1 (the
 //!   paper leaves the final scale open; these are pfstmo_fattal02's black and white
 //!   points); colour `C_out = (C/L)^s · Lout` with `s = 0.6` (section 5), clipped.
+//!
+//! It does not stream: the Poisson solve is global (every output pixel depends on every
+//! gradient of the image), and so are the percentiles of `Lout`; the whole image is held in
+//! memory (a few planes of it). The other reference operators stream
+//! ([`super::streaming`]).
 
 use super::common::{luminance_image, percentile_of, Colour};
 use crate::ImageView;

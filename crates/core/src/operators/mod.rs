@@ -5,14 +5,19 @@
 //!
 //! Every operator takes linear scene RGB (with the luminance scale `k` in cd/m² per unit) and
 //! returns linear display RGB in [0, 1], which the caller encodes (sRGB for 8/16-bit files).
+//!
+//! All but fattal2002 stream ([`streaming`], [`stream`]): passes over the rows whose memory
+//! does not grow with the height, the same passes [`run`] drives over an image in memory.
 
 use crate::{estimate, CoreError, ImageView, Mapper, OutputBuf, Params};
+use stream::StatsGather;
 
 mod common;
 pub mod drago2003;
 pub mod durand2002;
 pub mod fattal2002;
 pub mod reinhard2002;
+pub mod stream;
 pub mod tumblin1999;
 pub mod ward1997;
 
@@ -21,6 +26,7 @@ pub use drago2003::{Drago2003, Drago2003Params};
 pub use durand2002::{durand2002, Durand2002Params};
 pub use fattal2002::{fattal2002, Fattal2002Params};
 pub use reinhard2002::{reinhard2002_local, Reinhard2002, Reinhard2002Params};
+pub use stream::{run_passes, Emit, Gather, Pass};
 pub use tumblin1999::Tumblin1999;
 pub use ward1997::{Ward1997, Ward1997Params};
 
@@ -101,148 +107,155 @@ pub struct OperatorOutput {
     pub params: Vec<(&'static str, f64)>,
 }
 
-/// Runs `op` on an image held in memory. `luminance_scale` is `k` (cd/m² per unit);
-/// `params` are this crate's parameters: all of them for [`Operator::Barladian2005`];
-/// `luminance_weights` for every operator; `display_adaptation`, `max_contrast`,
-/// `display_max`, `log_offset` and `saturation` for [`Operator::Tumblin1999`]. The other
-/// operators use their papers' defaults (`*Params::default()` of each module).
+/// The settings of the reference operators that have their own (each defaults to its
+/// paper's values).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct OperatorParams {
+    /// reinhard2002 and reinhard2002-local.
+    pub reinhard2002: Reinhard2002Params,
+    /// ward1997.
+    pub ward1997: Ward1997Params,
+    /// drago2003.
+    pub drago2003: Drago2003Params,
+    /// durand2002.
+    pub durand2002: Durand2002Params,
+    /// fattal2002.
+    pub fattal2002: Fattal2002Params,
+}
+
+/// Runs `op` on an image held in memory with the papers' defaults: [`run_with`] and
+/// `OperatorParams::default()`.
 pub fn run(
     op: Operator,
     image: &ImageView<'_>,
     luminance_scale: f64,
     params: &Params,
 ) -> Result<OperatorOutput, CoreError> {
-    match op {
-        Operator::Barladian2005 => {
-            let p = Params {
-                luminance_scale: Some(luminance_scale),
-                ..params.clone()
-            };
-            let e = estimate(image, &p, None)?;
-            let m = Mapper::new(&e, &p)?;
-            let mut linear = vec![0f32; image.width() * image.height() * 3];
-            m.map_image(image, OutputBuf::F32(&mut linear), 3)?;
-            let params = vec![
-                ("adaptation", e.adaptation),
-                ("white_initial", e.white_initial),
-                ("reinhard_white", e.reinhard_white),
-                ("luminance_scale", e.luminance_scale),
-            ];
-            Ok(OperatorOutput { linear, params })
-        }
-        other => {
-            params.validate()?;
-            if !(luminance_scale > 0.0 && luminance_scale.is_finite()) {
-                return Err(CoreError::InvalidParam {
-                    name: "luminance_scale",
-                    value: luminance_scale,
-                    expected: "> 0 cd/m² per unit",
-                });
-            }
-            let colour = Colour {
-                luminance_scale,
-                weights: params.luminance_weights,
-                saturation: 1.0,
-            };
-            let (linear, params) = match other {
-                Operator::Tumblin1999 => {
-                    let c = Colour {
-                        saturation: params.saturation,
-                        ..colour
-                    };
-                    let op = Tumblin1999::new(image, c, params);
-                    (op.map_image(image), op.params())
-                }
-                Operator::Reinhard2002 => {
-                    let op = Reinhard2002::new(image, colour, &Reinhard2002Params::default());
-                    (op.map_image(image), op.params())
-                }
-                Operator::Reinhard2002Local => {
-                    reinhard2002_local(image, colour, &Reinhard2002Params::default())
-                }
-                Operator::Ward1997 => {
-                    let op = Ward1997::new(image, colour, &Ward1997Params::default());
-                    (op.map_image(image), op.params())
-                }
-                Operator::Drago2003 => {
-                    let op = Drago2003::new(image, colour, &Drago2003Params::default());
-                    (op.map_image(image), op.params())
-                }
-                Operator::Durand2002 => durand2002(image, colour, &Durand2002Params::default()),
-                Operator::Fattal2002 => fattal2002(image, colour, &Fattal2002Params::default()),
-                Operator::Barladian2005 => unreachable!("handled above"),
-            };
-            Ok(OperatorOutput { linear, params })
-        }
+    run_with(
+        op,
+        image,
+        luminance_scale,
+        params,
+        &OperatorParams::default(),
+    )
+}
+
+/// Runs `op` on an image held in memory. `luminance_scale` is `k` (cd/m² per unit);
+/// `params` are this crate's parameters: all of them for [`Operator::Barladian2005`];
+/// `luminance_weights` for every operator; `display_adaptation`, `max_contrast`,
+/// `display_max`, `log_offset` and `saturation` for [`Operator::Tumblin1999`]. The other
+/// operators take theirs from `op_params`.
+///
+/// Every operator but barladian2005 and fattal2002 runs through the passes of
+/// [`streaming`] (over the rows in memory), so a streamed run gives the same bits.
+pub fn run_with(
+    op: Operator,
+    image: &ImageView<'_>,
+    luminance_scale: f64,
+    params: &Params,
+    op_params: &OperatorParams,
+) -> Result<OperatorOutput, CoreError> {
+    if op == Operator::Barladian2005 {
+        let p = Params {
+            luminance_scale: Some(luminance_scale),
+            ..params.clone()
+        };
+        let e = estimate(image, &p, None)?;
+        let m = Mapper::new(&e, &p)?;
+        let mut linear = vec![0f32; image.width() * image.height() * 3];
+        m.map_image(image, OutputBuf::F32(&mut linear), 3)?;
+        let params = vec![
+            ("adaptation", e.adaptation),
+            ("white_initial", e.white_initial),
+            ("reinhard_white", e.reinhard_white),
+            ("luminance_scale", e.luminance_scale),
+        ];
+        return Ok(OperatorOutput { linear, params });
     }
+    let (w, h, c) = (image.width(), image.height(), image.channels());
+    let (linear, params) = match streaming(op, w, h, c, luminance_scale, params, op_params)? {
+        Some(first) => stream::run_passes(first, image),
+        None => {
+            let colour = colour_of(luminance_scale, params);
+            fattal2002(image, colour, &op_params.fattal2002)
+        }
+    };
+    Ok(OperatorOutput { linear, params })
 }
 
-/// What a streaming pass over every pixel must gather for a global operator: the
-/// [`LumStats`] delta and the colour (`k`, weights, saturation) to push rows with.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct GlobalSetup {
-    /// The operator.
-    pub op: Operator,
-    /// Colour settings for [`LumStats::push_row`] and the mapping.
-    pub colour: Colour,
-    /// The `δ` of the log-mean.
-    pub delta: f64,
-}
-
-/// The setup of a streaming statistics pass for `op`, if it is a global operator whose
-/// parameters come from whole-image statistics (tumblin1999, reinhard2002, drago2003); `None`
-/// for those that need the image itself (the local ones, and ward1997's fovea image).
-pub fn global_setup(op: Operator, luminance_scale: f64, params: &Params) -> Option<GlobalSetup> {
-    let colour = Colour {
+/// The colour settings of the reference operators (saturation 1).
+fn colour_of(luminance_scale: f64, params: &Params) -> Colour {
+    Colour {
         luminance_scale,
         weights: params.luminance_weights,
         saturation: 1.0,
-    };
-    match op {
-        Operator::Tumblin1999 => Some(GlobalSetup {
-            op,
-            colour: Colour {
-                saturation: params.saturation,
-                ..colour
-            },
-            delta: params.log_offset,
-        }),
-        Operator::Reinhard2002 => Some(GlobalSetup {
-            op,
-            colour,
-            delta: Reinhard2002Params::default().delta,
-        }),
-        Operator::Drago2003 => Some(GlobalSetup {
-            op,
-            colour,
-            delta: Drago2003Params::default().delta,
-        }),
-        _ => None,
     }
 }
 
-/// The row mapper of a global operator from statistics gathered over every pixel with
-/// `setup`, and the parameters it used: the same mapping [`run`] applies in memory.
-pub fn global_mapper(
-    setup: &GlobalSetup,
-    stats: &LumStats,
+/// The first pass of `op` over the rows of a `width × height` image of `channels`-valued
+/// pixels (3 or 4), for every operator that streams: the global ones (tumblin1999,
+/// reinhard2002, drago2003: statistics, then row by row), ward1997 (the fovea image, then
+/// row by row), reinhard2002-local (statistics, then a window of rows) and durand2002 (four
+/// passes, memory the bilateral grid). `None` for barladian2005 (it streams through
+/// [`crate::Sampler`] and [`Mapper`]) and fattal2002 (its Poisson solve needs the whole
+/// image). Arguments as for [`run_with`].
+pub fn streaming(
+    op: Operator,
+    width: usize,
+    height: usize,
+    channels: usize,
+    luminance_scale: f64,
     params: &Params,
-) -> (Box<dyn RowMapper + Send>, Vec<(&'static str, f64)>) {
-    match setup.op {
+    op_params: &OperatorParams,
+) -> Result<Option<Box<dyn Gather>>, CoreError> {
+    if op == Operator::Barladian2005 {
+        return Ok(None);
+    }
+    params.validate()?;
+    if !(luminance_scale > 0.0 && luminance_scale.is_finite()) {
+        return Err(CoreError::InvalidParam {
+            name: "luminance_scale",
+            value: luminance_scale,
+            expected: "> 0 cd/m² per unit",
+        });
+    }
+    let colour = colour_of(luminance_scale, params);
+    let c = channels;
+    let g: Box<dyn Gather> = match op {
         Operator::Tumblin1999 => {
-            let m = Tumblin1999::from_stats(stats, setup.colour, params);
-            let p = m.params();
-            (Box::new(m), p)
+            let colour = Colour {
+                saturation: params.saturation,
+                ..colour
+            };
+            let params = params.clone();
+            Box::new(StatsGather::new(colour, params.log_offset, c, move |s| {
+                let m = Tumblin1999::from_stats(s, colour, &params);
+                let p = m.params();
+                (Box::new(m) as _, p)
+            }))
         }
         Operator::Reinhard2002 => {
-            let m = Reinhard2002::from_stats(stats, setup.colour, &Reinhard2002Params::default());
-            let p = m.params();
-            (Box::new(m), p)
+            let rp = op_params.reinhard2002;
+            Box::new(StatsGather::new(colour, rp.delta, c, move |s| {
+                let m = Reinhard2002::from_stats(s, colour, &rp);
+                let p = m.params();
+                (Box::new(m) as _, p)
+            }))
         }
-        _ => {
-            let m = Drago2003::from_stats(stats, setup.colour, &Drago2003Params::default());
-            let p = m.params();
-            (Box::new(m), p)
+        Operator::Drago2003 => {
+            let dp = op_params.drago2003;
+            Box::new(StatsGather::new(colour, dp.delta, c, move |s| {
+                let m = Drago2003::from_stats(s, colour, &dp);
+                let p = m.params();
+                (Box::new(m) as _, p)
+            }))
         }
-    }
+        Operator::Reinhard2002Local => {
+            reinhard2002::local_gather(width, height, c, colour, &op_params.reinhard2002)
+        }
+        Operator::Ward1997 => Ward1997::gather(width, height, c, colour, &op_params.ward1997),
+        Operator::Durand2002 => durand2002::gather(width, height, c, colour, &op_params.durand2002),
+        Operator::Barladian2005 | Operator::Fattal2002 => return Ok(None),
+    };
+    Ok(Some(g))
 }

@@ -14,7 +14,8 @@
 // `!(x > y)` is meant where it appears: it is also true for NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use super::common::{gaussian_blur, luminance_image, Colour, LumStats, RowMapper};
+use super::common::{fir_kernel, fir_row, Colour, LumStats, RowMapper};
+use super::stream::{par_pixels, run_passes, Emit, Gather, Pass};
 use crate::ImageView;
 use rayon::prelude::*;
 
@@ -151,90 +152,216 @@ impl RowMapper for Reinhard2002 {
     }
 }
 
-/// The local operator (dodging and burning, eq. 5–9) on a whole image.
-///
-/// The centre and surround of eq. 5–6 are Gaussians `exp(−r²/(α s)²)`, i.e. of standard
-/// deviation `σ = α s/√2` pixels, `α1 = 1/(2√2)` and `α2 = 1.6 α1`, at scales
-/// `s = 1, 1.6, 1.6², …` (eight by default); the surround at scale `s` is the centre at
-/// `1.6 s`, so nine blurs are computed, one at a time (memory: five planes). Blurs are
-/// separable, a sampled kernel for `σ < 12` (all eight default scales) and the recursive Young–van Vliet filter above.
-/// Display luminance is eq. 9, `Ld = L / (1 + V1(x, y, s_m))`, clipped at 1 (eq. 9 has no
-/// white). Returns linear display RGB and the parameters used.
+/// The local operator (dodging and burning, eq. 5–9) on a whole image: the passes of
+/// [`local_gather`] over the rows in memory. Returns linear display RGB and the parameters
+/// used.
 pub fn reinhard2002_local(
     image: &ImageView<'_>,
     colour: Colour,
     p: &Reinhard2002Params,
 ) -> (Vec<f32>, Vec<(&'static str, f64)>) {
-    let (w, h) = (image.width(), image.height());
-    let stats = LumStats::of_image(image, &colour, p.delta);
-    let (key, log_avg, lmin, lmax, _) = key_and_white(&stats, p);
-    // eq. 2, scaled luminance.
-    let mut lum = luminance_image(image, &colour);
-    let f = (key / log_avg) as f32;
-    lum.par_iter_mut().for_each(|v| *v *= f);
+    let g = local_gather(image.width(), image.height(), image.channels(), colour, p);
+    run_passes(g, image)
+}
 
-    let alpha1 = 1.0 / (2.0 * 2f64.sqrt());
-    let sigma = |s: f64| alpha1 * s / 2f64.sqrt();
-    let scales = p.scales.max(1);
-    let mut chosen = vec![0f32; w * h];
-    let mut done = vec![false; w * h];
-    let mut v1 = gaussian_blur(&lum, w, h, sigma(1.0));
-    let mut s = 1.0f64;
-    for i in 0..scales {
-        let v2 = gaussian_blur(&lum, w, h, sigma(s * p.scale_ratio));
-        // eq. 7 denominator term 2^φ·a/s².
-        let c = (2f64.powf(p.phi) * key / (s * s)) as f32;
-        let eps = p.epsilon as f32;
-        let first = i == 0;
-        chosen
-            .par_chunks_mut(w)
-            .zip(done.par_chunks_mut(w))
-            .zip(v1.par_chunks(w).zip(v2.par_chunks(w)))
-            .for_each(|((ch, dn), (a, b))| {
-                for j in 0..a.len() {
-                    if dn[j] {
-                        continue;
-                    }
-                    let v = (a[j] - b[j]) / (c + a[j]);
-                    // eq. 8: s_m is the largest scale with |V| < ε; the smallest scale is
-                    // used when even it fails.
-                    let ok = v.abs() < eps;
-                    if ok || first {
-                        ch[j] = a[j];
-                    }
-                    if !ok {
-                        dn[j] = true;
+/// The local operator (dodging and burning, eq. 5–9) in two streaming passes over a
+/// `width × height` image of `channels`-valued pixels.
+///
+/// Pass 1 gathers [`LumStats`] for the key (as the global operator). Pass 2 keeps a window
+/// of rows, as tall as the largest kernel (`2⌈3σ⌉ + 1`, 67 rows for the default eight
+/// scales), and emits each output row once the rows under it have arrived: memory is
+/// `width × window × (scales + 5)` floats, whatever the height.
+///
+/// The centre and surround of eq. 5–6 are Gaussians `exp(−r²/(α s)²)`, i.e. of standard
+/// deviation `σ = α s/√2` pixels, `α1 = 1/(2√2)` and `α2 = 1.6 α1`, at scales
+/// `s = 1, 1.6, 1.6², …` (eight by default); the surround at scale `s` is the centre at
+/// `1.6 s`, so `scales + 1` blurs are computed. Each is separable and sampled (radius
+/// `⌈3σ⌉`, edges replicated), rows as they arrive, columns over the window.
+/// Display luminance is eq. 9, `Ld = L / (1 + V1(x, y, s_m))`, clipped at 1 (eq. 9 has no
+/// white).
+pub fn local_gather(
+    width: usize,
+    height: usize,
+    channels: usize,
+    colour: Colour,
+    p: &Reinhard2002Params,
+) -> Box<dyn Gather> {
+    Box::new(LocalStats {
+        stats: LumStats::new(p.delta),
+        colour,
+        channels,
+        width,
+        height,
+        p: *p,
+    })
+}
+
+/// Pass 1 of the local operator.
+struct LocalStats {
+    stats: LumStats,
+    colour: Colour,
+    channels: usize,
+    width: usize,
+    height: usize,
+    p: Reinhard2002Params,
+}
+
+impl Gather for LocalStats {
+    fn push_row(&mut self, row: &[f32]) {
+        self.stats.push_row(row, self.channels, &self.colour);
+    }
+
+    fn finish(self: Box<Self>) -> Pass {
+        let p = self.p;
+        let (key, log_avg, lmin, lmax, _) = key_and_white(&self.stats, &p);
+        let alpha1 = 1.0 / (2.0 * 2f64.sqrt());
+        let sigma = |s: f64| alpha1 * s / 2f64.sqrt();
+        let scales = p.scales.max(1);
+        // Blur i is the centre of scale i and the surround of scale i − 1.
+        let mut kernels = vec![fir_kernel(sigma(1.0))];
+        let mut s = 1.0f64;
+        let mut terms = Vec::with_capacity(scales);
+        for _ in 0..scales {
+            kernels.push(fir_kernel(sigma(s * p.scale_ratio)));
+            // eq. 7 denominator term 2^φ·a/s².
+            terms.push((2f64.powf(p.phi) * key / (s * s)) as f32);
+            s *= p.scale_ratio;
+        }
+        let radius = kernels.iter().map(|k| k.len() / 2).max().unwrap_or(0);
+        let (w, h) = (self.width, self.height);
+        let cap = (2 * radius + 1).min(h.max(1));
+        let params = vec![
+            ("key", key),
+            ("log_average", log_avg),
+            ("lmin", lmin),
+            ("lmax", lmax),
+            ("scales", scales as f64),
+            ("phi", p.phi),
+            ("epsilon", p.epsilon),
+            ("luminance_scale", self.colour.luminance_scale),
+        ];
+        Pass::Emit(Box::new(LocalMap {
+            colour: self.colour,
+            channels: self.channels,
+            width: w,
+            height: h,
+            scale: (key / log_avg) as f32,
+            epsilon: p.epsilon as f32,
+            terms,
+            radius,
+            cap,
+            input: vec![0.0; cap * w * self.channels],
+            lum: vec![0.0; cap * w],
+            blurred: vec![vec![0.0; cap * w]; kernels.len()],
+            columns: vec![vec![0.0; w]; kernels.len()],
+            kernels,
+            pushed: 0,
+            popped: 0,
+            params,
+        }))
+    }
+}
+
+/// Pass 2 of the local operator: a ring of `cap` rows (row `y` in slot `y % cap`) of the
+/// input, the scaled luminance and its row-blurred planes.
+struct LocalMap {
+    colour: Colour,
+    channels: usize,
+    width: usize,
+    height: usize,
+    /// `a / L̄w` of eq. 2.
+    scale: f32,
+    epsilon: f32,
+    /// `2^φ·a/s²` of each scale.
+    terms: Vec<f32>,
+    kernels: Vec<Vec<f32>>,
+    radius: usize,
+    cap: usize,
+    input: Vec<f32>,
+    lum: Vec<f32>,
+    blurred: Vec<Vec<f32>>,
+    /// Scratch: the column blurs of the row being emitted.
+    columns: Vec<Vec<f32>>,
+    pushed: usize,
+    popped: usize,
+    params: Vec<(&'static str, f64)>,
+}
+
+impl Emit for LocalMap {
+    fn params(&self) -> Vec<(&'static str, f64)> {
+        self.params.clone()
+    }
+
+    fn push_row(&mut self, row: &[f32]) {
+        let (w, c, cap) = (self.width, self.channels, self.cap);
+        assert!(
+            self.pushed < self.height
+                && self.pushed < cap + self.popped.saturating_sub(self.radius),
+            "rows pushed past the window: pop the ready rows first"
+        );
+        let slot = self.pushed % cap;
+        self.input[slot * w * c..(slot + 1) * w * c].copy_from_slice(row);
+        let lum = &mut self.lum[slot * w..(slot + 1) * w];
+        for (l, px) in lum.iter_mut().zip(row.chunks_exact(c)) {
+            // eq. 2, scaled luminance.
+            *l = self.colour.world(px) as f32 * self.scale;
+        }
+        let lum = &*lum;
+        self.blurred
+            .par_iter_mut()
+            .zip(&self.kernels)
+            .for_each(|(b, k)| fir_row(k, lum, &mut b[slot * w..(slot + 1) * w]));
+        self.pushed += 1;
+    }
+
+    fn pop_row(&mut self, out: &mut [f32]) -> bool {
+        let (w, h, c, cap) = (self.width, self.height, self.channels, self.cap);
+        let y = self.popped;
+        if y >= h || self.pushed < (y + self.radius + 1).min(h) {
+            return false;
+        }
+        // Column blurs at row y over the window, edges replicated: the same sums, in the
+        // same order, as a blur of the whole column.
+        let last = h as isize - 1;
+        self.columns
+            .par_iter_mut()
+            .zip(self.blurred.par_iter().zip(&self.kernels))
+            .for_each(|(col, (b, k))| {
+                let r = (k.len() / 2) as isize;
+                col.fill(0.0);
+                for (j, &kv) in k.iter().enumerate() {
+                    let src = (y as isize - r + j as isize).clamp(0, last) as usize % cap;
+                    for (d, &v) in col.iter_mut().zip(&b[src * w..(src + 1) * w]) {
+                        *d += kv * v;
                     }
                 }
             });
-        v1 = v2;
-        s *= p.scale_ratio;
-    }
-    drop(done);
-    drop(v1);
-    let mut out = vec![0f32; w * h * 3];
-    out.par_chunks_mut(w * 3)
-        .zip(lum.par_chunks(w).zip(chosen.par_chunks(w)))
-        .enumerate()
-        .for_each(|(y, (o, (l, v)))| {
-            for x in 0..w {
-                let px = &image.row(y)[x * image.channels()..];
-                // eq. 9.
-                let ld = f64::from(l[x]) / (1.0 + f64::from(v[x].max(0.0)));
-                colour.write(px, ld.min(1.0), &mut o[x * 3..x * 3 + 3]);
+        let slot = y % cap;
+        let row = &self.input[slot * w * c..(slot + 1) * w * c];
+        let lum = &self.lum[slot * w..(slot + 1) * w];
+        let (cols, terms, eps, colour) = (&self.columns, &self.terms, self.epsilon, self.colour);
+        par_pixels(row, c, out, |x, px, o| {
+            let mut chosen = 0f32;
+            for (i, &term) in terms.iter().enumerate() {
+                let (a, b) = (cols[i][x], cols[i + 1][x]);
+                let v = (a - b) / (term + a);
+                // eq. 8: s_m is the largest scale with |V| < ε; the smallest scale is used
+                // when even it fails.
+                let ok = v.abs() < eps;
+                if ok || i == 0 {
+                    chosen = a;
+                }
+                if !ok {
+                    break;
+                }
             }
+            // eq. 9.
+            let ld = f64::from(lum[x]) / (1.0 + f64::from(chosen.max(0.0)));
+            colour.write(px, ld.min(1.0), o);
         });
-    let params = vec![
-        ("key", key),
-        ("log_average", log_avg),
-        ("lmin", lmin),
-        ("lmax", lmax),
-        ("scales", scales as f64),
-        ("phi", p.phi),
-        ("epsilon", p.epsilon),
-        ("luminance_scale", colour.luminance_scale),
-    ];
-    (out, params)
+        self.popped += 1;
+        true
+    }
 }
 
 #[cfg(test)]

@@ -17,10 +17,16 @@
 //!    linear operator would be adequate").
 //! 4. Each pixel of the full image: `Ld = exp(Bde(ln Lw))`, `P` interpolated between bin
 //!    edges. Display value `Ld / Ldmax`. Defaults `Ldmin = 1`, `Ldmax = 100` cd/m².
+//!
+//! It streams in two passes ([`Ward1997::gather`]): the fovea image is accumulated from the
+//! rows one band of blocks at a time (memory: one row of block sums, then the fovea's logs,
+//! about 60 × 30 values), the histogram and ceiling built from it; then every row is mapped
+//! on its own.
 // `!(x > y)` is meant where it appears: it is also true for NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use super::common::{Colour, RowMapper};
+use super::stream::{Gather, Pass, RowEmit};
 use crate::ImageView;
 
 /// Settings.
@@ -88,29 +94,31 @@ pub struct Ward1997 {
 }
 
 impl Ward1997 {
-    /// Builds the fovea image and the adjusted histogram of `image`.
+    /// Builds the fovea image and the adjusted histogram of `image` (the same passes as
+    /// [`Ward1997::gather`], over the rows in memory).
     pub fn new(image: &ImageView<'_>, colour: Colour, p: &Ward1997Params) -> Self {
-        let (w, h) = (image.width(), image.height());
-        let block = ((w as f64 / p.fov_degrees.max(1.0)).round() as usize).max(1);
-        let (fw, fh) = (w.div_ceil(block), h.div_ceil(block));
-        let mut sum = vec![0f64; fw * fh];
-        let mut cnt = vec![0u32; fw * fh];
-        for y in 0..h {
-            let fy = y / block;
-            for (x, px) in image.row(y).chunks_exact(image.channels()).enumerate() {
-                let i = fy * fw + x / block;
-                sum[i] += colour.world(px);
-                cnt[i] += 1;
-            }
+        let mut g = FoveaGather::new(image.width(), image.height(), image.channels(), colour, p);
+        for y in 0..image.height() {
+            g.push_row(image.row(y));
         }
-        // Black fovea pixels have no log: left out of the histogram.
-        let logs: Vec<f64> = sum
-            .iter()
-            .zip(&cnt)
-            .map(|(&s, &n)| s / f64::from(n.max(1)))
-            .filter(|&l| l > 0.0 && l.is_finite())
-            .map(f64::ln)
-            .collect();
+        g.build()
+    }
+
+    /// The streaming pass that builds the fovea image of a `width × height` image of
+    /// `channels`-valued pixels, then the operator; one band of fovea accumulators.
+    pub fn gather(
+        width: usize,
+        height: usize,
+        channels: usize,
+        colour: Colour,
+        p: &Ward1997Params,
+    ) -> Box<dyn Gather> {
+        Box::new(FoveaGather::new(width, height, channels, colour, p))
+    }
+
+    /// The operator from the log luminances `logs` (natural log, positive and finite) of the
+    /// fovea image.
+    fn from_fovea(logs: &[f64], colour: Colour, p: &Ward1997Params) -> Self {
         let (ln_dmin, ln_dmax) = (p.display_min.ln(), p.display_max.ln());
         let bins = p.bins.max(1);
         let (lo, hi) = logs
@@ -141,7 +149,7 @@ impl Ward1997 {
         }
         let step = (hi - lo) / bins as f64;
         let mut f = vec![0f64; bins];
-        for &v in &logs {
+        for &v in logs {
             let b = (((v - lo) / step) as usize).min(bins - 1);
             f[b] += 1.0;
         }
@@ -241,6 +249,81 @@ impl RowMapper for Ward1997 {
         }
         let pc = self.cumulative(lw.ln());
         ((self.ln_dmin + (self.ln_dmax - self.ln_dmin) * pc).exp() / self.display_max).min(1.0)
+    }
+}
+
+/// Pass 1: the fovea image, block averages of world luminance, accumulated one band of
+/// blocks at a time (sums in the order of the pixels, so in memory and streamed agree).
+struct FoveaGather {
+    colour: Colour,
+    params: Ward1997Params,
+    channels: usize,
+    height: usize,
+    block: usize,
+    sum: Vec<f64>,
+    cnt: Vec<u32>,
+    y: usize,
+    /// `ln` of the positive fovea pixels so far, in raster order.
+    logs: Vec<f64>,
+}
+
+impl FoveaGather {
+    fn new(
+        width: usize,
+        height: usize,
+        channels: usize,
+        colour: Colour,
+        p: &Ward1997Params,
+    ) -> Self {
+        let block = ((width as f64 / p.fov_degrees.max(1.0)).round() as usize).max(1);
+        let fw = width.div_ceil(block);
+        FoveaGather {
+            colour,
+            params: *p,
+            channels,
+            height,
+            block,
+            sum: vec![0.0; fw],
+            cnt: vec![0; fw],
+            y: 0,
+            logs: Vec::new(),
+        }
+    }
+
+    fn push_row(&mut self, row: &[f32]) {
+        let block = self.block;
+        for (x, px) in row.chunks_exact(self.channels).enumerate() {
+            self.sum[x / block] += self.colour.world(px);
+            self.cnt[x / block] += 1;
+        }
+        self.y += 1;
+        if self.y % block == 0 || self.y == self.height {
+            // Black fovea pixels have no log: left out of the histogram.
+            for (s, n) in self.sum.iter_mut().zip(&mut self.cnt) {
+                let l = *s / f64::from((*n).max(1));
+                if l > 0.0 && l.is_finite() {
+                    self.logs.push(l.ln());
+                }
+                *s = 0.0;
+                *n = 0;
+            }
+        }
+    }
+
+    fn build(&self) -> Ward1997 {
+        Ward1997::from_fovea(&self.logs, self.colour, &self.params)
+    }
+}
+
+impl Gather for FoveaGather {
+    fn push_row(&mut self, row: &[f32]) {
+        FoveaGather::push_row(self, row);
+    }
+
+    fn finish(self: Box<Self>) -> Pass {
+        let op = self.build();
+        let params = op.params();
+        Pass::Emit(Box::new(RowEmit::new(Box::new(op), params, self.channels)))
     }
 }
 
