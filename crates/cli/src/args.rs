@@ -150,6 +150,13 @@ pub struct Common {
     #[arg(long, value_name = "NAME", default_value = "barladian2005", value_parser = parse_operator)]
     pub operator: hdrtm_core::operators::Operator,
 
+    /// A reference operator's own parameter, repeatable: NAME is a field of its settings
+    /// (the README lists them per operator, with defaults), VALUE a number, `auto` (an
+    /// estimated key or white) or `LO,HI` (percentiles). Example: --operator reinhard2002
+    /// --op-param key=0.3.
+    #[arg(long = "op-param", value_name = "NAME=VALUE")]
+    pub op_params: Vec<String>,
+
     #[command(flatten)]
     pub params: ParamArgs,
 
@@ -314,6 +321,39 @@ fn parse_operator(s: &str) -> Result<hdrtm_core::operators::Operator, String> {
         let names: Vec<&str> = Operator::ALL.iter().map(|o| o.name()).collect();
         format!("unknown operator (use one of {})", names.join(", "))
     })
+}
+
+/// The `--op-param NAME=VALUE` flags for `op`, set in order and then checked together;
+/// `Err` is a usage error message naming the valid parameters.
+pub fn parse_op_params(
+    op: hdrtm_core::operators::Operator,
+    flags: &[String],
+) -> Result<hdrtm_core::operators::OperatorParams, String> {
+    use hdrtm_core::operators::{param_specs, OperatorParams, ParamValue};
+    let mut p = OperatorParams::default();
+    let valid = || {
+        let names: Vec<&str> = param_specs(op).iter().map(|s| s.name).collect();
+        if names.is_empty() {
+            format!("{} has no operator parameters", op.name())
+        } else {
+            format!("valid for {}: {}", op.name(), names.join(", "))
+        }
+    };
+    for f in flags {
+        let Some((name, value)) = f.split_once('=') else {
+            return Err(format!(
+                "--op-param {f:?}: expected NAME=VALUE ({})",
+                valid()
+            ));
+        };
+        let v = ParamValue::parse(value).ok_or_else(|| {
+            format!("--op-param {f:?}: {value:?} is not a number, `auto` or `LO,HI`")
+        })?;
+        p.set(op, name.trim(), v)
+            .map_err(|e| format!("--op-param {f:?}: {e}"))?;
+    }
+    p.validate(op).map_err(|e| format!("--op-param: {e}"))?;
+    Ok(p)
 }
 
 /// Three luminance weights.

@@ -37,6 +37,7 @@ pub struct Setup {
     pub keep_alpha: bool,
     pub supersample: usize,
     pub operator: hdrtm_core::operators::Operator,
+    pub op_params: hdrtm_core::operators::OperatorParams,
     pub verbose: bool,
     pub quiet: bool,
     pub bars: MultiProgress,
@@ -63,6 +64,7 @@ impl Setup {
         }
         let params = c.params.apply(params);
         params.validate().map_err(|e| e.to_string())?;
+        let op_params = args::parse_op_params(c.operator, &c.op_params)?;
         let limits = match c.limits.as_deref().map(args::parse_limits).transpose() {
             Ok(l) => l.unwrap_or_default(),
             Err(e) => return Err(format!("--limits: {e}")),
@@ -91,6 +93,7 @@ impl Setup {
             keep_alpha: c.keep_alpha,
             supersample: c.supersample as usize,
             operator: c.operator,
+            op_params,
             verbose: c.verbose,
             quiet: c.quiet,
             bars: MultiProgress::with_draw_target(if c.quiet {
@@ -120,6 +123,7 @@ impl Setup {
             keep_alpha: self.keep_alpha,
             supersample: self.supersample,
             operator: self.operator,
+            op_params: self.op_params,
             estimate,
             progress: bar,
         }

@@ -24,6 +24,8 @@ pub struct Job<'a> {
     pub supersample: usize,
     /// The operator: anything but the default goes through [`crate::reference`].
     pub operator: hdrtm_core::operators::Operator,
+    /// A reference operator's own parameters (`--op-param`).
+    pub op_params: hdrtm_core::operators::OperatorParams,
     /// A ready estimate (a sequence's temporally filtered one): pass 1 then only decodes.
     pub estimate: Option<Estimate>,
     pub progress: &'a ProgressBar,
@@ -35,6 +37,8 @@ pub struct Report {
     pub operator: hdrtm_core::operators::Operator,
     /// A reference operator's parameters (empty for the default operator).
     pub operator_params: Vec<(&'static str, f64)>,
+    /// A reference operator's own settings (defaults unless `--op-param`).
+    pub op_settings: hdrtm_core::operators::OperatorParams,
     pub output: Option<PathBuf>,
     pub streamed: bool,
     pub params: Params,
@@ -223,6 +227,7 @@ pub fn run(job: Job<'_>) -> Result<Report> {
         info,
         operator: job.operator,
         operator_params: Vec::new(),
+        op_settings: job.op_params,
         output: job.output,
         streamed,
         params: job.params,

@@ -34,16 +34,8 @@ pub fn run(job: Job<'_>) -> Result<Report> {
             .map_or(info.prefers_streaming(), |s| s && info.streaming);
         if stream {
             let (w, h, c) = (info.width, info.height, info.channels);
-            let first = operators::streaming(
-                job.operator,
-                w,
-                h,
-                c,
-                k,
-                &job.params,
-                &operators::OperatorParams::default(),
-            )
-            .with_context(|| job.input.display().to_string())?;
+            let first = operators::streaming(job.operator, w, h, c, k, &job.params, &job.op_params)
+                .with_context(|| job.input.display().to_string())?;
             if let Some(first) = first {
                 return run_streaming(job, reader, first, start);
             }
@@ -67,7 +59,7 @@ pub fn run(job: Job<'_>) -> Result<Report> {
         &view,
         estimate.luminance_scale,
         &job.params,
-        &operators::OperatorParams::default(),
+        &job.op_params,
     )
     .with_context(ctx)?;
     drop(data);
@@ -87,6 +79,7 @@ pub fn run(job: Job<'_>) -> Result<Report> {
         info,
         operator: job.operator,
         operator_params: out.params,
+        op_settings: job.op_params,
         output: job.output,
         streamed: false,
         params: job.params,
@@ -158,6 +151,7 @@ fn run_streaming(
         info,
         operator: job.operator,
         operator_params: emit.params(),
+        op_settings: job.op_params,
         output: job.output,
         streamed: true,
         params: job.params,

@@ -121,6 +121,20 @@ pub fn table(r: &Report) -> String {
             ),
         );
     }
+    if r.operator != hdrtm_core::operators::Operator::Barladian2005 {
+        let settings = settings(r);
+        let settings: Vec<String> = settings.iter().map(|(k, v)| format!("{k} {v}")).collect();
+        let used: Vec<String> = r
+            .operator_params
+            .iter()
+            .map(|(k, v)| format!("{k} {}", num(*v)))
+            .collect();
+        line("operator", r.operator.name().to_string());
+        if !settings.is_empty() {
+            line("  settings", settings.join(", "));
+        }
+        line("  used", used.join(", "));
+    }
     if let Some(o) = &r.output {
         line(
             "output",
@@ -130,9 +144,37 @@ pub fn table(r: &Report) -> String {
     s
 }
 
+/// A reference operator's settings by name (`--op-param` names).
+fn settings(r: &Report) -> Vec<(&'static str, hdrtm_core::operators::ParamValue)> {
+    hdrtm_core::operators::param_specs(r.operator)
+        .iter()
+        .filter_map(|s| Some((s.name, r.op_settings.get(r.operator, s.name)?)))
+        .collect()
+}
+
 /// The JSON object printed by `--json`; `--params` reads it back.
 pub fn json(r: &Report) -> Value {
+    use hdrtm_core::operators::ParamValue;
+    let settings: serde_json::Map<String, Value> = settings(r)
+        .into_iter()
+        .map(|(k, v)| {
+            let v = match v {
+                ParamValue::Number(x) => json!(x),
+                ParamValue::Pair(a, b) => json!([a, b]),
+                ParamValue::Auto => json!("auto"),
+            };
+            (k.to_string(), v)
+        })
+        .collect();
+    let used: serde_json::Map<String, Value> = r
+        .operator_params
+        .iter()
+        .map(|(k, v)| (k.to_string(), json!(v)))
+        .collect();
     json!({
+        "operator": r.operator.name(),
+        "operator_settings": settings,
+        "operator_params": used,
         "input": r.info.path,
         "format": r.info.format.name(),
         "width": r.info.width,

@@ -15,4 +15,7 @@ pub enum CoreError {
     /// A buffer does not match the stated width, height, channels or stride.
     #[error("invalid image buffer: {0}")]
     InvalidBuffer(String),
+    /// A reference operator's own parameter is unknown or out of range.
+    #[error(transparent)]
+    OperatorParam(#[from] crate::operators::ParamError),
 }

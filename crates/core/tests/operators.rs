@@ -165,7 +165,18 @@ const SIZES: [(usize, usize); 7] = [
 /// top (a copy of each row, so nothing can see the buffer), the mapping pass pops after each
 /// push. Returns the output and the largest lag (rows pushed but not yet emitted).
 fn stream(op: Operator, px: &[f32], w: usize, h: usize) -> (Vec<f32>, usize) {
-    let mut g = operators::streaming(op, w, h, 3, 179.0, &Params::default(), &Default::default())
+    stream_with(op, px, w, h, &Default::default())
+}
+
+/// [`stream`] with `op_params`.
+fn stream_with(
+    op: Operator,
+    px: &[f32],
+    w: usize,
+    h: usize,
+    op_params: &operators::OperatorParams,
+) -> (Vec<f32>, usize) {
+    let mut g = operators::streaming(op, w, h, 3, 179.0, &Params::default(), op_params)
         .unwrap()
         .unwrap_or_else(|| panic!("{} streams", op.name()));
     let row = |y: usize| px[y * w * 3..(y + 1) * w * 3].to_vec();
@@ -238,6 +249,64 @@ fn results_do_not_depend_on_the_thread_count() {
     for op in ops() {
         assert_eq!(on(1, op), on(2, op), "{}", op.name());
         assert_eq!(on(1, op), on(3, op), "{}", op.name());
+    }
+}
+
+#[test]
+fn operator_params_reach_every_operator_streamed_or_not() {
+    use operators::{OperatorParams, ParamValue};
+    let (w, h) = (41, 30);
+    let px = ramp(w, h);
+    let view = ImageView::new(&px, w, h, 3).unwrap();
+    let p = Params::default();
+    for (op, name, value) in [
+        (Operator::Reinhard2002, "key", ParamValue::Number(0.36)),
+        (
+            Operator::Reinhard2002Local,
+            "scales",
+            ParamValue::Number(4.0),
+        ),
+        (Operator::Ward1997, "display_min", ParamValue::Number(10.0)),
+        (Operator::Drago2003, "bias", ParamValue::Number(0.7)),
+        (Operator::Durand2002, "sigma_range", ParamValue::Number(1.0)),
+        (Operator::Fattal2002, "saturation", ParamValue::Number(0.3)),
+    ] {
+        let mut q = OperatorParams::default();
+        q.set(op, name, value).unwrap();
+        let set = operators::run_with(op, &view, 179.0, &p, &q)
+            .unwrap()
+            .linear;
+        assert_ne!(
+            bits(&set),
+            bits(&run(op, &px, w, h)),
+            "{} {name}",
+            op.name()
+        );
+        if op != Operator::Fattal2002 {
+            assert_eq!(
+                bits(&stream_with(op, &px, w, h, &q).0),
+                bits(&set),
+                "{}",
+                op.name()
+            );
+        }
+        // Out of range on the struct: refused by both paths.
+        let mut bad = q;
+        bad.durand2002.contrast = f64::NAN;
+        bad.reinhard2002.phi = -1.0;
+        bad.ward1997.bins = 0;
+        bad.drago2003.bias = 2.0;
+        bad.fattal2002.beta = 0.0;
+        assert!(
+            operators::run_with(op, &view, 179.0, &p, &bad).is_err(),
+            "{}",
+            op.name()
+        );
+        assert!(
+            operators::streaming(op, w, h, 3, 179.0, &p, &bad).is_err(),
+            "{}",
+            op.name()
+        );
     }
 }
 

@@ -201,10 +201,13 @@ fn map_supersampled(
 /// `operator` picks a reference operator to compare against (`hdrtm.operators`:
 /// 'tumblin1999', 'reinhard2002', 'reinhard2002-local', 'ward1997', 'drago2003',
 /// 'durand2002', 'fattal2002', each with its paper's defaults); the default is this
-/// package's 'barladian2005'.
+/// package's 'barladian2005'. `operator_params` sets a reference operator's own parameters
+/// by name (the fields of its settings; the README lists them with defaults and meaning): a
+/// number, None for `auto`, or a pair of numbers, e.g. `{"key": 0.3}`. An unknown name or a
+/// value out of range is a `ValueError` that lists the valid names.
 #[pyfunction]
 #[pyo3(signature = (rgb, *, params=None, output="uint8", luminance_scale=None, supersample=1,
-    operator="barladian2005", **overrides))]
+    operator="barladian2005", operator_params=None, **overrides))]
 #[allow(clippy::too_many_arguments)]
 fn tonemap<'py>(
     py: Python<'py>,
@@ -214,6 +217,7 @@ fn tonemap<'py>(
     luminance_scale: Option<f64>,
     supersample: usize,
     operator: &str,
+    operator_params: Option<&Bound<'py, PyDict>>,
     overrides: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     use hdrtm_core::operators::Operator;
@@ -226,6 +230,7 @@ fn tonemap<'py>(
             names.join(", ")
         ))
     })?;
+    let op_params = params::operator_params(op, operator_params)?;
     let arr = as_untyped(rgb)?;
     array::check_float(&arr, "rgb")?;
     let (h, w, c) = image_shape(&arr, "rgb")?;
@@ -247,7 +252,7 @@ fn tonemap<'py>(
                     Rows::Split(rows) => rows.concat(),
                 };
                 let view = ImageView::new(&packed, w, h, c)?;
-                let out = hdrtm_core::operators::run(op, &view, k, &p)?;
+                let out = hdrtm_core::operators::run_with(op, &view, k, &p, &op_params)?;
                 Ok(encode_linear(&out.linear, &packed, c, output))
             })
             .map_err(|e| e.into_py(py))?;

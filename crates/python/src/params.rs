@@ -565,3 +565,40 @@ impl PyEstimate {
         repr_of("Estimate", &d)
     }
 }
+
+/// `operator_params={name: value}` of `tonemap(operator=...)`: a number, None (`auto`) or a
+/// pair of numbers per name. An unknown name or a value out of range is a `ValueError`
+/// naming the operator's valid parameters; a value of another type a `TypeError`.
+pub fn operator_params(
+    op: hdrtm_core::operators::Operator,
+    d: Option<&Bound<'_, PyDict>>,
+) -> PyResult<hdrtm_core::operators::OperatorParams> {
+    use hdrtm_core::operators::{OperatorParams, ParamValue};
+    let mut p = OperatorParams::default();
+    let Some(d) = d else { return Ok(p) };
+    for (k, v) in d.iter() {
+        let name: String = k
+            .extract()
+            .map_err(|_| type_error("operator_params key", "a str", &k))?;
+        let value = if v.is_none() {
+            ParamValue::Auto
+        } else if v.is_instance_of::<pyo3::types::PyBool>() {
+            return Err(type_error(&name, "a number, None or a pair of numbers", &v));
+        } else if let Ok(x) = v.extract::<f64>() {
+            ParamValue::Number(x)
+        } else if let Some([a, b]) = v
+            .extract::<Vec<f64>>()
+            .ok()
+            .and_then(|x| <[f64; 2]>::try_from(x).ok())
+        {
+            ParamValue::Pair(a, b)
+        } else {
+            return Err(type_error(&name, "a number, None or a pair of numbers", &v));
+        };
+        p.set(op, &name, value)
+            .map_err(|e| PyValueError::new_err(format!("operator_params: {e}")))?;
+    }
+    p.validate(op)
+        .map_err(|e| PyValueError::new_err(format!("operator_params: {e}")))?;
+    Ok(p)
+}

@@ -37,3 +37,59 @@ def test_reference_operator_matches_the_cli(
         w, h, rows, _ = png.Reader(bytes=dst.read_bytes()).asRGB8()
         cli = np.array([list(r) for r in rows], dtype=np.uint8).reshape(h, w, 3)
         assert np.array_equal(hdrtm.tonemap(scene, operator=op), cli), op
+
+
+def test_operator_params_change_the_result_and_match_the_cli(
+    scene: np.ndarray, tmp_path: Path, hdrtm_bin: Path
+) -> None:
+    dark = hdrtm.tonemap(scene, operator="reinhard2002", operator_params={"key": 0.09})
+    bright = hdrtm.tonemap(scene, operator="reinhard2002", operator_params={"key": 0.36})
+    # eq. 2: the key scales the luminance, so a higher key is a brighter image.
+    assert bright.astype(float).mean() > dark.astype(float).mean() + 10
+    # None is `auto`, the default.
+    auto = hdrtm.tonemap(scene, operator="reinhard2002", operator_params={"key": None})
+    assert np.array_equal(auto, hdrtm.tonemap(scene, operator="reinhard2002"))
+    # A pair, as a tuple or a list.
+    default = hdrtm.tonemap(scene, operator="fattal2002", output="float32")
+    wide = hdrtm.tonemap(
+        scene, operator="fattal2002", output="float32", operator_params={"black_white": (5, 95)}
+    )
+    assert not np.array_equal(default, wide)
+    assert np.array_equal(
+        wide,
+        hdrtm.tonemap(
+            scene, operator="fattal2002", output="float32", operator_params={"black_white": [5, 95]}
+        ),
+    )
+    src = tmp_path / "s.pfm"
+    hdrtm.write(src, scene)
+    for op, name, value in (
+        ("reinhard2002", "key", 0.36),
+        ("durand2002", "contrast", 20.0),
+        ("ward1997", "bins", 30),
+    ):
+        dst = tmp_path / f"{op}.png"
+        args = ["--operator", op, "--op-param", f"{name}={value}"]
+        subprocess.run([str(hdrtm_bin), str(src), "-o", str(dst), *args], check=True)
+        w, h, rows, _ = png.Reader(bytes=dst.read_bytes()).asRGB8()
+        cli = np.array([list(r) for r in rows], dtype=np.uint8).reshape(h, w, 3)
+        ours = hdrtm.tonemap(scene, operator=op, operator_params={name: value})
+        assert np.array_equal(ours, cli), op
+        assert not np.array_equal(ours, hdrtm.tonemap(scene, operator=op)), op
+
+
+def test_bad_operator_params_are_errors_naming_the_valid_ones(scene: np.ndarray) -> None:
+    with pytest.raises(ValueError, match="valid: contrast, sigma_spatial, sigma_range"):
+        hdrtm.tonemap(scene, operator="durand2002", operator_params={"key": 0.3})
+    with pytest.raises(ValueError, match=r"key = -1: expected auto or a number in \(0, 1\]"):
+        hdrtm.tonemap(scene, operator="reinhard2002", operator_params={"key": -1})
+    with pytest.raises(ValueError, match="bins"):
+        hdrtm.tonemap(scene, operator="ward1997", operator_params={"bins": 2.5})
+    with pytest.raises(ValueError, match="must be below display_max"):
+        hdrtm.tonemap(scene, operator="ward1997", operator_params={"display_min": 500})
+    with pytest.raises(ValueError, match="no operator parameters"):
+        hdrtm.tonemap(scene, operator_params={"key": 0.3})
+    with pytest.raises(TypeError, match="contrast"):
+        hdrtm.tonemap(scene, operator="durand2002", operator_params={"contrast": "high"})
+    with pytest.raises(TypeError):
+        hdrtm.tonemap(scene, operator="durand2002", operator_params={"contrast": True})

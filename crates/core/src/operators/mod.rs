@@ -16,6 +16,7 @@ mod common;
 pub mod drago2003;
 pub mod durand2002;
 pub mod fattal2002;
+pub mod params;
 pub mod reinhard2002;
 pub mod stream;
 pub mod tumblin1999;
@@ -25,6 +26,7 @@ pub use common::{Colour, LumStats, RowMapper};
 pub use drago2003::{Drago2003, Drago2003Params};
 pub use durand2002::{durand2002, Durand2002Params};
 pub use fattal2002::{fattal2002, Fattal2002Params};
+pub use params::{param_specs, ParamError, ParamSpec, ParamValue};
 pub use reinhard2002::{reinhard2002_local, Reinhard2002, Reinhard2002Params};
 pub use stream::{run_passes, Emit, Gather, Pass};
 pub use tumblin1999::Tumblin1999;
@@ -108,7 +110,8 @@ pub struct OperatorOutput {
 }
 
 /// The settings of the reference operators that have their own (each defaults to its
-/// paper's values).
+/// paper's values); by name with [`OperatorParams::set`], checked by
+/// [`OperatorParams::validate`] (which [`run_with`] and [`streaming`] call).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct OperatorParams {
     /// reinhard2002 and reinhard2002-local.
@@ -212,6 +215,7 @@ pub fn streaming(
         return Ok(None);
     }
     params.validate()?;
+    op_params.validate(op)?;
     if !(luminance_scale > 0.0 && luminance_scale.is_finite()) {
         return Err(CoreError::InvalidParam {
             name: "luminance_scale",

@@ -159,6 +159,7 @@ def tonemap(
     luminance_scale: float | None = None,
     supersample: int = 1,
     operator: str = "barladian2005",
+    operator_params: dict[str, float | tuple[float, float] | None] | None = None,
     **overrides: Unpack[_Overrides],
 ) -> npt.NDArray[np.uint8]: ...
 @overload
@@ -170,6 +171,7 @@ def tonemap(
     luminance_scale: float | None = None,
     supersample: int = 1,
     operator: str = "barladian2005",
+    operator_params: dict[str, float | tuple[float, float] | None] | None = None,
     **overrides: Unpack[_Overrides],
 ) -> npt.NDArray[np.uint16]: ...
 @overload
@@ -181,6 +183,7 @@ def tonemap(
     luminance_scale: float | None = None,
     supersample: int = 1,
     operator: str = "barladian2005",
+    operator_params: dict[str, float | tuple[float, float] | None] | None = None,
     **overrides: Unpack[_Overrides],
 ) -> npt.NDArray[np.float32]: ...
 def estimate(
