@@ -191,8 +191,7 @@ pub struct Common {
     pub limits: Option<String>,
 
     /// Whether to stream (two passes over the file, memory independent of the height) or
-    /// decode into memory (one pass). 'auto' streams RGBE and PFM over 2 megapixels
-    /// and OpenEXR over 32 megapixels.
+    /// decode into memory (one pass). 'auto' streams images over 2 megapixels.
     #[arg(long, value_enum, default_value_t = Streaming::Auto)]
     pub streaming: Streaming,
 

@@ -156,6 +156,8 @@ pub fn run(job: Job<'_>) -> Result<Report> {
     } else if streamed {
         let mut row = vec![0f32; row_len];
         let last = sampler.grid().row_indices().last().unwrap_or(0);
+        // Block decoders (OpenEXR) then convert the sampled rows only.
+        reader.announce_rows(std::sync::Arc::new(sampler.row_filter()));
         for y in 0..height {
             // Rows below the last sampled one need not be read at all.
             if y > last {

@@ -363,6 +363,14 @@ impl Sampler {
         (self.params.adaptation.is_none() || self.params.white.is_none()) && self.grid.has_row(y)
     }
 
+    /// [`Sampler::wants_row`] as a standalone function, for readers told in advance which
+    /// rows will be read (`hdrtm_io::RowReader::announce_rows`).
+    pub fn row_filter(&self) -> impl Fn(usize) -> bool + Send + Sync + 'static {
+        let needed = self.params.adaptation.is_none() || self.params.white.is_none();
+        let grid = self.grid;
+        move |y| needed && grid.has_row(y)
+    }
+
     /// Takes the samples of row `y` (`width × channels` values, RGB or RGBA). Rows that
     /// [`Sampler::wants_row`] declines are ignored.
     pub fn push_row(&mut self, y: usize, row: &[f32], channels: usize) -> Result<(), CoreError> {
@@ -656,6 +664,11 @@ mod tests {
         let q = e.fixed_params(&p);
         let s = Sampler::new(50, 40, &q, None).unwrap();
         assert!((0..40).all(|y| !s.wants_row(y)));
+        assert!((0..40).all(|y| !s.row_filter()(y)));
+        let free = Sampler::new(50, 40, &p, None).unwrap();
+        let filter = free.row_filter();
+        assert!((0..40).all(|y| filter(y) == free.wants_row(y)));
+        assert!((0..40).any(&filter));
         let e2 = s.finish();
         assert_eq!(e2.adaptation, e.adaptation);
         assert_eq!(e2.white_initial, e.white_initial);

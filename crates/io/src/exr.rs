@@ -1,22 +1,30 @@
 //! OpenEXR reading on the `exr` crate's block API, and [`ExrWriter`].
 //!
 //! The reader seeks to each chunk through the part's offset table, so it yields rows top
-//! first in any line order, keeping one row of chunks (1, 16, 32 or 256 scanlines, or a row
-//! of tiles) plus at most one chroma line of look-ahead: memory does not depend on the
-//! height, and every image streams (`info.streaming` is always `true`; there is no
-//! whole-image fallback). Tiled files are read at level 0 (mip and rip maps too).
+//! first in any line order, keeping a band of about 64 lines (whole rows of chunks: 1, 16, 32
+//! or 256 scanlines, or a row of tiles) plus at most one chroma line of look-ahead: memory
+//! does not depend on the height, and every image streams (`info.streaming` is always
+//! `true`; there is no whole-image fallback). Tiled files are read at level 0 (mip and rip
+//! maps too).
 //!
+//! Parts without subsampled channels (nearly all files) take the fast path of [`fast`]:
+//! chunks are read into recycled buffers and decompressed in parallel while the next ones are
+//! read, each straight into its final interleaved rows (ZIP by libdeflate); rows announced
+//! as skipped ([`RowReader::announce_rows`], the sampler's pass 1) are not converted.
 //! Subsampled channels (luminance/chroma files store RY and BY at ½×½) are decompressed
 //! here rather than by the crate's image API, which refuses them; see [`decode_block`].
 
 mod color;
+mod fast;
 mod writer;
 
 pub use color::Primaries;
 pub use writer::ExrWriter;
 
 use crate::{atomic, Error, ImageInfo, InputFormat, OpenOptions, Result, RowReader};
-use exr::block::chunk::{Chunk, CompressedBlock};
+use exr::block::chunk::{
+    CompressedBlock, CompressedScanLineBlock, CompressedTileBlock, TileCoordinates,
+};
 use exr::compression::Compression;
 use exr::math::Vec2;
 use exr::meta::attribute::{ChannelDescription, ChannelList, IntegerBounds, LineOrder, SampleType};
@@ -130,6 +138,15 @@ pub struct ExrReader<R> {
     next_block_row: usize,
     next_row: usize,
     scratch: Vec<Vec<f32>>,
+    /// The fast path (no subsampling, RGB(A) or Y): chunks decoded straight into `band`,
+    /// final rows `band_start..loaded_end`.
+    fast: Option<fast::Layout>,
+    band: Vec<f32>,
+    band_start: usize,
+    /// Chunk buffers for reuse.
+    pool: Vec<Vec<u8>>,
+    /// The rows that will be read rather than skipped, when announced.
+    wanted: Option<crate::RowFilter>,
 }
 
 impl<R> std::fmt::Debug for ExrReader<R> {
@@ -585,6 +602,24 @@ impl<R: Read + Seek> ExrReader<R> {
             notes,
         };
         let scratch = vec![vec![0.0f32; width]; slots.len()];
+        let fast = if sampling.iter().all(|&s| s == (1, 1)) {
+            let header_channel = |slot: Option<usize>| slot.map(|s| slots[s]);
+            let sources = match mode {
+                Mode::Rgb([r, g, b]) => Some([r, g, b].map(header_channel)),
+                Mode::Luma(l) => Some([Some(l); 3].map(header_channel)),
+                Mode::LumaChroma { .. } => None,
+            };
+            sources.map(|[r, g, b]| {
+                fast::Layout::new(
+                    header,
+                    &[r, g, b, header_channel(alpha)],
+                    channels as usize,
+                    matrix,
+                )
+            })
+        } else {
+            None
+        };
         Ok(ExrReader {
             info,
             path: path.to_path_buf(),
@@ -606,57 +641,29 @@ impl<R: Read + Seek> ExrReader<R> {
             next_block_row: 0,
             next_row: 0,
             scratch,
+            fast,
+            band: Vec::new(),
+            band_start: 0,
+            pool: Vec::new(),
+            wanted: None,
         })
     }
 
-    /// Reads chunk `index` of the part and checks that it is the block expected there.
+    /// Reads chunk `index` of the part into `buf` (recycled: fresh buffers for every chunk
+    /// cost page faults) and checks that it is the block expected there.
     fn read_chunk(
         &mut self,
         index: usize,
         expect: (usize, usize),
+        buf: Vec<u8>,
     ) -> Result<(Vec<u8>, IntegerBounds, u64)> {
-        let at = *self.offsets.get(index).ok_or_else(|| {
-            Error::format(
-                &self.path,
-                format!("chunk {index} is missing from the offset table"),
-                None,
-            )
-        })?;
-        self.src
-            .seek(SeekFrom::Start(at))
-            .map_err(|e| Error::io(&self.path, e))?;
-        let chunk = Chunk::read(&mut self.src, &self.meta)
-            .map_err(|e| map_exr_error(&self.path, e, Some(at)))?;
-        let header = &self.meta.headers[self.part];
-        let wrong = || {
-            Error::format(
-                &self.path,
-                format!("chunk {index} is not the block its offset table entry names"),
-                Some(at),
-            )
+        let part = Part {
+            path: &self.path,
+            meta: &self.meta,
+            part: self.part,
+            offsets: &self.offsets,
         };
-        if chunk.layer_index != self.part {
-            return Err(wrong());
-        }
-        let coordinates = header
-            .get_block_data_indices(&chunk.compressed_block)
-            .map_err(|e| map_exr_error(&self.path, e, Some(at)))?;
-        let (tx, ty) = expect;
-        if coordinates.tile_index != Vec2(tx, ty) || coordinates.level_index != Vec2(0, 0) {
-            return Err(wrong());
-        }
-        let bounds = header
-            .get_absolute_block_pixel_coordinates(coordinates)
-            .map_err(|e| map_exr_error(&self.path, e, Some(at)))?;
-        bounds
-            .validate(Some(header.layer_size))
-            .map_err(|e| map_exr_error(&self.path, e, Some(at)))?;
-        let data = match chunk.compressed_block {
-            CompressedBlock::ScanLine(b) => b.compressed_pixels_le,
-            CompressedBlock::Tile(t) => t.compressed_pixels_le,
-            _ => return Err(Error::unsupported(&self.path, "deep OpenEXR data")),
-        };
-        Ok((data, bounds, at))
+        part.read_chunk(&mut self.src, index, expect, buf)
     }
 
     /// Decodes chunk rows `k0..k0 + n` into lines appended to the queue: the compressed
@@ -667,7 +674,7 @@ impl<R: Read + Seek> ExrReader<R> {
         for k in k0..k0 + n {
             for tx in 0..self.blocks_across {
                 let index = k * self.blocks_across + tx;
-                let (data, bounds, at) = self.read_chunk(index, (tx, k))?;
+                let (data, bounds, at) = self.read_chunk(index, (tx, k), Vec::new())?;
                 chunks.push((index, data, bounds, at));
             }
         }
@@ -764,6 +771,277 @@ impl<R: Read + Seek> ExrReader<R> {
             let bottom = lerp(b[i0], b[i1], tx);
             *o = lerp(top, bottom, ty);
         }
+    }
+}
+
+impl<R: Read + Seek + Send> ExrReader<R> {
+    /// Row `y` through the fast path: from the band, loading the next one when it runs out.
+    fn fast_row(&mut self, layout: &fast::Layout, y: usize, dst: &mut [f32]) -> Result<()> {
+        if self.wanted.as_ref().is_some_and(|w| !w(y)) {
+            return Err(Error::usage(
+                &self.path,
+                format!("row {y} was announced as skipped"),
+            ));
+        }
+        self.ensure_band(layout, y)?;
+        let row = self.info.row_len();
+        let at = (y - self.band_start) * row;
+        dst.copy_from_slice(&self.band[at..at + row]);
+        Ok(())
+    }
+
+    /// Loads the next band if row `y` is past the current one.
+    fn ensure_band(&mut self, layout: &fast::Layout, y: usize) -> Result<()> {
+        if y >= self.loaded_end {
+            let k = self.next_block_row;
+            let rows_left = self.info.height.div_ceil(self.block_height) - k;
+            let n = BATCH_LINES
+                .div_ceil(self.block_height)
+                .clamp(1, rows_left.max(1));
+            self.load_band(layout, k, n)?;
+            self.next_block_row += n;
+        }
+        Ok(())
+    }
+
+    /// The fast path: decodes chunk rows `k0..k0 + n` into `band` (replacing it), each chunk
+    /// straight into its rows. Chunks are decompressed in parallel (rayon) while the next
+    /// ones are read; tiles are decoded into their own buffers first, then copied.
+    fn load_band(&mut self, layout: &fast::Layout, k0: usize, n: usize) -> Result<()> {
+        let (width, height) = (self.info.width, self.info.height);
+        let (row, channels) = (self.info.row_len(), self.info.channels);
+        let (block_height, blocks_across) = (self.block_height, self.blocks_across);
+        let y_first = k0 * block_height;
+        let y_end = height.min((k0 + n) * block_height);
+        let mut band = std::mem::take(&mut self.band);
+        band.resize((y_end - y_first) * row, 0.0);
+        let part = Part {
+            path: &self.path,
+            meta: &self.meta,
+            part: self.part,
+            offsets: &self.offsets,
+        };
+        let header = &self.meta.headers[self.part];
+        let src = &mut self.src;
+        let wanted = &self.wanted;
+        let pool = std::sync::Mutex::new(std::mem::take(&mut self.pool));
+        let tiles = std::sync::Mutex::new(Vec::new());
+        // The first error by chunk index, so that the message does not depend on timing.
+        let error = std::sync::Mutex::new(None::<(usize, Error)>);
+        let fail = |index: usize, e: Error| {
+            let mut slot = error.lock().unwrap_or_else(|p| p.into_inner());
+            if slot.as_ref().map_or(true, |(i, _)| index < *i) {
+                *slot = Some((index, e));
+            }
+        };
+        rayon::scope(|scope| {
+            let mut rows = band.chunks_mut(block_height * row);
+            for k in k0..k0 + n {
+                let band_rows = rows.next().expect("the band holds every chunk row");
+                // Scanline chunks decode straight into their rows; tiles into their own.
+                let mut band_rows = Some(band_rows).filter(|_| blocks_across == 1);
+                for tx in 0..blocks_across {
+                    let index = k * blocks_across + tx;
+                    let buf = pool
+                        .lock()
+                        .unwrap_or_else(|p| p.into_inner())
+                        .pop()
+                        .unwrap_or_default();
+                    let chunk = part.read_chunk(src, index, (tx, k), buf).and_then(|c| {
+                        let (_, bounds, at) = &c;
+                        let y0 = k * block_height;
+                        let (bx, by) = (bounds.position.x() as usize, bounds.position.y() as usize);
+                        let ok = by == y0
+                            && by + bounds.size.y() == height.min(y0 + block_height)
+                            && bx + bounds.size.x() <= width;
+                        if ok {
+                            Ok(c)
+                        } else {
+                            Err(Error::format(
+                                part.path,
+                                format!("chunk {index} has the wrong size"),
+                                Some(*at),
+                            ))
+                        }
+                    });
+                    let (mut data, bounds, at) = match chunk {
+                        Ok(c) => c,
+                        Err(e) => {
+                            fail(index, e);
+                            return;
+                        }
+                    };
+                    let out = band_rows.take();
+                    let (pool, tiles, fail) = (&pool, &tiles, &fail);
+                    scope.spawn(move |_| {
+                        let (bw, bh) = (bounds.size.x(), bounds.size.y());
+                        let decoded = match out {
+                            Some(rows) => {
+                                let x0 = bounds.position.x() as usize;
+                                let y0 = bounds.position.y() as usize;
+                                let wanted = |j: usize| wanted.as_ref().map_or(true, |w| w(y0 + j));
+                                layout.decode_into(
+                                    header,
+                                    &mut data,
+                                    bounds,
+                                    fast::Dest {
+                                        out: rows,
+                                        stride: row,
+                                        x0,
+                                    },
+                                    &wanted,
+                                )
+                            }
+                            None => {
+                                let mut tile = vec![0f32; bw * bh * channels];
+                                let y0 = bounds.position.y() as usize;
+                                let wanted = |j: usize| wanted.as_ref().map_or(true, |w| w(y0 + j));
+                                let r = layout.decode_into(
+                                    header,
+                                    &mut data,
+                                    bounds,
+                                    fast::Dest {
+                                        out: &mut tile,
+                                        stride: bw * channels,
+                                        x0: 0,
+                                    },
+                                    &wanted,
+                                );
+                                if r.is_ok() {
+                                    let mut t = tiles.lock().unwrap_or_else(|p| p.into_inner());
+                                    t.push((tile, bounds));
+                                }
+                                r
+                            }
+                        };
+                        if let Err(e) = decoded {
+                            fail(index, map_exr_error(part.path, e, Some(at)));
+                        }
+                        pool.lock().unwrap_or_else(|p| p.into_inner()).push(data);
+                    });
+                }
+            }
+        });
+        self.pool = pool.into_inner().unwrap_or_else(|p| p.into_inner());
+        if let Some((_, e)) = error.into_inner().unwrap_or_else(|p| p.into_inner()) {
+            return Err(e);
+        }
+        for (tile, bounds) in tiles.into_inner().unwrap_or_else(|p| p.into_inner()) {
+            let bx = bounds.position.x() as usize;
+            let by = bounds.position.y() as usize - y_first;
+            let len = bounds.size.x() * channels;
+            for (j, src) in tile.chunks_exact(len.max(1)).enumerate() {
+                let at = (by + j) * row + bx * channels;
+                band[at..at + len].copy_from_slice(src);
+            }
+        }
+        self.band = band;
+        self.band_start = y_first;
+        self.loaded_end = y_end;
+        Ok(())
+    }
+}
+
+/// What reading a chunk needs of the reader, borrowed apart from its source.
+struct Part<'a> {
+    path: &'a Path,
+    meta: &'a MetaData,
+    part: usize,
+    offsets: &'a [u64],
+}
+
+impl Part<'_> {
+    /// Reads chunk `index` of the part into `buf` (recycled: fresh buffers for every chunk
+    /// cost page faults) and checks that it is the block expected there.
+    fn read_chunk<R: Read + Seek>(
+        &self,
+        src: &mut R,
+        index: usize,
+        expect: (usize, usize),
+        mut buf: Vec<u8>,
+    ) -> Result<(Vec<u8>, IntegerBounds, u64)> {
+        let at = *self.offsets.get(index).ok_or_else(|| {
+            Error::format(
+                self.path,
+                format!("chunk {index} is missing from the offset table"),
+                None,
+            )
+        })?;
+        let failed = |e| map_exr_error(self.path, e, Some(at));
+        src.seek(SeekFrom::Start(at))
+            .map_err(|e| Error::io(self.path, e))?;
+        let header = &self.meta.headers[self.part];
+        let wrong = || {
+            Error::format(
+                self.path,
+                format!("chunk {index} is not the block its offset table entry names"),
+                Some(at),
+            )
+        };
+        // The chunk's leading integers as the crate's `Chunk::read` reads them, the pixels
+        // into `buf`.
+        let mut int = || -> Result<i32> {
+            let mut b = [0u8; 4];
+            src.read_exact(&mut b).map_err(|e| {
+                if e.kind() == std::io::ErrorKind::UnexpectedEof {
+                    Error::truncated(self.path, "OpenEXR data", Some(at))
+                } else {
+                    Error::io(self.path, e)
+                }
+            })?;
+            Ok(i32::from_le_bytes(b))
+        };
+        if self.meta.requirements.is_multilayer() && int()? != self.part as i32 {
+            return Err(wrong());
+        }
+        let block = match header.blocks {
+            BlockDescription::ScanLines => CompressedBlock::ScanLine(CompressedScanLineBlock {
+                y_coordinate: int()?,
+                compressed_pixels_le: Vec::new(),
+            }),
+            BlockDescription::Tiles(_) => {
+                let [x, y, lx, ly] = [int()?, int()?, int()?, int()?];
+                if x < 0 || y < 0 || lx < 0 || ly < 0 {
+                    return Err(wrong());
+                }
+                CompressedBlock::Tile(CompressedTileBlock {
+                    coordinates: TileCoordinates {
+                        tile_index: Vec2(x as usize, y as usize),
+                        level_index: Vec2(lx as usize, ly as usize),
+                    },
+                    compressed_pixels_le: Vec::new(),
+                })
+            }
+        };
+        let size = int()?;
+        let size = usize::try_from(size)
+            .ok()
+            .filter(|&n| n <= header.max_block_byte_size())
+            .ok_or_else(|| {
+                Error::format(
+                    self.path,
+                    format!("chunk {index} claims {size} bytes"),
+                    Some(at),
+                )
+            })?;
+        buf.clear();
+        let got = (&mut *src)
+            .take(size as u64)
+            .read_to_end(&mut buf)
+            .map_err(|e| Error::io(self.path, e))?;
+        if got != size {
+            return Err(Error::truncated(self.path, "OpenEXR data", Some(at)));
+        }
+        let coordinates = header.get_block_data_indices(&block).map_err(failed)?;
+        let (tx, ty) = expect;
+        if coordinates.tile_index != Vec2(tx, ty) || coordinates.level_index != Vec2(0, 0) {
+            return Err(wrong());
+        }
+        let bounds = header
+            .get_absolute_block_pixel_coordinates(coordinates)
+            .map_err(failed)?;
+        bounds.validate(Some(header.layer_size)).map_err(failed)?;
+        Ok((buf, bounds, at))
     }
 }
 
@@ -1013,6 +1291,31 @@ impl<R: Read + Seek + Send> RowReader for ExrReader<R> {
         &self.info
     }
 
+    fn announce_rows(&mut self, wanted: crate::RowFilter) {
+        self.wanted = Some(wanted);
+    }
+
+    fn skip_row(&mut self) -> Result<()> {
+        if self.fast.is_none() || self.wanted.is_none() {
+            let mut scratch = vec![0.0; self.info.row_len()];
+            return self.read_row(&mut scratch);
+        }
+        if self.next_row >= self.info.height {
+            return Err(Error::usage(
+                &self.path,
+                format!("all {} rows have been read", self.info.height),
+            ));
+        }
+        // The fast path decodes what it must (the chunk) and converts only announced rows.
+        if let Some(layout) = self.fast.take() {
+            let loaded = self.ensure_band(&layout, self.next_row);
+            self.fast = Some(layout);
+            loaded?;
+        }
+        self.next_row += 1;
+        Ok(())
+    }
+
     fn read_row(&mut self, dst: &mut [f32]) -> Result<()> {
         let y = self.next_row;
         if y >= self.info.height {
@@ -1030,6 +1333,13 @@ impl<R: Read + Seek + Send> RowReader for ExrReader<R> {
                     self.info.row_len()
                 ),
             ));
+        }
+        if let Some(layout) = self.fast.take() {
+            let loaded = self.fast_row(&layout, y, dst);
+            self.fast = Some(layout);
+            loaded?;
+            self.next_row += 1;
+            return Ok(());
         }
         // Subsampled channels interpolate towards the next sampled line: load up to it.
         let need = (self.info.height - 1).min(y + self.max_y_sampling);

@@ -60,18 +60,19 @@ impl ImageInfo {
     }
 
     /// Whether a two-pass tool should stream this image rather than decode it into memory:
-    /// RGBE and PFM above 2 megapixels (decoding them twice costs less than the memory, and
-    /// the second pass overlaps with mapping), OpenEXR above 32 megapixels (its decompression
-    /// is dearer). Never for readers that buffer the whole image anyway.
+    /// above 2 megapixels, in every format (decoding twice costs less than holding the image:
+    /// pass 1 converts only the sampled rows, and pass 2's decoding overlaps with mapping and
+    /// encoding). Never for readers that buffer the whole image anyway.
     pub fn prefers_streaming(&self) -> bool {
-        let pixels = self.width.saturating_mul(self.height);
-        let threshold = match self.format {
-            InputFormat::Exr => 32 << 20,
-            InputFormat::Rgbe | InputFormat::Pfm => 2 << 20,
-        };
-        self.streaming && pixels > threshold
+        self.streaming && self.width.saturating_mul(self.height) > STREAMING_PIXELS
     }
 }
+
+/// Above this many pixels, [`ImageInfo::prefers_streaming`].
+pub const STREAMING_PIXELS: usize = 2 << 20;
+
+/// Which rows (by index) a caller of [`RowReader::announce_rows`] will read.
+pub type RowFilter = std::sync::Arc<dyn Fn(usize) -> bool + Send + Sync>;
 
 /// A source of decoded rows, top row first.
 pub trait RowReader: Send {
@@ -81,6 +82,14 @@ pub trait RowReader: Send {
     /// Decodes the next row into `dst`, which must hold exactly `info().row_len()` values,
     /// as linear `f32` RGB(A) interleaved. Calling it more than `height` times is an error.
     fn read_row(&mut self, dst: &mut [f32]) -> Result<()>;
+
+    /// Announces which rows will be read: rows for which `wanted` is false will only be
+    /// skipped ([`RowReader::skip_row`]), never read, so a reader that decodes blocks of rows
+    /// may leave them unconverted (reading one is then an error). Call it before the first
+    /// row; the default ignores it.
+    fn announce_rows(&mut self, wanted: RowFilter) {
+        let _ = wanted;
+    }
 
     /// Skips the next row without converting it. Formats that must still decode it (RLE)
     /// do so; the default decodes into a scratch buffer.

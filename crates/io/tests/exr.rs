@@ -252,6 +252,59 @@ fn agrees_bit_exactly_with_the_exr_crate_high_level_reader() {
     }
 }
 
+/// Rows announced as wanted (the sampler's pass 1) read the same as in a full read, on
+/// every corpus file (every compression, tiles, luminance/chroma, multi-part); reading a row
+/// announced as skipped is an error, not stale data.
+#[test]
+fn announced_rows_read_the_same_as_a_full_read() {
+    let Some(dir) = corpus() else { return };
+    let files = manifest_exr(&dir);
+    assert!(
+        files.len() >= 20,
+        "{} EXR files in the manifest",
+        files.len()
+    );
+    let mut refused = 0;
+    for (rel, _, _) in files {
+        let path = dir.join(&rel);
+        let (info, full) = read(&path);
+        let row = info.row_len();
+        let wanted = |y: usize| y % 10 == 5;
+        let mut reader = hdrtm_io::open(&path, &OpenOptions::default()).unwrap();
+        reader.announce_rows(std::sync::Arc::new(wanted));
+        let mut buf = vec![0f32; row];
+        for y in 0..info.height {
+            if wanted(y) {
+                reader.read_row(&mut buf).unwrap();
+                let same = buf
+                    .iter()
+                    .zip(&full[y * row..(y + 1) * row])
+                    .all(|(a, b)| a.to_bits() == b.to_bits());
+                assert!(same, "{rel}: row {y} differs from the full read");
+            } else if y + 1 == info.height && y >= 1 && info.channels > 0 {
+                // The last row is not wanted: reading it must fail (where rows are
+                // converted in blocks) or give the true row (where they are not).
+                match reader.read_row(&mut buf) {
+                    Err(e) => {
+                        assert!(e.to_string().contains("skipped"), "{rel}: {e}");
+                        refused += 1;
+                    }
+                    Ok(()) => assert!(
+                        buf.iter()
+                            .zip(&full[y * row..])
+                            .all(|(a, b)| a.to_bits() == b.to_bits()),
+                        "{rel}: row {y} read after being announced as skipped is stale"
+                    ),
+                }
+            } else {
+                reader.skip_row().unwrap();
+            }
+        }
+    }
+    // The block decoder took the announcement (the files without subsampling).
+    assert!(refused >= 10, "only {refused} files refused a skipped row");
+}
+
 /// Writes `pixels` (RGBA, `w × h`) with the exr crate in increasing line order.
 fn write_increasing(path: &Path, w: usize, h: usize, pixels: &[[f32; 4]]) {
     use exr::prelude::*;

@@ -471,8 +471,8 @@ fn write(
 /// The luminance scale is the file's own unless given (`179 / EXPOSURE` for RGBE, the
 /// OpenEXR `whiteLuminance`, else 179). `keep_alpha` keeps an input alpha channel in
 /// outputs that hold one; `bit_depth` (8 or 16), `quality` (JPEG) and `png_compression`
-/// are the CLI's options; `streaming` None streams as the CLI does (RGBE/PFM over 2 MP,
-/// OpenEXR over 32 MP) in two passes.
+/// are the CLI's options; `streaming` None streams as the CLI does (over 2 MP) in two
+/// passes.
 #[pyfunction]
 #[pyo3(signature = (src, dst, *, params=None, keep_alpha=false, bit_depth=8, quality=92,
     png_compression="fast", exr_part=None, streaming=None, luminance_scale=None, estimate=None,
@@ -554,6 +554,7 @@ fn estimate_file(
                     .map_err(in_file)?;
             let mut row = vec![0f32; info.row_len()];
             let last = sampler.grid().row_indices().last().unwrap_or(0);
+            reader.announce_rows(std::sync::Arc::new(sampler.row_filter()));
             for y in 0..=last.min(info.height.saturating_sub(1)) {
                 if sampler.wants_row(y) {
                     reader.read_row(&mut row)?;

@@ -97,6 +97,8 @@ pub fn run(job: &FileJob) -> Result<Estimate, Failure> {
     } else if streamed {
         let mut row = vec![0f32; row_len];
         let last = sampler.grid().row_indices().last().unwrap_or(0);
+        // Block decoders (OpenEXR) then convert the sampled rows only.
+        reader.announce_rows(std::sync::Arc::new(sampler.row_filter()));
         for y in 0..=last.min(height.saturating_sub(1)) {
             if sampler.wants_row(y) {
                 reader.read_row(&mut row)?;

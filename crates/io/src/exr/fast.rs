@@ -1,0 +1,464 @@
+//! The fast path of the OpenEXR reader, for parts without subsampled channels whose pixels
+//! are RGB(A) or Y: each chunk is decompressed and converted straight into the final
+//! interleaved `f32` rows, in parallel (the caller splits the rows between chunks), with no
+//! per-line planes in between.
+//!
+//! ZIP and ZIPS chunks (the most common compression) are inflated by libdeflate, about 1.5×
+//! faster than the `exr` crate's inflater here, and the OpenEXR predictor and byte
+//! interleaving are undone in one pass ([`unpredict`]); every other compression goes through
+//! the crate's own decompressor. Both give the same bytes (tested on the corpus and on
+//! every compression the writers of the test-suite produce).
+
+use exr::compression::Compression;
+use exr::meta::attribute::{IntegerBounds, SampleType};
+use exr::meta::header::Header;
+
+/// Where each stored channel goes in an output pixel.
+#[derive(Debug, Clone)]
+pub(super) struct Layout {
+    /// Per header channel: its sample type and the plane it is converted into, if it is read.
+    targets: Vec<(SampleType, Option<usize>)>,
+    /// Planes a line needs (channels read).
+    planes: usize,
+    /// Per output position (3 or 4 of them): the plane it copies, `None` for 0 (a missing
+    /// R, G or B reads as 0, as in OpenEXR's `RgbaInputFile`).
+    sources: Vec<Option<usize>>,
+    /// The conversion to linear Rec.709, if the file's primaries differ.
+    matrix: Option<[[f32; 3]; 3]>,
+}
+
+/// Where a block's pixels go: line `j` of the block at `out[j * stride + x0 * channels ..]`.
+pub(super) struct Dest<'a> {
+    pub(super) out: &'a mut [f32],
+    pub(super) stride: usize,
+    pub(super) x0: usize,
+}
+
+impl Layout {
+    /// A layout from the header channel index feeding each output position (`None` where
+    /// none does), for `channels` output values a pixel (3 or 4).
+    pub(super) fn new(
+        header: &Header,
+        sources: &[Option<usize>],
+        channels: usize,
+        matrix: Option<[[f32; 3]; 3]>,
+    ) -> Self {
+        let mut planes = 0;
+        let mut plane_of = vec![None; header.channels.list.len()];
+        for &c in sources[..channels].iter().flatten() {
+            if plane_of[c].is_none() {
+                plane_of[c] = Some(planes);
+                planes += 1;
+            }
+        }
+        Layout {
+            targets: header
+                .channels
+                .list
+                .iter()
+                .zip(&plane_of)
+                .map(|(d, &p)| (d.sample_type, p))
+                .collect(),
+            planes,
+            sources: sources[..channels]
+                .iter()
+                .map(|s| s.and_then(|c| plane_of[c]))
+                .collect(),
+            matrix,
+        }
+    }
+
+    /// Decompresses `compressed` (the block `bounds` of `header`; the crate's decompressor,
+    /// for other compressions than ZIP, takes the buffer) and writes the pixels of its lines
+    /// `j` for which `wanted(j)` into `dest`.
+    pub(super) fn decode_into(
+        &self,
+        header: &Header,
+        compressed: &mut Vec<u8>,
+        bounds: IntegerBounds,
+        dest: Dest<'_>,
+        wanted: &(dyn Fn(usize) -> bool + Sync),
+    ) -> exr::error::Result<()> {
+        let Dest { out, stride, x0 } = dest;
+        let (bw, bh) = (bounds.size.x(), bounds.size.y());
+        let ch = self.sources.len();
+        let line_bytes: usize = self
+            .targets
+            .iter()
+            .map(|(t, _)| bw * t.bytes_per_sample())
+            .sum();
+        let lines = Lines {
+            bytes: line_bytes,
+            wanted,
+        };
+        decompress(
+            header,
+            compressed,
+            bounds,
+            &lines,
+            |bytes, little_endian| {
+                if bytes.len() != line_bytes * bh {
+                    return Err(super::invalid("decompressed block size"));
+                }
+                // One plane per channel read, and a plane of zeros for missing ones.
+                let mut planes = vec![vec![0f32; bw]; self.planes + 1];
+                for (j, line) in bytes.chunks_exact(line_bytes.max(1)).take(bh).enumerate() {
+                    if !wanted(j) {
+                        continue;
+                    }
+                    let start = j * stride + x0 * ch;
+                    let dst = out
+                        .get_mut(start..start + bw * ch)
+                        .ok_or_else(|| super::invalid("block outside the rows"))?;
+                    let mut pos = 0;
+                    for &(kind, plane) in &self.targets {
+                        let n = bw * kind.bytes_per_sample();
+                        if let Some(p) = plane {
+                            to_f32(kind, &line[pos..pos + n], little_endian, &mut planes[p]);
+                        }
+                        pos += n;
+                    }
+                    let source = |p: usize| match self.sources[p] {
+                        Some(i) => planes[i].as_slice(),
+                        None => planes[self.planes].as_slice(),
+                    };
+                    if ch == 4 {
+                        interleave([source(0), source(1), source(2), source(3)], dst);
+                    } else {
+                        interleave([source(0), source(1), source(2)], dst);
+                    }
+                    if let Some(m) = &self.matrix {
+                        for px in dst.chunks_exact_mut(ch) {
+                            let rgb = [px[0], px[1], px[2]];
+                            for (i, row) in m.iter().enumerate() {
+                                px[i] = row[0] * rgb[0] + row[1] * rgb[1] + row[2] * rgb[2];
+                            }
+                        }
+                    }
+                }
+                Ok(())
+            },
+        )
+    }
+}
+
+/// Interleaves `C` planes into pixels of `C` values.
+fn interleave<const C: usize>(planes: [&[f32]; C], dst: &mut [f32]) {
+    for (x, px) in dst.chunks_exact_mut(C).enumerate() {
+        for (v, plane) in px.iter_mut().zip(&planes) {
+            *v = plane[x];
+        }
+    }
+}
+
+/// Converts stored samples (little-endian, or native-endian after the crate's decompressor)
+/// to `f32`.
+fn to_f32(kind: SampleType, bytes: &[u8], little_endian: bool, out: &mut [f32]) {
+    let decode = |b: [u8; 4]| {
+        if little_endian {
+            u32::from_le_bytes(b)
+        } else {
+            u32::from_ne_bytes(b)
+        }
+    };
+    match kind {
+        SampleType::F16 => {
+            let bits: Vec<u16> = bytes
+                .chunks_exact(2)
+                .map(|b| {
+                    if little_endian {
+                        u16::from_le_bytes([b[0], b[1]])
+                    } else {
+                        u16::from_ne_bytes([b[0], b[1]])
+                    }
+                })
+                .collect();
+            use half::slice::{HalfBitsSliceExt, HalfFloatSliceExt};
+            bits.reinterpret_cast::<half::f16>()
+                .convert_to_f32_slice(&mut out[..bits.len()]);
+        }
+        SampleType::F32 => out
+            .iter_mut()
+            .zip(bytes.chunks_exact(4))
+            .for_each(|(o, b)| *o = f32::from_bits(decode([b[0], b[1], b[2], b[3]]))),
+        SampleType::U32 => out
+            .iter_mut()
+            .zip(bytes.chunks_exact(4))
+            .for_each(|(o, b)| *o = decode([b[0], b[1], b[2], b[3]]) as f32),
+    }
+}
+
+/// Calls `f` with the uncompressed bytes of a block and whether they are little-endian
+/// (`true`) or native-endian (`false`: the crate's decompressor converts).
+/// The lines of a block a caller wants (the others may be left undecoded), and the bytes a
+/// line takes.
+pub(super) struct Lines<'a> {
+    pub(super) bytes: usize,
+    pub(super) wanted: &'a (dyn Fn(usize) -> bool + Sync),
+}
+
+fn decompress<T>(
+    header: &Header,
+    compressed: &mut Vec<u8>,
+    bounds: IntegerBounds,
+    lines: &Lines<'_>,
+    f: impl FnOnce(&[u8], bool) -> exr::error::Result<T>,
+) -> exr::error::Result<T> {
+    let expected = bounds.size.area() * header.channels.bytes_per_pixel;
+    match header.compression {
+        // OpenEXR stores a chunk raw when compressing would not make it smaller.
+        Compression::ZIP1 | Compression::ZIP16 if compressed.len() != expected => {
+            inflate_zip(compressed, expected, lines, |bytes| f(bytes, true))
+        }
+        Compression::ZIP1 | Compression::ZIP16 => f(compressed, true),
+        _ => f(
+            &header.compression.decompress_image_section_from_le(
+                header,
+                std::mem::take(compressed),
+                bounds,
+                false,
+            )?,
+            false,
+        ),
+    }
+}
+
+/// Inflates a ZIP/ZIPS chunk (a zlib stream) of `expected` bytes, undoes the predictor and
+/// the byte interleaving (of the wanted `lines` only, when not all are), and calls `f` with
+/// the result. The inflater and its buffers are kept per thread: fresh buffers for every
+/// chunk cost more in page faults than inflating.
+pub(super) fn inflate_zip<T>(
+    compressed: &[u8],
+    expected: usize,
+    lines: &Lines<'_>,
+    f: impl FnOnce(&[u8]) -> exr::error::Result<T>,
+) -> exr::error::Result<T> {
+    thread_local! {
+        static INFLATER: std::cell::RefCell<(libdeflater::Decompressor, Vec<u8>, Vec<u8>)> =
+            std::cell::RefCell::new((libdeflater::Decompressor::new(), Vec::new(), Vec::new()));
+    }
+    INFLATER.with_borrow_mut(|(decompressor, inflated, out)| {
+        inflated.resize(expected, 0);
+        out.resize(expected, 0);
+        let n = decompressor
+            .zlib_decompress(compressed, inflated)
+            .map_err(|_| super::invalid("zip data"))?;
+        if n != expected {
+            return Err(super::invalid("zip data size"));
+        }
+        let count = expected / lines.bytes.max(1);
+        if lines.bytes % 2 == 0 && (0..count).any(|j| !(lines.wanted)(j)) {
+            unpredict_lines(
+                inflated,
+                out,
+                lines.bytes,
+                (0..count).filter(|&j| (lines.wanted)(j)),
+            );
+        } else {
+            unpredict(inflated, out);
+        }
+        f(out)
+    })
+}
+
+/// Undoes OpenEXR's ZIP preprocessing in one pass: the stored bytes are running
+/// differences (`t[i] = t[i−1] + d[i] − 128`, modulo 256, `t[−1] = 128`) of a buffer whose
+/// first half holds the even bytes of the original and whose second half the odd ones.
+///
+/// The running sum is a serial chain, one add per byte; to keep the processor busy each half
+/// is cut into [`CHAINS`] segments whose starting values come from (vectorised) plain sums,
+/// and the `2 × CHAINS` chains advance together.
+#[inline(never)]
+pub(super) fn unpredict(d: &[u8], out: &mut [u8]) {
+    let n = d.len();
+    assert_eq!(out.len(), n, "unpredict: output length");
+    let half = n.div_ceil(2);
+    let l = half / CHAINS;
+    if l < 2 {
+        unpredict_from(d, 0, half, 128, first_half_end(d, half), out);
+        return;
+    }
+    // Σ (x − 128) modulo 256 over `r`.
+    let sum = |r: &[u8]| {
+        let s = r.iter().fold(0u8, |a, &x| a.wrapping_add(x));
+        s.wrapping_sub(if r.len() % 2 == 1 { 128 } else { 0 })
+    };
+    let mut a = [128u8; CHAINS];
+    for k in 1..CHAINS {
+        a[k] = a[k - 1].wrapping_add(sum(&d[(k - 1) * l..k * l]));
+    }
+    let mut b = [a[CHAINS - 1].wrapping_add(sum(&d[(CHAINS - 1) * l..half])); CHAINS];
+    for k in 1..CHAINS {
+        b[k] = b[k - 1].wrapping_add(sum(&d[half + (k - 1) * l..half + k * l]));
+    }
+    // Every chain has at least `l − 1` steps in both halves (the second half is at most one
+    // shorter than the first, and only its last segment can be). Slices of exactly that
+    // length let the compiler drop the bounds checks.
+    let steps = l - 1;
+    let (evens, odds) = d.split_at(half);
+    let e: [&[u8]; CHAINS] = std::array::from_fn(|k| &evens[k * l..k * l + steps]);
+    let o: [&[u8]; CHAINS] = std::array::from_fn(|k| &odds[k * l..k * l + steps]);
+    let (w0, rest) = out.split_at_mut(2 * l);
+    let (w1, rest) = rest.split_at_mut(2 * l);
+    let (w2, w3) = rest.split_at_mut(2 * l);
+    let pairs = w0[..2 * steps]
+        .chunks_exact_mut(2)
+        .zip(w1[..2 * steps].chunks_exact_mut(2))
+        .zip(w2[..2 * steps].chunks_exact_mut(2))
+        .zip(w3[..2 * steps].chunks_exact_mut(2));
+    for (j, (((p0, p1), p2), p3)) in pairs.enumerate() {
+        for (k, p) in [p0, p1, p2, p3].into_iter().enumerate() {
+            a[k] = a[k].wrapping_add(e[k][j] ^ 0x80);
+            b[k] = b[k].wrapping_add(o[k][j] ^ 0x80);
+            p[0] = a[k];
+            p[1] = b[k];
+        }
+    }
+    // The chains' last steps: one more in each segment but the last, which runs to the end.
+    for k in 0..CHAINS {
+        let start = k * l + steps;
+        let end = if k + 1 < CHAINS { (k + 1) * l } else { half };
+        unpredict_from(d, start, end, a[k], b[k], out);
+    }
+}
+
+/// [`unpredict`] for the bytes of some lines only (`line_bytes` each, even): the running
+/// values where each line starts come from plain sums over the bytes before it.
+pub(super) fn unpredict_lines(
+    d: &[u8],
+    out: &mut [u8],
+    line_bytes: usize,
+    lines: impl Iterator<Item = usize>,
+) {
+    let n = d.len();
+    assert_eq!(out.len(), n, "unpredict: output length");
+    let half = n.div_ceil(2);
+    // Σ (x − 128) modulo 256 over `r`.
+    let sum = |r: &[u8]| {
+        let s = r.iter().fold(0u8, |a, &x| a.wrapping_add(x));
+        s.wrapping_sub(if r.len() % 2 == 1 { 128 } else { 0 })
+    };
+    // Running values before first-half index `i` and before `half + i`, kept incrementally.
+    let (mut ia, mut a) = (0, 128u8);
+    let (mut ib, mut b) = (half, sum(&d[..half]).wrapping_add(128));
+    for j in lines {
+        let (i0, i1) = (
+            (j * line_bytes / 2).min(half),
+            ((j + 1) * line_bytes / 2).min(half),
+        );
+        if i0 < ia {
+            continue;
+        }
+        a = a.wrapping_add(sum(&d[ia..i0]));
+        b = b.wrapping_add(sum(&d[ib..(half + i0).min(n)]));
+        unpredict_from(d, i0, i1, a, b, out);
+        a = a.wrapping_add(sum(&d[i0..i1]));
+        b = b.wrapping_add(sum(&d[(half + i0).min(n)..(half + i1).min(n)]));
+        (ia, ib) = (i1, (half + i1).min(n));
+    }
+}
+
+/// Independent running sums advanced together by [`unpredict`].
+const CHAINS: usize = 4;
+
+/// The running value at the end of the first half (`t[half − 1]`).
+fn first_half_end(d: &[u8], half: usize) -> u8 {
+    d[..half]
+        .iter()
+        .fold(128u8, |a, &x| a.wrapping_add(x ^ 0x80))
+}
+
+/// The plain one-chain loop over first-half positions `start..end`, with running values `a`
+/// (first half, before `start`) and `b` (second half, before `half + start`).
+fn unpredict_from(d: &[u8], start: usize, end: usize, mut a: u8, mut b: u8, out: &mut [u8]) {
+    let n = d.len();
+    let half = n.div_ceil(2);
+    for i in start..end {
+        a = a.wrapping_add(d[i] ^ 0x80);
+        out[2 * i] = a;
+        if half + i < n {
+            b = b.wrapping_add(d[half + i] ^ 0x80);
+            out[2 * i + 1] = b;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// OpenEXR's own two steps (ImfZip.cpp): the predictor in place, then the reorder.
+    fn reference(d: &[u8]) -> Vec<u8> {
+        let mut t = d.to_vec();
+        for i in 1..t.len() {
+            t[i] = (i32::from(t[i - 1]) + i32::from(t[i]) - 128) as u8;
+        }
+        let half = t.len().div_ceil(2);
+        let mut out = Vec::with_capacity(t.len());
+        let (mut i1, mut i2) = (0, half);
+        while out.len() < t.len() {
+            out.push(t[i1]);
+            i1 += 1;
+            if out.len() < t.len() {
+                out.push(t[i2]);
+                i2 += 1;
+            }
+        }
+        out
+    }
+
+    /// `n` bytes of xorshift noise from state `x`.
+    fn noise(x: &mut u32, n: usize) -> Vec<u8> {
+        (0..n)
+            .map(|_| {
+                *x ^= *x << 13;
+                *x ^= *x >> 17;
+                *x ^= *x << 5;
+                *x as u8
+            })
+            .collect()
+    }
+
+    #[test]
+    fn unpredict_matches_openexr_on_every_length() {
+        let mut x = 0x1234_5678u32;
+        for n in (0..300).chain([1000, 4095, 4096, 4097, 65_535, 65_536]) {
+            let d = noise(&mut x, n);
+            let mut out = vec![0; n];
+            unpredict(&d, &mut out);
+            assert_eq!(out, reference(&d), "length {n}");
+        }
+    }
+
+    #[test]
+    fn unpredict_lines_matches_the_whole_on_the_lines_asked_for() {
+        let mut x = 0x9e37_79b9u32;
+        for (lines, line_bytes) in [(1, 8), (16, 24), (16, 12), (32, 40), (3, 2)] {
+            let n = lines * line_bytes;
+            let d = noise(&mut x, n);
+            let whole = reference(&d);
+            for wanted in [
+                vec![0],
+                vec![lines - 1],
+                (0..lines).step_by(5).collect::<Vec<_>>(),
+            ] {
+                let mut out = vec![0; n];
+                unpredict_lines(&d, &mut out, line_bytes, wanted.iter().copied());
+                for &j in &wanted {
+                    let r = j * line_bytes..(j + 1) * line_bytes;
+                    assert_eq!(out[r.clone()], whole[r], "{lines}×{line_bytes}, line {j}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn corrupt_zip_data_is_an_error() {
+        let all = Lines {
+            bytes: 8,
+            wanted: &|_| true,
+        };
+        assert!(inflate_zip(&[0x78, 0x9c, 1, 2, 3], 64, &all, |_| Ok(())).is_err());
+        assert!(inflate_zip(&[], 16, &all, |_| Ok(())).is_err());
+    }
+}
