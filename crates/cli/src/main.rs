@@ -169,15 +169,16 @@ impl Setup {
             return;
         }
         self.bars.suspend(|| {
+            let how = match (r.streamed, r.passes) {
+                (false, _) => "decoded into memory".to_string(),
+                (true, 1) => "streamed in one pass".to_string(),
+                (true, 2) => "streamed in two passes".to_string(),
+                (true, n) => format!("streamed in {n} passes"),
+            };
             eprintln!(
-                "{}: {}, {} in {:.3} s, total {:.3} s",
+                "{}: {}, {how} in {:.3} s, total {:.3} s",
                 input.display(),
                 r.info.format.name(),
-                if r.streamed {
-                    "streamed in two passes"
-                } else {
-                    "decoded into memory"
-                },
                 r.seconds_estimate,
                 r.seconds_total
             );

@@ -41,6 +41,9 @@ pub struct Report {
     pub op_settings: hdrtm_core::operators::OperatorParams,
     pub output: Option<PathBuf>,
     pub streamed: bool,
+    /// Passes over the file (1 in memory; 2 streamed, or 1 with a given estimate; more for
+    /// some reference operators).
+    pub passes: usize,
     pub params: Params,
     pub estimate: Estimate,
     pub pixels: Option<RowStats>,
@@ -232,6 +235,7 @@ pub fn run(job: Job<'_>) -> Result<Report> {
         op_settings: job.op_params,
         output: job.output,
         streamed,
+        passes: if streamed { passes as usize } else { 1 },
         params: job.params,
         estimate,
         pixels: stats,

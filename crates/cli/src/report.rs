@@ -181,6 +181,7 @@ pub fn json(r: &Report) -> Value {
         "height": r.info.height,
         "output": r.output,
         "streamed": r.streamed,
+        "passes": r.passes,
         "params": r.params,
         "estimate": r.estimate,
         "pixels": r.pixels.map(|p| json!({"nonfinite": p.nonfinite, "negative": p.negative})),

@@ -112,12 +112,20 @@ fn streaming_operators_write_the_in_memory_bytes() {
                     assert!(o.status.success(), "{op} {mode}: {}", stderr(&o));
                     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
                     assert_eq!(j["streamed"], mode == "always", "{op} {mode}");
-                    let said = if mode == "always" {
-                        "streamed"
-                    } else {
-                        "decoded into memory"
+                    // Passes over the file: durand2002 gathers three times (range, grid,
+                    // base extremes) before mapping; the others once.
+                    let passes = match (mode, op) {
+                        ("never", _) => 1,
+                        (_, "durand2002") => 4,
+                        _ => 2,
                     };
-                    assert!(stderr(&o).contains(said), "{op} {mode}: {}", stderr(&o));
+                    assert_eq!(j["passes"], passes, "{op} {mode}");
+                    let said = match passes {
+                        1 => "decoded into memory".to_string(),
+                        2 => "streamed in two passes".to_string(),
+                        n => format!("streamed in {n} passes"),
+                    };
+                    assert!(stderr(&o).contains(&said), "{op} {mode}: {}", stderr(&o));
                     outs.push(std::fs::read(&out).unwrap());
                 }
                 assert!(outs[0] == outs[1], "{op} {w}×{h} .{ext}: files differ");

@@ -542,9 +542,25 @@ fn cross_check_against_pfstmo() {
         (Operator::Reinhard2002, "reinhard02", "", 0.95),
         (Operator::Reinhard2002Local, "reinhard02", "--scales", 0.95),
         (Operator::Drago2003, "drago03", "", 0.95),
-        // pfstmo uses σs = 40 px; ours is the paper's 2 % (15.36 px on 768): given the same.
-        (Operator::Durand2002, "durand02", "--sigma-s 15.36", 0.80),
-        (Operator::Fattal2002, "fattal02", "", 0.80),
+        // pfstmo_durand02 set to the paper: its logs are natural, so a base contrast of 5:1
+        // is `-c ln 5` and σr = 0.4 log10 units is `-r 0.4·ln 10·√2` (its range kernel is
+        // exp(−d²/σr²)); `-g` drops its Mantiuk 2009 colour correction. Its FFT blur's σ is
+        // σs/π across and σs·H/(W·π) down: the default 40 gives 12.7 × 19.1 px on 768 × 512,
+        // about the paper's 2 % (15.36 px).
+        (
+            Operator::Durand2002,
+            "durand02",
+            "-g -c 1.609438 -r 1.302585",
+            0.95,
+        ),
+        // pfstmo_fattal02 set to the paper: every level attenuated (its default skips the 3
+        // finest), α = 0.1 × the mean gradient, β = 0.85, no gamma, no noise floor, s = 0.6.
+        (
+            Operator::Fattal2002,
+            "fattal02",
+            "--detail-level 0 --alpha 0.1 --beta 0.85 --gamma 1 --noise 0 --saturation 0.6",
+            0.95,
+        ),
     ];
     let mut report = String::new();
     for (op, tool, args, min) in cases {

@@ -100,12 +100,13 @@ fn attenuation(v: &[f32], w: usize, h: usize, level: usize, p: &Fattal2002Params
 fn upsample(v: &[f32], w: usize, h: usize, nw: usize, nh: usize) -> Vec<f32> {
     let mut out = vec![0f32; nw * nh];
     out.par_chunks_mut(nw).enumerate().for_each(|(y, o)| {
-        let fy = ((y as f32 + 0.5) * h as f32 / nh as f32 - 0.5).clamp(0.0, (h - 1) as f32);
+        // Coarse sample i lies on fine sample 2i (`downsample` keeps the even samples).
+        let fy = (y as f32 * 0.5).min((h - 1) as f32);
         let y0 = fy as usize;
         let y1 = (y0 + 1).min(h - 1);
         let ty = fy - y0 as f32;
         for (x, d) in o.iter_mut().enumerate() {
-            let fx = ((x as f32 + 0.5) * w as f32 / nw as f32 - 0.5).clamp(0.0, (w - 1) as f32);
+            let fx = (x as f32 * 0.5).min((w - 1) as f32);
             let x0 = fx as usize;
             let x1 = (x0 + 1).min(w - 1);
             let tx = fx - x0 as f32;
@@ -273,6 +274,26 @@ pub fn fattal2002(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn upsampling_registers_coarse_samples_on_the_even_fine_ones() {
+        // A ramp v = x + 10 y survives downsample (binomial, keeps the even samples) and
+        // upsample away from the clamped borders: coarse (i, j) lies on fine (2i, 2j).
+        let (w, h) = (16, 12);
+        let v: Vec<f32> = (0..w * h)
+            .map(|i| (i % w) as f32 + 10.0 * (i / w) as f32)
+            .collect();
+        let (c, cw, ch) = downsample(&v, w, h);
+        assert_eq!((cw, ch), (8, 6));
+        assert!((c[2 * cw + 3] - (6.0 + 10.0 * 4.0)).abs() < 1e-4);
+        let up = upsample(&c, cw, ch, w, h);
+        for y in 2..h - 3 {
+            for x in 2..w - 3 {
+                let (got, want) = (up[y * w + x], v[y * w + x]);
+                assert!((got - want).abs() < 1e-3, "({x}, {y}): {got} vs {want}");
+            }
+        }
+    }
 
     #[test]
     fn poisson_solves_a_known_laplacian() {
