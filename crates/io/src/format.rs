@@ -200,15 +200,7 @@ pub fn create_writer(
             "unknown output extension (use .png, .jpg, .exr, .pfm or .hdr)",
         )
     })?;
-    if width == 0 || height == 0 {
-        return Err(Error::usage(path, "cannot write an empty image"));
-    }
-    if channels != 3 && channels != 4 {
-        return Err(Error::usage(
-            path,
-            format!("{channels} channels: expected 3 or 4"),
-        ));
-    }
+    crate::check_output_shape(path, width, height, channels)?;
     match format {
         OutputFormat::Png => Ok(Box::new(crate::ldr::PngWriter::create(
             path, width, height, channels, options,

@@ -132,6 +132,26 @@ pub trait RowWriter: Send {
     fn finish(self: Box<Self>) -> Result<()>;
 }
 
+/// The writers' shared check of what they are asked to create: a non-empty image of 3 or 4
+/// channels.
+pub(crate) fn check_output_shape(
+    path: &std::path::Path,
+    width: usize,
+    height: usize,
+    channels: usize,
+) -> Result<()> {
+    if width == 0 || height == 0 {
+        return Err(Error::usage(path, "cannot write an empty image"));
+    }
+    if channels != 3 && channels != 4 {
+        return Err(Error::usage(
+            path,
+            format!("{channels} channels: expected 3 or 4"),
+        ));
+    }
+    Ok(())
+}
+
 /// The samples of `row` for a writer of linear floats (`format` names it in errors), after
 /// checking that it holds `width × channels` values and that row `rows` still fits in
 /// `height`: the shared checks of the PFM and RGBE writers.

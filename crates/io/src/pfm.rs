@@ -359,15 +359,7 @@ pub struct PfmWriter {
 impl PfmWriter {
     /// Creates the writer for `width × height` pixels of `channels` (3 or 4) values.
     pub fn create(path: &Path, width: usize, height: usize, channels: usize) -> Result<Self> {
-        if width == 0 || height == 0 {
-            return Err(Error::usage(path, "cannot write an empty image"));
-        }
-        if channels != 3 && channels != 4 {
-            return Err(Error::usage(
-                path,
-                format!("{channels} channels: expected 3 or 4"),
-            ));
-        }
+        crate::check_output_shape(path, width, height, channels)?;
         let mut out = AtomicFile::create(path)?;
         let header = format!("PF\n{width} {height}\n-1.0\n");
         out.write_all_named(header.as_bytes())?;

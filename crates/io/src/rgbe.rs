@@ -941,15 +941,7 @@ pub struct RgbeWriter {
 impl RgbeWriter {
     /// Creates the writer for `width × height` pixels of `channels` (3 or 4) values.
     pub fn create(path: &Path, width: usize, height: usize, channels: usize) -> Result<Self> {
-        if width == 0 || height == 0 {
-            return Err(Error::usage(path, "cannot write an empty image"));
-        }
-        if channels != 3 && channels != 4 {
-            return Err(Error::usage(
-                path,
-                format!("{channels} channels: expected 3 or 4"),
-            ));
-        }
+        crate::check_output_shape(path, width, height, channels)?;
         let mut out = AtomicFile::create(path)?;
         let header = format!(
             "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\nSOFTWARE=hdrtm {}\n\n-Y {height} +X {width}\n",

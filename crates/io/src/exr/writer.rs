@@ -71,15 +71,7 @@ impl Seek for SeekWrite<'_> {
 impl ExrWriter {
     /// Creates the writer; `channels` is 3 (RGB) or 4 (RGBA).
     pub fn create(path: &Path, width: usize, height: usize, channels: usize) -> Result<Self> {
-        if width == 0 || height == 0 {
-            return Err(Error::usage(path, "cannot write an empty image"));
-        }
-        if channels != 3 && channels != 4 {
-            return Err(Error::usage(
-                path,
-                format!("{channels} channels: expected 3 or 4"),
-            ));
-        }
+        crate::check_output_shape(path, width, height, channels)?;
         if i32::try_from(width).is_err() || i32::try_from(height).is_err() {
             return Err(Error::usage(
                 path,
