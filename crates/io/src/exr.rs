@@ -662,6 +662,7 @@ impl<R: Read + Seek> ExrReader<R> {
             meta: &self.meta,
             part: self.part,
             offsets: &self.offsets,
+            block_height: self.block_height,
         };
         part.read_chunk(&mut self.src, index, expect, buf)
     }
@@ -674,8 +675,7 @@ impl<R: Read + Seek> ExrReader<R> {
         for k in k0..k0 + n {
             for tx in 0..self.blocks_across {
                 let index = k * self.blocks_across + tx;
-                let (data, bounds, at) = self.read_chunk(index, (tx, k), Vec::new())?;
-                chunks.push((index, data, bounds, at));
+                chunks.push(self.read_chunk(index, (tx, k), Vec::new())?);
             }
         }
         let decoded: Vec<Result<DecodedChunk>> = {
@@ -684,9 +684,9 @@ impl<R: Read + Seek> ExrReader<R> {
             let path = &self.path;
             chunks
                 .into_par_iter()
-                .map(|(index, data, bounds, at)| {
+                .map(|(data, bounds, at)| {
                     decode_block(header, slots, data, bounds)
-                        .map(|planes| (index, planes, bounds, at))
+                        .map(|planes| (planes, bounds))
                         .map_err(|e| map_exr_error(path, e, Some(at)))
                 })
                 .collect()
@@ -708,21 +708,11 @@ impl<R: Read + Seek> ExrReader<R> {
                     .collect(),
             })
             .collect();
-        for (i, d) in decoded.into_iter().enumerate() {
-            let (index, planes, bounds, at) = d?;
-            let k = k0 + i / self.blocks_across;
-            let y0 = k * self.block_height;
-            let y1 = height.min(y0 + self.block_height);
+        for d in decoded {
+            let (planes, bounds) = d?;
             let bx = bounds.position.x() as usize;
             let by = bounds.position.y() as usize;
             let (bw, bh) = (bounds.size.x(), bounds.size.y());
-            if by != y0 || by + bh != y1 {
-                return Err(Error::format(
-                    &self.path,
-                    format!("chunk {index} has the wrong height"),
-                    Some(at),
-                ));
-            }
             for (slot, plane) in planes.iter().enumerate() {
                 let (sx, sy) = self.sampling[slot];
                 let nx = sample_count(bx, bw, sx);
@@ -808,7 +798,7 @@ impl<R: Read + Seek + Send> ExrReader<R> {
     /// straight into its rows. Chunks are decompressed in parallel (rayon) while the next
     /// ones are read; tiles are decoded into their own buffers first, then copied.
     fn load_band(&mut self, layout: &fast::Layout, k0: usize, n: usize) -> Result<()> {
-        let (width, height) = (self.info.width, self.info.height);
+        let height = self.info.height;
         let (row, channels) = (self.info.row_len(), self.info.channels);
         let (block_height, blocks_across) = (self.block_height, self.blocks_across);
         let y_first = k0 * block_height;
@@ -820,6 +810,7 @@ impl<R: Read + Seek + Send> ExrReader<R> {
             meta: &self.meta,
             part: self.part,
             offsets: &self.offsets,
+            block_height: self.block_height,
         };
         let header = &self.meta.headers[self.part];
         let src = &mut self.src;
@@ -847,23 +838,7 @@ impl<R: Read + Seek + Send> ExrReader<R> {
                         .unwrap_or_else(|p| p.into_inner())
                         .pop()
                         .unwrap_or_default();
-                    let chunk = part.read_chunk(src, index, (tx, k), buf).and_then(|c| {
-                        let (_, bounds, at) = &c;
-                        let y0 = k * block_height;
-                        let (bx, by) = (bounds.position.x() as usize, bounds.position.y() as usize);
-                        let ok = by == y0
-                            && by + bounds.size.y() == height.min(y0 + block_height)
-                            && bx + bounds.size.x() <= width;
-                        if ok {
-                            Ok(c)
-                        } else {
-                            Err(Error::format(
-                                part.path,
-                                format!("chunk {index} has the wrong size"),
-                                Some(*at),
-                            ))
-                        }
-                    });
+                    let chunk = part.read_chunk(src, index, (tx, k), buf);
                     let (mut data, bounds, at) = match chunk {
                         Ok(c) => c,
                         Err(e) => {
@@ -875,43 +850,28 @@ impl<R: Read + Seek + Send> ExrReader<R> {
                     let (pool, tiles, fail) = (&pool, &tiles, &fail);
                     scope.spawn(move |_| {
                         let (bw, bh) = (bounds.size.x(), bounds.size.y());
+                        let y0 = bounds.position.y() as usize;
+                        let wanted = |j: usize| wanted.as_ref().map_or(true, |w| w(y0 + j));
+                        let mut decode =
+                            |dest| layout.decode_into(header, &mut data, bounds, dest, &wanted);
                         let decoded = match out {
-                            Some(rows) => {
-                                let x0 = bounds.position.x() as usize;
-                                let y0 = bounds.position.y() as usize;
-                                let wanted = |j: usize| wanted.as_ref().map_or(true, |w| w(y0 + j));
-                                layout.decode_into(
-                                    header,
-                                    &mut data,
-                                    bounds,
-                                    fast::Dest {
-                                        out: rows,
-                                        stride: row,
-                                        x0,
-                                    },
-                                    &wanted,
-                                )
-                            }
+                            Some(rows) => decode(fast::Dest {
+                                out: rows,
+                                stride: row,
+                                x0: bounds.position.x() as usize,
+                            }),
                             None => {
                                 let mut tile = vec![0f32; bw * bh * channels];
-                                let y0 = bounds.position.y() as usize;
-                                let wanted = |j: usize| wanted.as_ref().map_or(true, |w| w(y0 + j));
-                                let r = layout.decode_into(
-                                    header,
-                                    &mut data,
-                                    bounds,
-                                    fast::Dest {
-                                        out: &mut tile,
-                                        stride: bw * channels,
-                                        x0: 0,
-                                    },
-                                    &wanted,
-                                );
-                                if r.is_ok() {
+                                let stride = bw * channels;
+                                decode(fast::Dest {
+                                    out: &mut tile,
+                                    stride,
+                                    x0: 0,
+                                })
+                                .map(|()| {
                                     let mut t = tiles.lock().unwrap_or_else(|p| p.into_inner());
                                     t.push((tile, bounds));
-                                }
-                                r
+                                })
                             }
                         };
                         if let Err(e) = decoded {
@@ -948,6 +908,8 @@ struct Part<'a> {
     meta: &'a MetaData,
     part: usize,
     offsets: &'a [u64],
+    /// Lines in a row of chunks.
+    block_height: usize,
 }
 
 impl Part<'_> {
@@ -1041,12 +1003,25 @@ impl Part<'_> {
             .get_absolute_block_pixel_coordinates(coordinates)
             .map_err(failed)?;
         bounds.validate(Some(header.layer_size)).map_err(failed)?;
+        // Whole rows of chunks, inside the part: what both decoding paths index by.
+        let (x, y) = (bounds.position.x() as usize, bounds.position.y() as usize);
+        let y0 = ty * self.block_height;
+        let in_place = y == y0
+            && y + bounds.size.y() == header.layer_size.y().min(y0 + self.block_height)
+            && x + bounds.size.x() <= header.layer_size.x();
+        if !in_place {
+            return Err(Error::format(
+                self.path,
+                format!("chunk {index} has the wrong size"),
+                Some(at),
+            ));
+        }
         Ok((buf, bounds, at))
     }
 }
 
-/// A decompressed chunk: its index, its planes (one per slot), bounds and file offset.
-type DecodedChunk = (usize, Vec<Vec<f32>>, IntegerBounds, u64);
+/// A decompressed chunk: its planes (one per slot) and bounds.
+type DecodedChunk = (Vec<Vec<f32>>, IntegerBounds);
 
 /// Lines decoded per batch: enough chunks to decompress in parallel, few enough that memory
 /// stays a small multiple of one chunk row.
@@ -1071,7 +1046,8 @@ fn unsupported(message: impl Into<String>) -> exr::error::Error {
 }
 
 /// Converts one stored sample to `f32`.
-#[inline]
+// Always inlined: the fast path calls it per sample in a loop over one sample type.
+#[inline(always)]
 fn sample_to_f32(kind: SampleType, bytes: &[u8], little_endian: bool) -> f32 {
     match kind {
         SampleType::F16 => {

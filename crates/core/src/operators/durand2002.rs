@@ -31,7 +31,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use super::common::Colour;
-use super::stream::{par_pixels, Emit, Gather, Pass};
+use super::stream::{par_pixels, Emit, Gather, Pass, PendingRow};
 use crate::ImageView;
 use rayon::prelude::*;
 
@@ -380,8 +380,7 @@ struct Map {
     bmax: f32,
     c: f64,
     y: usize,
-    row: Vec<f32>,
-    pending: bool,
+    row: PendingRow,
     vb: Vec<[f32; 2]>,
 }
 
@@ -401,8 +400,7 @@ impl Map {
             bmax,
             c,
             y: 0,
-            row: Vec::new(),
-            pending: false,
+            row: PendingRow::default(),
             vb: vec![[0f32; 2]; s.width],
         }
     }
@@ -421,30 +419,24 @@ impl Emit for Map {
     }
 
     fn push_row(&mut self, row: &[f32]) {
-        assert!(
-            !self.pending,
-            "a row was pushed before the last one was popped"
-        );
-        self.row.clear();
-        self.row.extend_from_slice(row);
-        self.pending = true;
+        self.row.push(row);
     }
 
     fn pop_row(&mut self, out: &mut [f32]) -> bool {
-        if !std::mem::take(&mut self.pending) {
+        let Some(row) = self.row.take() else {
             return false;
-        }
+        };
         let s = self.s;
         log_and_base(
             &s,
             self.floor,
             self.grid.as_ref(),
             self.y,
-            &self.row,
+            row,
             &mut self.vb,
         );
         let (vb, c, bmax) = (&self.vb, self.c, self.bmax);
-        par_pixels(&self.row, s.channels, out, |x, px, o| {
+        par_pixels(row, s.channels, out, |x, px, o| {
             let [v, b] = vb[x];
             let detail = f64::from(v - b);
             let ld = 10f64.powf(c * f64::from(b - bmax) + detail);

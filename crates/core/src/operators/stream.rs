@@ -139,13 +139,37 @@ where
     }
 }
 
+/// The one row an emitter without lag holds between `push_row` and `pop_row`.
+#[derive(Default)]
+pub(crate) struct PendingRow {
+    row: Vec<f32>,
+    pending: bool,
+}
+
+impl PendingRow {
+    /// Holds a copy of `row`; the previous one must have been taken.
+    pub(crate) fn push(&mut self, row: &[f32]) {
+        assert!(
+            !self.pending,
+            "a row was pushed before the last one was popped"
+        );
+        self.row.clear();
+        self.row.extend_from_slice(row);
+        self.pending = true;
+    }
+
+    /// The row pushed last, once.
+    pub(crate) fn take(&mut self) -> Option<&[f32]> {
+        std::mem::take(&mut self.pending).then_some(self.row.as_slice())
+    }
+}
+
 /// The mapping pass of a global operator: each row on its own, no lag.
 pub(crate) struct RowEmit {
     mapper: Box<dyn RowMapper + Send>,
     params: Vec<(&'static str, f64)>,
     channels: usize,
-    row: Vec<f32>,
-    pending: bool,
+    row: PendingRow,
 }
 
 impl RowEmit {
@@ -158,8 +182,7 @@ impl RowEmit {
             mapper,
             params,
             channels,
-            row: Vec::new(),
-            pending: false,
+            row: PendingRow::default(),
         }
     }
 }
@@ -170,22 +193,16 @@ impl Emit for RowEmit {
     }
 
     fn push_row(&mut self, row: &[f32]) {
-        assert!(
-            !self.pending,
-            "a row was pushed before the last one was popped"
-        );
-        self.row.clear();
-        self.row.extend_from_slice(row);
-        self.pending = true;
+        self.row.push(row);
     }
 
     fn pop_row(&mut self, out: &mut [f32]) -> bool {
-        if !std::mem::take(&mut self.pending) {
+        let Some(row) = self.row.take() else {
             return false;
-        }
+        };
         let m = &*self.mapper;
         let colour = *m.colour();
-        par_pixels(&self.row, self.channels, out, |_, px, o| {
+        par_pixels(row, self.channels, out, |_, px, o| {
             colour.write(px, m.display_luminance(colour.world(px)), o);
         });
         true

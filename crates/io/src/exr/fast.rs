@@ -102,6 +102,7 @@ impl Layout {
                 }
                 // One plane per channel read, and a plane of zeros for missing ones.
                 let mut planes = vec![vec![0f32; bw]; self.planes + 1];
+                let mut bits = Vec::with_capacity(bw);
                 for (j, line) in bytes.chunks_exact(line_bytes.max(1)).take(bh).enumerate() {
                     if !wanted(j) {
                         continue;
@@ -114,7 +115,13 @@ impl Layout {
                     for &(kind, plane) in &self.targets {
                         let n = bw * kind.bytes_per_sample();
                         if let Some(p) = plane {
-                            to_f32(kind, &line[pos..pos + n], little_endian, &mut planes[p]);
+                            to_f32(
+                                kind,
+                                &line[pos..pos + n],
+                                little_endian,
+                                &mut bits,
+                                &mut planes[p],
+                            );
                         }
                         pos += n;
                     }
@@ -152,40 +159,33 @@ fn interleave<const C: usize>(planes: [&[f32]; C], dst: &mut [f32]) {
 }
 
 /// Converts stored samples (little-endian, or native-endian after the crate's decompressor)
-/// to `f32`.
-fn to_f32(kind: SampleType, bytes: &[u8], little_endian: bool, out: &mut [f32]) {
-    let decode = |b: [u8; 4]| {
-        if little_endian {
-            u32::from_le_bytes(b)
-        } else {
-            u32::from_ne_bytes(b)
-        }
-    };
-    match kind {
-        SampleType::F16 => {
-            let bits: Vec<u16> = bytes
-                .chunks_exact(2)
-                .map(|b| {
-                    if little_endian {
-                        u16::from_le_bytes([b[0], b[1]])
-                    } else {
-                        u16::from_ne_bytes([b[0], b[1]])
-                    }
-                })
-                .collect();
-            use half::slice::{HalfBitsSliceExt, HalfFloatSliceExt};
-            bits.reinterpret_cast::<half::f16>()
-                .convert_to_f32_slice(&mut out[..bits.len()]);
-        }
-        SampleType::F32 => out
-            .iter_mut()
-            .zip(bytes.chunks_exact(4))
-            .for_each(|(o, b)| *o = f32::from_bits(decode([b[0], b[1], b[2], b[3]]))),
-        SampleType::U32 => out
-            .iter_mut()
-            .zip(bytes.chunks_exact(4))
-            .for_each(|(o, b)| *o = decode([b[0], b[1], b[2], b[3]]) as f32),
+/// to `f32`: halves through `half`'s slice conversion (F16C when the CPU has it, `bits` is its
+/// scratch), the others as the per-line path converts them.
+fn to_f32(
+    kind: SampleType,
+    bytes: &[u8],
+    little_endian: bool,
+    bits: &mut Vec<u16>,
+    out: &mut [f32],
+) {
+    if kind != SampleType::F16 {
+        let size = kind.bytes_per_sample();
+        out.iter_mut()
+            .zip(bytes.chunks_exact(size))
+            .for_each(|(o, b)| *o = super::sample_to_f32(kind, b, little_endian));
+        return;
     }
+    bits.clear();
+    bits.extend(bytes.chunks_exact(2).map(|b| {
+        if little_endian {
+            u16::from_le_bytes([b[0], b[1]])
+        } else {
+            u16::from_ne_bytes([b[0], b[1]])
+        }
+    }));
+    use half::slice::{HalfBitsSliceExt, HalfFloatSliceExt};
+    bits.reinterpret_cast::<half::f16>()
+        .convert_to_f32_slice(&mut out[..bits.len()]);
 }
 
 /// Calls `f` with the uncompressed bytes of a block and whether they are little-endian
@@ -275,21 +275,23 @@ pub(super) fn unpredict(d: &[u8], out: &mut [u8]) {
     let half = n.div_ceil(2);
     let l = half / CHAINS;
     if l < 2 {
-        unpredict_from(d, 0, half, 128, first_half_end(d, half), out);
+        unpredict_from(
+            d,
+            0,
+            half,
+            128,
+            steps_sum(&d[..half]).wrapping_add(128),
+            out,
+        );
         return;
     }
-    // Σ (x − 128) modulo 256 over `r`.
-    let sum = |r: &[u8]| {
-        let s = r.iter().fold(0u8, |a, &x| a.wrapping_add(x));
-        s.wrapping_sub(if r.len() % 2 == 1 { 128 } else { 0 })
-    };
     let mut a = [128u8; CHAINS];
     for k in 1..CHAINS {
-        a[k] = a[k - 1].wrapping_add(sum(&d[(k - 1) * l..k * l]));
+        a[k] = a[k - 1].wrapping_add(steps_sum(&d[(k - 1) * l..k * l]));
     }
-    let mut b = [a[CHAINS - 1].wrapping_add(sum(&d[(CHAINS - 1) * l..half])); CHAINS];
+    let mut b = [a[CHAINS - 1].wrapping_add(steps_sum(&d[(CHAINS - 1) * l..half])); CHAINS];
     for k in 1..CHAINS {
-        b[k] = b[k - 1].wrapping_add(sum(&d[half + (k - 1) * l..half + k * l]));
+        b[k] = b[k - 1].wrapping_add(steps_sum(&d[half + (k - 1) * l..half + k * l]));
     }
     // Every chain has at least `l − 1` steps in both halves (the second half is at most one
     // shorter than the first, and only its last segment can be). Slices of exactly that
@@ -333,14 +335,9 @@ pub(super) fn unpredict_lines(
     let n = d.len();
     assert_eq!(out.len(), n, "unpredict: output length");
     let half = n.div_ceil(2);
-    // Σ (x − 128) modulo 256 over `r`.
-    let sum = |r: &[u8]| {
-        let s = r.iter().fold(0u8, |a, &x| a.wrapping_add(x));
-        s.wrapping_sub(if r.len() % 2 == 1 { 128 } else { 0 })
-    };
     // Running values before first-half index `i` and before `half + i`, kept incrementally.
     let (mut ia, mut a) = (0, 128u8);
-    let (mut ib, mut b) = (half, sum(&d[..half]).wrapping_add(128));
+    let (mut ib, mut b) = (half, steps_sum(&d[..half]).wrapping_add(128));
     for j in lines {
         let (i0, i1) = (
             (j * line_bytes / 2).min(half),
@@ -349,11 +346,11 @@ pub(super) fn unpredict_lines(
         if i0 < ia {
             continue;
         }
-        a = a.wrapping_add(sum(&d[ia..i0]));
-        b = b.wrapping_add(sum(&d[ib..(half + i0).min(n)]));
+        a = a.wrapping_add(steps_sum(&d[ia..i0]));
+        b = b.wrapping_add(steps_sum(&d[ib..(half + i0).min(n)]));
         unpredict_from(d, i0, i1, a, b, out);
-        a = a.wrapping_add(sum(&d[i0..i1]));
-        b = b.wrapping_add(sum(&d[(half + i0).min(n)..(half + i1).min(n)]));
+        a = a.wrapping_add(steps_sum(&d[i0..i1]));
+        b = b.wrapping_add(steps_sum(&d[(half + i0).min(n)..(half + i1).min(n)]));
         (ia, ib) = (i1, (half + i1).min(n));
     }
 }
@@ -361,11 +358,11 @@ pub(super) fn unpredict_lines(
 /// Independent running sums advanced together by [`unpredict`].
 const CHAINS: usize = 4;
 
-/// The running value at the end of the first half (`t[half − 1]`).
-fn first_half_end(d: &[u8], half: usize) -> u8 {
-    d[..half]
-        .iter()
-        .fold(128u8, |a, &x| a.wrapping_add(x ^ 0x80))
+/// `Σ (x − 128)` modulo 256 over `r`: how much the running value advances across `r` (a plain
+/// sum, which the compiler vectorises).
+fn steps_sum(r: &[u8]) -> u8 {
+    let s = r.iter().fold(0u8, |a, &x| a.wrapping_add(x));
+    s.wrapping_sub(if r.len() % 2 == 1 { 128 } else { 0 })
 }
 
 /// The plain one-chain loop over first-half positions `start..end`, with running values `a`
