@@ -66,18 +66,26 @@ fn map_split(
     output: Output,
     dc: usize,
 ) -> Result<Mapped, hdrtm_core::CoreError> {
-    let row_out = width * dc;
+    map_each(rows, width * dc, output, |s, d| {
+        mapper.map_row(s, sc, d, dc)
+    })
+}
+
+/// One output row of `row_out` values per source row, mapped by `f` in parallel, into a
+/// fresh buffer of the output type.
+fn map_each(
+    rows: &[&[f32]],
+    row_out: usize,
+    output: Output,
+    f: impl Fn(&[f32], OutputBuf<'_>) -> Result<RowStats, hdrtm_core::CoreError> + Sync,
+) -> Result<Mapped, hdrtm_core::CoreError> {
     let n = rows.len() * row_out;
     macro_rules! go {
         ($t:ty, $zero:expr, $variant:ident) => {{
             let mut v: Vec<$t> = vec![$zero; n];
             v.par_chunks_mut(row_out)
                 .zip(rows.par_iter())
-                .map(|(d, s)| mapper.map_row(s, sc, OutputBuf::$variant(d), dc))
-                .try_reduce(RowStats::default, |mut a, b| {
-                    a += b;
-                    Ok(a)
-                })?;
+                .try_for_each(|(d, s)| f(s, OutputBuf::$variant(d)).map(drop))?;
             Mapped::$variant(v)
         }};
     }
@@ -150,26 +158,9 @@ fn map_supersampled(
     let view = ImageView::new(data, w, h, c)?;
     let est = hdrtm_core::estimate(&view, p, None)?;
     let mapper = Mapper::new(&est, p)?;
-    let (ow, oh) = (w / n, h / n);
-    let row_out = ow * c;
-    let src_rows = w * c * n;
-    macro_rules! go {
-        ($t:ty, $zero:expr, $variant:ident) => {{
-            let mut v: Vec<$t> = vec![$zero; row_out * oh];
-            v.par_chunks_mut(row_out)
-                .zip(data.par_chunks(src_rows))
-                .map(|(d, s)| mapper.map_row_supersampled(s, c, n, OutputBuf::$variant(d), c))
-                .try_reduce(RowStats::default, |mut a, b| {
-                    a += b;
-                    Ok(a)
-                })?;
-            Mapped::$variant(v)
-        }};
-    }
-    Ok(match output {
-        Output::U8 => go!(u8, 0, U8),
-        Output::U16 => go!(u16, 0, U16),
-        Output::F32 => go!(f32, 0.0, F32),
+    let blocks: Vec<&[f32]> = data.chunks(w * c * n).collect();
+    map_each(&blocks, w / n * c, output, |s, d| {
+        mapper.map_row_supersampled(s, c, n, d, c)
     })
 }
 
