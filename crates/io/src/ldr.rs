@@ -1,9 +1,7 @@
 //! PNG (streaming, 8/16-bit) and JPEG writers of sRGB-encoded rows.
 
-use crate::atomic::AtomicFile;
+use crate::atomic::{AtomicFile, Sink};
 use crate::{Error, OutputOptions, PngCompression, Result, Row, RowWriter, SampleKind};
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 fn png_err(path: &Path, e: png::EncodingError) -> Error {
@@ -29,7 +27,7 @@ fn check_row_len(path: &Path, got: usize, want: usize) -> Result<()> {
 pub struct PngWriter {
     path: PathBuf,
     file: Option<AtomicFile>,
-    stream: Option<png::StreamWriter<'static, BufWriter<File>>>,
+    stream: Option<png::StreamWriter<'static, Sink>>,
     row_samples: usize,
     height: usize,
     rows: usize,
@@ -60,7 +58,7 @@ impl PngWriter {
             ));
         }
         let file = AtomicFile::create(path)?;
-        let handle = BufWriter::with_capacity(1 << 20, file.clone_handle()?);
+        let handle = file.sink()?;
         let mut enc = png::Encoder::new(handle, w, h);
         enc.set_color(if channels == 4 {
             png::ColorType::Rgba
@@ -148,6 +146,7 @@ impl RowWriter for PngWriter {
             .stream
             .take()
             .ok_or_else(|| Error::usage(&self.path, "writer already failed"))?;
+        // The sink's last flush happens as `finish` drops it; `commit` reports its errors.
         stream.finish().map_err(|e| png_err(&self.path, e))?;
         let file = self
             .file
@@ -255,6 +254,7 @@ impl RowWriter for JpegWriter {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::fs::File;
 
     fn opts(depth: u8) -> OutputOptions {
         OutputOptions {
