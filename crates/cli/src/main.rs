@@ -189,7 +189,31 @@ impl Setup {
     }
 }
 
+/// On SIGINT, SIGTERM and SIGHUP: remove every temporary output of this process and exit
+/// with 128 + the signal (130, 143, 129), as a shell reports a process the signal killed.
+/// The handler runs on its own thread, so it works whatever the other threads are doing
+/// (a batch, a sequence, the view server).
+fn handle_signals() {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    match signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) {
+        Ok(mut signals) => {
+            let spawned = std::thread::Builder::new()
+                .name("hdrtm-signals".into())
+                .spawn(move || {
+                    if let Some(sig) = signals.forever().next() {
+                        hdrtm_io::atomic::remove_temporaries_and_exit(128 + sig);
+                    }
+                });
+            if let Err(e) = spawned {
+                eprintln!("hdrtm: warning: cannot watch for signals: {e}");
+            }
+        }
+        Err(e) => eprintln!("hdrtm: warning: cannot watch for signals: {e}"),
+    }
+}
+
 fn main() -> ExitCode {
+    handle_signals();
     let cli = Cli::parse();
     if cli.list_formats {
         print!("{}", hdrtm_io::formats_markdown());
