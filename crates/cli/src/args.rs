@@ -31,12 +31,13 @@ pub struct Cli {
     #[command(subcommand)]
     pub command: Option<Command>,
 
-    /// HDR input files.
+    /// HDR input files ('-': standard input, read once into memory).
     #[arg(required_unless_present = "list_formats", value_name = "INPUT")]
     pub inputs: Vec<PathBuf>,
 
-    /// Output file; for several inputs a directory (existing, or ending in '/') or a
-    /// pattern with {stem} (the input's name without extension), {name} or {index}.
+    /// Output file ('-': standard output, with --format); for several inputs a directory
+    /// (existing, or ending in '/') or a pattern with {stem} (the input's name without
+    /// extension), {name} or {index}.
     #[arg(short, long, value_name = "OUTPUT")]
     pub output: Option<String>,
 
@@ -179,6 +180,11 @@ pub struct Common {
     #[arg(long, value_name = "8|16", default_value_t = 8, value_parser = parse_bit_depth)]
     pub bit_depth: u8,
 
+    /// The output format, whatever the output's name: png, jpg, exr, pfm or hdr. Needed
+    /// with '-o -' (standard output).
+    #[arg(long, value_name = "FORMAT", value_parser = parse_format)]
+    pub format: Option<String>,
+
     /// JPEG quality, 1 to 100.
     #[arg(long, default_value_t = 92, value_parser = clap::value_parser!(u8).range(1..=100))]
     pub quality: u8,
@@ -202,8 +208,8 @@ pub struct Common {
     #[arg(long, value_enum, default_value_t = Streaming::Auto)]
     pub streaming: Streaming,
 
-    /// Worker threads (default: all cores).
-    #[arg(long, value_name = "N")]
+    /// Worker threads, 1 to 1024 (default: all cores).
+    #[arg(long, value_name = "N", value_parser = parse_threads)]
     pub threads: Option<usize>,
 
     /// Say what is done (format, streaming, timings) on stderr.
@@ -311,6 +317,59 @@ impl ParamArgs {
             p.white = self.white;
         }
         p
+    }
+}
+
+/// Every field of [`hdrtm_core::Params`] with its CLI flag, in the order `hdrtm view` shows
+/// them.
+pub const PARAM_FLAGS: &[(&str, &str)] = &[
+    ("display_adaptation", "--lda"),
+    ("max_contrast", "--cmax"),
+    ("display_max", "--ldmax"),
+    ("white_display", "--white-display"),
+    ("sample_fraction", "--sample-fraction"),
+    ("white_percentile", "--white-percentile"),
+    ("dark_adaptation_divisor", "--dark-adaptation-divisor"),
+    ("dark_white_divisor", "--dark-white-divisor"),
+    ("log_offset", "--log-offset"),
+    ("luminance_weights", "--luminance-weights"),
+    ("luminance_scale", "--luminance-scale"),
+    ("saturation", "--saturation"),
+    ("adaptation", "--adaptation"),
+    ("white", "--white"),
+];
+
+/// A parameter error as a usage message naming the flag that sets the parameter.
+pub fn param_error(e: &hdrtm_core::CoreError) -> String {
+    if let hdrtm_core::CoreError::InvalidParam { name, .. } = e {
+        let field = name.split('[').next().unwrap_or(name);
+        if let Some((_, flag)) = PARAM_FLAGS.iter().find(|(n, _)| *n == field) {
+            return format!("{flag}: {e}");
+        }
+    }
+    e.to_string()
+}
+
+/// The most threads `--threads` accepts: far more than any machine's cores, few enough
+/// that a typo cannot start a hundred thousand threads.
+pub const MAX_THREADS: usize = 1024;
+
+fn parse_threads(s: &str) -> Result<usize, String> {
+    let n: usize = s
+        .parse()
+        .map_err(|_| format!("'{s}' is not a whole number"))?;
+    if (1..=MAX_THREADS).contains(&n) {
+        Ok(n)
+    } else {
+        Err(format!("{n} is not in 1..={MAX_THREADS}"))
+    }
+}
+
+fn parse_format(s: &str) -> Result<String, String> {
+    let s = s.to_ascii_lowercase();
+    match hdrtm_io::OutputFormat::from_name(&s) {
+        Some(_) => Ok(s),
+        None => Err("use png, jpg, exr, pfm or hdr".into()),
     }
 }
 

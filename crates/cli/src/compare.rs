@@ -8,6 +8,7 @@ pub(crate) mod draw;
 use anyhow::{bail, Context};
 use clap::Args;
 use draw::{Canvas, Rect, Rgb};
+use hdrtm_cli::say;
 use hdrtm_core::operators::{self, Operator};
 use hdrtm_core::tmqi::{self, Tmqi};
 use hdrtm_core::{Estimate, ImageView, Params};
@@ -79,7 +80,7 @@ fn parse_operator(s: &str) -> Result<Operator, String> {
 pub fn run(args: &CompareArgs) -> ExitCode {
     let params = args.params.apply(Params::default());
     if let Err(e) = params.validate() {
-        return usage(e);
+        return usage(crate::args::param_error(&e));
     }
     let ops: Vec<Operator> = if args.operators.is_empty() {
         Operator::ALL.to_vec()
@@ -105,14 +106,14 @@ pub fn run(args: &CompareArgs) -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("hdrtm: error: {e:#}");
+            say!("hdrtm: error: {e:#}");
             ExitCode::from(1)
         }
     }
 }
 
 fn usage(msg: impl std::fmt::Display) -> ExitCode {
-    eprintln!("hdrtm: error: {msg}");
+    say!("hdrtm: error: {msg}");
     ExitCode::from(2)
 }
 
@@ -774,7 +775,7 @@ fn sheet(
             "histogram": lay.histogram,
             "estimate": p.estimate,
         });
-        println!("{v}");
+        hdrtm_cli::stdio::out(&format!("{v}\n")).map_err(anyhow::Error::msg)?;
     }
     Ok(())
 }
@@ -820,7 +821,7 @@ fn score_table(
                 rows.push((name, scores, None));
             }
             Err(e) => {
-                eprintln!("hdrtm: error: {e:#}");
+                say!("hdrtm: error: {e:#}");
                 failed += 1;
                 rows.push((name, vec![None; ops.len()], Some("unreadable".into())));
             }
@@ -872,7 +873,7 @@ fn score_table(
             f.write_all_named(md.as_bytes())?;
             f.commit()?;
         }
-        None => print!("{md}"),
+        None => hdrtm_cli::stdio::out(&md).map_err(anyhow::Error::msg)?,
     }
     if failed > 0 {
         bail!("{failed} of {} files could not be read", files.len());

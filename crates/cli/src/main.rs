@@ -15,8 +15,8 @@ use anyhow::Context;
 use args::{Cli, Command, Common, PngLevel, Streaming};
 use clap::Parser;
 use hdrtm_cli::outputs;
+use hdrtm_cli::say;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -24,7 +24,7 @@ use std::process::ExitCode;
 const PROGRESS_BYTES: u64 = 8 << 20;
 
 fn usage_error(msg: impl std::fmt::Display) -> ExitCode {
-    eprintln!("hdrtm: error: {msg}");
+    say!("hdrtm: error: {msg}");
     ExitCode::from(2)
 }
 
@@ -47,9 +47,6 @@ impl Setup {
     /// Validates the shared options; `Err` is a usage error message.
     fn new(c: &Common) -> Result<Self, String> {
         if let Some(n) = c.threads {
-            if n == 0 {
-                return Err("--threads must be at least 1".into());
-            }
             rayon::ThreadPoolBuilder::new()
                 .num_threads(n)
                 .build_global()
@@ -58,12 +55,12 @@ impl Setup {
         // Parameters: defaults, then a --params file, then flags.
         let mut params = hdrtm_core::Params::default();
         if let Some(f) = &c.params_file {
-            let text = std::fs::read_to_string(f).map_err(|e| format!("{}: {e}", f.display()))?;
+            let text = report::read_bounded(f, report::MAX_PARAMS_FILE)?;
             params =
                 report::read_params_file(&text).map_err(|e| format!("{}: {e}", f.display()))?;
         }
         let params = c.params.apply(params);
-        params.validate().map_err(|e| e.to_string())?;
+        params.validate().map_err(|e| args::param_error(&e))?;
         let op_params = args::parse_op_params(c.operator, &c.op_params)?;
         let limits = match c.limits.as_deref().map(args::parse_limits).transpose() {
             Ok(l) => l.unwrap_or_default(),
@@ -84,6 +81,10 @@ impl Setup {
                     PngLevel::Balanced => hdrtm_io::PngCompression::Balanced,
                     PngLevel::High => hdrtm_io::PngCompression::High,
                 },
+                format: c
+                    .format
+                    .as_deref()
+                    .and_then(hdrtm_io::OutputFormat::from_name),
             },
             stream: match c.streaming {
                 Streaming::Auto => None,
@@ -160,7 +161,7 @@ impl Setup {
     /// Prints an error above the bars.
     pub fn error(&self, e: &anyhow::Error) {
         self.bars
-            .suspend(|| eprintln!("hdrtm: error: {}", root_cause_chain(e)));
+            .suspend(|| say!("hdrtm: error: {}", root_cause_chain(e)));
     }
 
     /// Prints what `-v` shows for one finished input.
@@ -175,7 +176,7 @@ impl Setup {
                 (true, 2) => "streamed in two passes".to_string(),
                 (true, n) => format!("streamed in {n} passes"),
             };
-            eprintln!(
+            say!(
                 "{}: {}, {how} in {:.3} s, total {:.3} s",
                 input.display(),
                 r.info.format.name(),
@@ -183,7 +184,7 @@ impl Setup {
                 r.seconds_total
             );
             for (k, v) in &r.info.notes {
-                eprintln!("  {k}: {v}");
+                say!("  {k}: {v}");
             }
         });
     }
@@ -205,10 +206,10 @@ fn handle_signals() {
                     }
                 });
             if let Err(e) = spawned {
-                eprintln!("hdrtm: warning: cannot watch for signals: {e}");
+                say!("hdrtm: warning: cannot watch for signals: {e}");
             }
         }
-        Err(e) => eprintln!("hdrtm: warning: cannot watch for signals: {e}"),
+        Err(e) => say!("hdrtm: warning: cannot watch for signals: {e}"),
     }
 }
 
@@ -216,8 +217,13 @@ fn main() -> ExitCode {
     handle_signals();
     let cli = Cli::parse();
     if cli.list_formats {
-        print!("{}", hdrtm_io::formats_markdown());
-        return ExitCode::SUCCESS;
+        return match hdrtm_cli::stdio::out(&hdrtm_io::formats_markdown()) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                say!("hdrtm: error: {e}");
+                ExitCode::from(1)
+            }
+        };
     }
     match &cli.command {
         Some(Command::Sequence(seq)) => match Setup::new(&seq.common) {
@@ -236,7 +242,10 @@ fn main() -> ExitCode {
 
 fn map_images(cli: &Cli, setup: &Setup) -> ExitCode {
     let outputs: Vec<Option<PathBuf>> = match &cli.output {
-        Some(o) => match outputs::resolve(&cli.inputs, o) {
+        Some(o) if o == "-" && cli.json => {
+            return usage_error("--json writes to standard output: not with -o -")
+        }
+        Some(o) => match outputs::resolve_as(&cli.inputs, o, cli.common.format.as_deref()) {
             Ok(v) => v.into_iter().map(Some).collect(),
             Err(e) => return usage_error(e),
         },
@@ -249,7 +258,6 @@ fn map_images(cli: &Cli, setup: &Setup) -> ExitCode {
     };
     let files_bar = setup.items_bar(cli.inputs.len(), "files");
     let mut failed = Vec::new();
-    let mut stdout = std::io::stdout().lock();
     for (input, output) in cli.inputs.iter().zip(outputs) {
         if let Some(b) = &files_bar {
             b.set_message(input.display().to_string());
@@ -261,15 +269,27 @@ fn map_images(cli: &Cli, setup: &Setup) -> ExitCode {
         setup.bars.remove(&rows_bar);
         match result {
             Ok(r) => {
+                let mut shown = Ok(());
                 if cli.print_params {
-                    setup.bars.suspend(|| eprint!("{}", report::table(&r)));
+                    shown = setup
+                        .bars
+                        .suspend(|| hdrtm_cli::stdio::err(&report::table(&r)));
                 }
                 setup.verbose_report(input, &r);
-                if cli.json {
-                    let _ = writeln!(stdout, "{}", report::json(&r));
+                if cli.json && shown.is_ok() {
+                    shown = hdrtm_cli::stdio::out(&format!("{}\n", report::json(&r)));
+                }
+                if let Err(e) = shown {
+                    say!("hdrtm: error: {}: {e}", input.display());
+                    failed.push(input.clone());
                 }
             }
             Err(e) => {
+                if hdrtm_cli::stdio::is_broken_pipe(&e) {
+                    hdrtm_io::atomic::remove_temporaries_and_exit(
+                        hdrtm_cli::stdio::BROKEN_PIPE_EXIT,
+                    );
+                }
                 setup.error(&e);
                 failed.push(input.clone());
             }
@@ -290,9 +310,9 @@ pub fn finish(failed: &[PathBuf], total: usize, what: &str, quiet: bool) -> Exit
         return ExitCode::SUCCESS;
     }
     if total > 1 && !quiet {
-        eprintln!("hdrtm: {} of {total} {what} failed:", failed.len());
+        say!("hdrtm: {} of {total} {what} failed:", failed.len());
         for f in failed {
-            eprintln!("  {}", f.display());
+            say!("  {}", f.display());
         }
     }
     ExitCode::from(1)

@@ -7,6 +7,30 @@ use std::path::{Path, PathBuf};
 /// ending in a path separator: `DIR/{stem}.png`), or a pattern with `{stem}`, `{name}` or
 /// `{index}`. Refuses two inputs mapping to one output and an output that is an input.
 pub fn resolve(inputs: &[PathBuf], output: &str) -> Result<Vec<PathBuf>, String> {
+    resolve_as(inputs, output, None)
+}
+
+/// [`resolve`] with the output format given (`--format`): outputs then need no known
+/// extension, a directory gets `{stem}.EXT` of that format, and `-` is standard output (one
+/// input only). Without a format, `-` is refused: standard output has no extension.
+pub fn resolve_as(
+    inputs: &[PathBuf],
+    output: &str,
+    format: Option<&str>,
+) -> Result<Vec<PathBuf>, String> {
+    if output == "-" {
+        if format.is_none() {
+            return Err("-o - (standard output) needs --format png|jpg|exr|pfm|hdr".to_string());
+        }
+        if inputs.len() != 1 {
+            return Err(format!(
+                "-o - (standard output) takes one input, not {}",
+                inputs.len()
+            ));
+        }
+        return Ok(vec![PathBuf::from("-")]);
+    }
+    let ext = format.unwrap_or("png");
     let is_pattern = ["{stem}", "{name}", "{index}"]
         .iter()
         .any(|t| output.contains(t));
@@ -22,7 +46,7 @@ pub fn resolve(inputs: &[PathBuf], output: &str) -> Result<Vec<PathBuf>, String>
     } else if is_dir {
         inputs
             .iter()
-            .map(|input| Path::new(output).join(format!("{}.png", stem(input))))
+            .map(|input| Path::new(output).join(format!("{}.{ext}", stem(input))))
             .collect()
     } else if inputs.len() == 1 {
         vec![PathBuf::from(output)]
@@ -34,7 +58,7 @@ pub fn resolve(inputs: &[PathBuf], output: &str) -> Result<Vec<PathBuf>, String>
     };
     let mut seen = HashSet::new();
     for o in &outs {
-        if hdrtm_io::OutputFormat::from_path(o).is_none() {
+        if format.is_none() && hdrtm_io::OutputFormat::from_path(o).is_none() {
             return Err(format!(
                 "{}: unknown output extension (use .png, .jpg, .exr, .pfm or .hdr)",
                 o.display()
@@ -57,6 +81,9 @@ pub fn resolve(inputs: &[PathBuf], output: &str) -> Result<Vec<PathBuf>, String>
 }
 
 fn stem(p: &Path) -> String {
+    if p.as_os_str() == "-" {
+        return "stdin".into();
+    }
     p.file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "image".into())
@@ -108,6 +135,26 @@ mod tests {
             resolve(&p(&["a/x.hdr", "b/y.exr"]), "o/{index}-{stem}.exr").unwrap(),
             p(&["o/0-x.exr", "o/1-y.exr"])
         );
+    }
+
+    #[test]
+    fn standard_output_and_given_formats() {
+        assert_eq!(resolve_as(&p(&["-"]), "-", Some("png")).unwrap(), p(&["-"]));
+        assert!(resolve(&p(&["x.hdr"]), "-")
+            .unwrap_err()
+            .contains("--format"));
+        assert!(resolve_as(&p(&["a.hdr", "b.hdr"]), "-", Some("exr"))
+            .unwrap_err()
+            .contains("one input"));
+        assert_eq!(
+            resolve_as(&p(&["a/x.hdr", "-"]), "o/", Some("exr")).unwrap(),
+            p(&["o/x.exr", "o/stdin.exr"])
+        );
+        assert_eq!(
+            resolve_as(&p(&["x.hdr"]), "y.img", Some("pfm")).unwrap(),
+            p(&["y.img"])
+        );
+        assert!(resolve(&p(&["x.hdr"]), "y.img").is_err());
     }
 
     #[test]

@@ -132,7 +132,7 @@ pub fn run(job: Job<'_>) -> Result<Report> {
         return crate::reference::run(job);
     }
     let start = Instant::now();
-    let mut reader = hdrtm_io::open(job.input, job.open)?;
+    let mut reader = hdrtm_cli::input::open(job.input, job.open)?;
     let info = reader.info().clone();
     let (width, height, sc) = (info.width, info.height, info.channels);
     // Without an output only the sampled rows matter: always the streaming pass 1.
@@ -211,7 +211,7 @@ pub fn run(job: Job<'_>) -> Result<Report> {
         let dc = if job.keep_alpha && sc == 4 { 4 } else { 3 };
         let writer = hdrtm_io::create_writer(out_path, width / n, height / n, dc, job.out_options)?;
         let source = if streamed {
-            let reader = hdrtm_io::open(job.input, job.open)?;
+            let reader = hdrtm_cli::input::open(job.input, job.open)?;
             check_same(&info, reader.info())?;
             Source::Stream(reader)
         } else {

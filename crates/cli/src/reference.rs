@@ -22,7 +22,7 @@ pub fn run(job: Job<'_>) -> Result<Report> {
         );
     }
     if job.output.is_some() {
-        let reader = hdrtm_io::open(job.input, job.open)?;
+        let reader = hdrtm_cli::input::open(job.input, job.open)?;
         let info = reader.info().clone();
         let k = job
             .params
@@ -41,7 +41,7 @@ pub fn run(job: Job<'_>) -> Result<Report> {
             }
         }
     }
-    let (info, data) = hdrtm_io::read_image(job.input, job.open)?;
+    let (info, data) = hdrtm_cli::input::read_image(job.input, job.open)?;
     let (w, h, c) = (info.width, info.height, info.channels);
     let ctx = || job.input.display().to_string();
     let view = ImageView::new(&data, w, h, c).with_context(ctx)?;
@@ -166,7 +166,7 @@ fn run_streaming(
 
 /// The input opened again for the next pass, checked to be the same image.
 fn reopen(job: &Job<'_>, info: &hdrtm_io::ImageInfo) -> Result<Box<dyn hdrtm_io::RowReader>> {
-    let reader = hdrtm_io::open(job.input, job.open)?;
+    let reader = hdrtm_cli::input::open(job.input, job.open)?;
     let b = reader.info();
     if (info.width, info.height, info.channels) != (b.width, b.height, b.channels) {
         anyhow::bail!(

@@ -214,3 +214,25 @@ pub fn read_params_file(text: &str) -> Result<hdrtm_core::Params, String> {
         serde_json::from_value(v).map_err(|e| format!("not a parameter object: {e}"))
     }
 }
+
+/// The largest `--params` file read: a saved estimate is a few KB.
+pub const MAX_PARAMS_FILE: u64 = 1 << 20;
+
+/// Reads the text file `path` of at most `max` bytes; `Err` is a message naming the file
+/// (a bigger file, `/dev/zero` or a never-ending pipe is refused once `max` bytes are read).
+pub fn read_bounded(path: &std::path::Path, max: u64) -> Result<String, String> {
+    use std::io::Read;
+    let name = path.display();
+    let file = std::fs::File::open(path).map_err(|e| format!("{name}: {e}"))?;
+    let mut bytes = Vec::new();
+    file.take(max + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| format!("{name}: {e}"))?;
+    if bytes.len() as u64 > max {
+        return Err(format!(
+            "{name}: larger than {} KiB, too large for a parameter file",
+            max >> 10
+        ));
+    }
+    String::from_utf8(bytes).map_err(|_| format!("{name}: not UTF-8 text"))
+}

@@ -2,6 +2,7 @@
 
 use anyhow::{bail, Context};
 use clap::Args;
+use hdrtm_cli::say;
 use hdrtm_core::tmqi::{self, Tmqi};
 use hdrtm_core::ImageView;
 use std::path::{Path, PathBuf};
@@ -36,7 +37,7 @@ pub struct ScoreArgs {
 pub fn run(args: &ScoreArgs) -> ExitCode {
     match score(args) {
         Ok(t) => {
-            if args.json {
+            let text = if args.json {
                 let v = serde_json::json!({
                     "hdr": args.hdr,
                     "ldr": args.ldr,
@@ -47,16 +48,21 @@ pub fn run(args: &ScoreArgs) -> ExitCode {
                     "ldr_mean": t.ldr_mean,
                     "ldr_block_sd": t.ldr_block_sd,
                 });
-                println!("{v}");
+                format!("{v}\n")
             } else {
-                println!("Q  {:.6}  TMQI", t.q);
-                println!("S  {:.6}  structural fidelity", t.s);
-                println!("N  {:.6}  statistical naturalness", t.n);
+                format!(
+                    "Q  {:.6}  TMQI\nS  {:.6}  structural fidelity\nN  {:.6}  statistical naturalness\n",
+                    t.q, t.s, t.n
+                )
+            };
+            if let Err(e) = hdrtm_cli::stdio::out(&text) {
+                say!("hdrtm: error: {e}");
+                return ExitCode::from(1);
             }
             ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("hdrtm: error: {e:#}");
+            say!("hdrtm: error: {e:#}");
             ExitCode::from(1)
         }
     }

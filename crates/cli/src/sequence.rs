@@ -7,6 +7,7 @@ use crate::args::{Filter, SequenceArgs};
 use crate::{pipeline, Setup};
 use anyhow::{Context, Result};
 use hdrtm_cli::frames::{expand_inputs, outputs, Frame};
+use hdrtm_cli::say;
 use hdrtm_core::temporal::{FilterKind, TemporalFilter};
 use hdrtm_core::Estimate;
 use rayon::prelude::*;
@@ -17,7 +18,7 @@ use std::process::ExitCode;
 /// Runs `hdrtm sequence`.
 pub fn run(args: &SequenceArgs, setup: &Setup) -> ExitCode {
     let usage = |m: String| {
-        eprintln!("hdrtm: error: {m}");
+        say!("hdrtm: error: {m}");
         ExitCode::from(2)
     };
     if !(args.fps.is_finite() && args.fps > 0.0) {
@@ -95,13 +96,13 @@ pub fn run(args: &SequenceArgs, setup: &Setup) -> ExitCode {
             args.fps
         );
         if let Err(e) = crate::plot::plot(path, &own_ok, &filtered, &title) {
-            eprintln!("hdrtm: error: {e:#}");
+            say!("hdrtm: error: {e:#}");
             return ExitCode::from(1);
         }
     }
     if let Some(path) = &args.params_out {
         if let Err(e) = write_params(path, &frames, &ok, &own_ok, &filtered) {
-            eprintln!("hdrtm: error: {e:#}");
+            say!("hdrtm: error: {e:#}");
             return ExitCode::from(1);
         }
     }
@@ -115,7 +116,7 @@ pub fn run(args: &SequenceArgs, setup: &Setup) -> ExitCode {
         .collect();
     let skipped = ok.len() - todo.len();
     if skipped > 0 && !setup.quiet {
-        eprintln!("hdrtm: {skipped} frames already written (--force rewrites them)");
+        say!("hdrtm: {skipped} frames already written (--force rewrites them)");
     }
     let bar = setup.items_bar(todo.len(), "frames mapped");
     let mapped: Vec<(usize, Result<pipeline::Report>)> = todo

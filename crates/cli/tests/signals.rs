@@ -52,7 +52,10 @@ fn wait_for_temporary(child: &mut Child, dir: &Path) {
             child.try_wait().unwrap().is_none(),
             "hdrtm ended before writing"
         );
-        assert!(start.elapsed() < Duration::from_secs(60), "no temporary appeared");
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no temporary appeared"
+        );
         std::thread::sleep(Duration::from_millis(2));
     }
 }
@@ -85,7 +88,10 @@ fn signals_mid_write_remove_temporaries_and_exit_128_plus_n() {
         kill(&child, sig);
         let status = child.wait_with_output().unwrap();
         assert_eq!(status.status.code(), Some(code), "SIG{sig}");
-        assert!(temporaries(&out_dir).is_empty(), "SIG{sig}: temporaries left");
+        assert!(
+            temporaries(&out_dir).is_empty(),
+            "SIG{sig}: temporaries left"
+        );
         assert!(!out.exists(), "SIG{sig}: a partial output");
     }
 }
@@ -114,7 +120,10 @@ fn batches_and_sequences_clean_up_too() {
         kill(&child, "TERM");
         let o = child.wait_with_output().unwrap();
         assert_eq!(o.status.code(), Some(143), "{sub:?}");
-        assert!(temporaries(&out_dir).is_empty(), "{sub:?}: temporaries left");
+        assert!(
+            temporaries(&out_dir).is_empty(),
+            "{sub:?}: temporaries left"
+        );
         for f in std::fs::read_dir(&out_dir).unwrap() {
             // A finished earlier output may stay; it must then be complete.
             let bytes = std::fs::read(f.unwrap().path()).unwrap();
@@ -144,5 +153,8 @@ fn a_killed_runs_temporaries_are_removed_by_the_next_run_only_if_their_owner_is_
     let o = hdrtm_os([small.as_os_str(), "-o".as_ref(), out.as_os_str()]);
     assert!(o.status.success(), "{}", stderr(&o));
     let now = temporaries(&out_dir);
-    assert_eq!(now, vec![live.file_name().unwrap().to_string_lossy().into_owned()]);
+    assert_eq!(
+        now,
+        vec![live.file_name().unwrap().to_string_lossy().into_owned()]
+    );
 }

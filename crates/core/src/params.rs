@@ -76,6 +76,15 @@ impl Default for Params {
     }
 }
 
+/// The bounds of [`Params::validate`] on magnitudes.
+pub const MIN_MAGNITUDE: f64 = 1e-12;
+/// See [`MIN_MAGNITUDE`].
+pub const MAX_MAGNITUDE: f64 = 1e12;
+
+fn magnitude(v: f64) -> bool {
+    (MIN_MAGNITUDE..=MAX_MAGNITUDE).contains(&v)
+}
+
 fn check(
     name: &'static str,
     value: f64,
@@ -94,38 +103,42 @@ fn check(
 }
 
 impl Params {
-    /// Checks every field, naming the first that is out of range.
+    /// Checks every field, naming the first that is out of range. Magnitudes are bounded to
+    /// [1e-12, 1e12] (luminances from far below starlight to far above the sun's disc,
+    /// scales and weights likewise): within these bounds no derived quantity overflows for
+    /// any pixel value (`crates/core/tests/hostile.rs` tests the bounds themselves), where
+    /// e.g. a scale of 1e308 made the adaptation infinite.
     pub fn validate(&self) -> Result<(), CoreError> {
         let p = self;
         check(
             "display_adaptation",
             p.display_adaptation,
-            p.display_adaptation > 0.0,
-            "a luminance > 0 cd/m²",
+            magnitude(p.display_adaptation),
+            "a luminance in [1e-12, 1e12] cd/m²",
         )?;
         check(
             "max_contrast",
             p.max_contrast,
-            p.max_contrast >= 1.0,
-            "a contrast ≥ 1",
+            p.max_contrast >= 1.0 && p.max_contrast <= MAX_MAGNITUDE,
+            "a contrast in [1, 1e12]",
         )?;
         check(
             "display_max",
             p.display_max,
-            p.display_max > 0.0,
-            "a luminance > 0 cd/m²",
+            magnitude(p.display_max),
+            "a luminance in [1e-12, 1e12] cd/m²",
         )?;
         check(
             "white_display",
             p.white_display,
-            p.white_display > 0.0 && p.white_display <= 1.0,
-            "in (0, 1]",
+            p.white_display >= 1e-6 && p.white_display <= 1.0,
+            "in [1e-6, 1]",
         )?;
         check(
             "sample_fraction",
             p.sample_fraction,
-            p.sample_fraction > 0.0 && p.sample_fraction <= 1.0,
-            "in (0, 1]",
+            p.sample_fraction >= MIN_MAGNITUDE && p.sample_fraction <= 1.0,
+            "in [1e-12, 1]",
         )?;
         check(
             "white_percentile",
@@ -136,26 +149,36 @@ impl Params {
         check(
             "dark_adaptation_divisor",
             p.dark_adaptation_divisor,
-            p.dark_adaptation_divisor > 0.0,
-            "> 0",
+            magnitude(p.dark_adaptation_divisor),
+            "in [1e-12, 1e12]",
         )?;
         check(
             "dark_white_divisor",
             p.dark_white_divisor,
-            p.dark_white_divisor > 0.0,
-            "> 0",
+            magnitude(p.dark_white_divisor),
+            "in [1e-12, 1e12]",
         )?;
-        check("log_offset", p.log_offset, p.log_offset > 0.0, "> 0 cd/m²")?;
+        check(
+            "log_offset",
+            p.log_offset,
+            magnitude(p.log_offset),
+            "in [1e-12, 1e12] cd/m²",
+        )?;
         for (i, &w) in p.luminance_weights.iter().enumerate() {
             const NAMES: [&str; 3] = [
                 "luminance_weights[0] (R)",
                 "luminance_weights[1] (G)",
                 "luminance_weights[2] (B)",
             ];
-            check(NAMES[i], w, w > 0.0, "> 0")?;
+            check(NAMES[i], w, magnitude(w), "in [1e-12, 1e12]")?;
         }
         if let Some(k) = p.luminance_scale {
-            check("luminance_scale", k, k > 0.0, "> 0 cd/m² per unit")?;
+            check(
+                "luminance_scale",
+                k,
+                magnitude(k),
+                "in [1e-12, 1e12] cd/m² per unit",
+            )?;
         }
         check(
             "saturation",
@@ -164,10 +187,20 @@ impl Params {
             "in [0, 16]",
         )?;
         if let Some(a) = p.adaptation {
-            check("adaptation", a, a > 0.0, "a luminance > 0 cd/m²")?;
+            check(
+                "adaptation",
+                a,
+                magnitude(a),
+                "a luminance in [1e-12, 1e12] cd/m²",
+            )?;
         }
         if let Some(w) = p.white {
-            check("white", w, w >= 0.0, "a luminance ≥ 0 cd/m²")?;
+            check(
+                "white",
+                w,
+                w == 0.0 || magnitude(w),
+                "0 or a luminance in [1e-12, 1e12] cd/m²",
+            )?;
         }
         Ok(())
     }

@@ -24,19 +24,24 @@ fn in_range(lo: f64, hi: f64) -> impl Strategy<Value = f64> {
     prop_oneof![Just(lo), Just(hi), lo..=hi]
 }
 
-/// A positive value from 1e-12 to 1e12 (log-uniform). Wider ranges (1e-300 to 1e300,
-/// f64::MAX) still make `Mapper::reference_pixel` return NaN (reported, not yet fixed in core),
-/// e.g. luminance weights of 3e105 with saturation 16: `inf · 0` under the colour ratio.
+/// A positive value from 1e-12 to 1e12, the bounds `Params::validate` accepts (log-uniform,
+/// the bounds themselves likely). Wider values (1e-300 to 1e300, f64::MAX) made derived
+/// quantities overflow, e.g. a luminance scale of 1e308 an infinite adaptation; they are
+/// refused now (`huge_and_tiny_magnitudes_are_refused`).
 fn positive() -> impl Strategy<Value = f64> {
-    (-12f64..12.0).prop_map(|e| 10f64.powf(e))
+    prop_oneof![
+        1 => Just(1e-12),
+        1 => Just(1e12),
+        6 => (-12f64..12.0).prop_map(|e| 10f64.powf(e)),
+    ]
 }
 
 prop_compose! {
     fn valid_params()(
         display_adaptation in positive(),
-        max_contrast in prop_oneof![Just(1.0), (0f64..12.0).prop_map(|e| 10f64.powf(e))],
+        max_contrast in prop_oneof![Just(1.0), Just(1e12), (0f64..12.0).prop_map(|e| 10f64.powf(e))],
         display_max in positive(),
-        white_display in prop_oneof![Just(1.0), (1e-6f64..=1.0)],
+        white_display in prop_oneof![Just(1.0), Just(1e-6), (1e-6f64..=1.0)],
         sample_fraction in prop_oneof![Just(1.0), Just(1e-12), (1e-6f64..=1.0)],
         white_percentile in in_range(0.0, 100.0),
         dark_adaptation_divisor in positive(),
@@ -197,5 +202,32 @@ proptest! {
         let name = break_one(&mut p, which, f64::NAN);
         let e = p.validate().expect_err(name).to_string();
         prop_assert!(e.contains(name) && e.contains("NaN"), "{e}");
+    }
+
+    #[test]
+    fn huge_and_tiny_magnitudes_are_refused(
+        params in valid_params(),
+        which in 0usize..13,
+        exp in prop_oneof![(12.01f64..308.0), (-308f64..-12.01)],
+    ) {
+        let mut p = params;
+        let v = 10f64.powf(exp);
+        let name = match which {
+            0 => { p.display_adaptation = v; "display_adaptation" }
+            1 => { p.max_contrast = v.max(2e12); "max_contrast" }
+            2 => { p.display_max = v; "display_max" }
+            3 => { p.dark_adaptation_divisor = v; "dark_adaptation_divisor" }
+            4 => { p.dark_white_divisor = v; "dark_white_divisor" }
+            5 => { p.log_offset = v; "log_offset" }
+            6 => { p.luminance_weights[0] = v; "luminance_weights[0] (R)" }
+            7 => { p.luminance_scale = Some(v); "luminance_scale" }
+            8 => { p.adaptation = Some(v); "adaptation" }
+            9 => { p.white = Some(v); "white" }
+            10 => { p.sample_fraction = v.min(1e-13); "sample_fraction" }
+            11 => { p.white_display = v.min(9e-7); "white_display" }
+            _ => { p.luminance_weights[2] = v; "luminance_weights[2] (B)" }
+        };
+        let e = p.validate().expect_err(name).to_string();
+        prop_assert!(e.contains(&format!("{name} = ")), "{e}");
     }
 }

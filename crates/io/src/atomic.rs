@@ -105,21 +105,7 @@ impl AtomicFile {
         };
         let short = temp_stem(target);
         remove_stale(dir, &short);
-        let pid = std::process::id();
-        let prefix = format!(".{short}.{pid}.");
-        let mut builder = tempfile::Builder::new();
-        builder
-            .prefix(&prefix)
-            .suffix(TEMP_SUFFIX)
-            .rand_bytes(RAND_CHARS);
-        #[cfg(unix)]
-        {
-            use std::os::unix::fs::PermissionsExt;
-            // open(2) applies the umask to this mode.
-            builder.permissions(std::fs::Permissions::from_mode(0o666));
-        }
-        let tmp = builder.tempfile_in(dir).map_err(|e| Error::io(target, e))?;
-        let (file, tmp) = tmp.into_parts();
+        let (file, tmp) = create_temp(dir, &short).map_err(|e| Error::io(target, e))?;
         let id = NEXT_ID.fetch_add(1, Ordering::Relaxed);
         live().push((id, tmp.to_path_buf()));
         let me = Self::with(file, Dest::Path { tmp, id }, target.to_path_buf());
@@ -373,6 +359,56 @@ fn stale_owner(name: &str, prefix: &str) -> Option<u32> {
         && !pid.is_empty()
         && pid.bytes().all(|b| b.is_ascii_digit());
     ok.then(|| pid.parse().ok()).flatten()
+}
+
+/// Creates `.SHORT.PID.XXXXXX.hdrtm-tmp` in `dir`, mode `0666 & ~umask`. By hand rather
+/// than with `tempfile::Builder`, whose errors name the temporary's path: the user knows
+/// only the target, which [`Error::Io`] names, and gets the operating system's error alone.
+fn create_temp(dir: &Path, short: &str) -> std::io::Result<(File, TempPath)> {
+    const ALPHABET: &[u8] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789";
+    let pid = std::process::id();
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    let mut state = u64::from(nanos) ^ (u64::from(pid) << 32) ^ NEXT_ID.load(Ordering::Relaxed);
+    for _ in 0..100 {
+        let mut rand = String::with_capacity(RAND_CHARS);
+        for _ in 0..RAND_CHARS {
+            // SplitMix64: uniqueness, not secrecy (create_new refuses an existing name).
+            state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            z ^= z >> 31;
+            rand.push(ALPHABET[(z % ALPHABET.len() as u64) as usize] as char);
+        }
+        let path = dir.join(format!(".{short}.{pid}.{rand}{TEMP_SUFFIX}"));
+        let mut options = std::fs::OpenOptions::new();
+        options.read(true).write(true).create_new(true);
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::OpenOptionsExt;
+            // open(2) applies the umask to this mode.
+            options.mode(0o666);
+        }
+        match options.open(&path) {
+            Ok(file) => {
+                return match TempPath::try_from_path(&path) {
+                    Ok(tmp) => Ok((file, tmp)),
+                    Err(e) => {
+                        let _ = std::fs::remove_file(&path);
+                        Err(e)
+                    }
+                }
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e),
+        }
+    }
+    Err(std::io::Error::new(
+        std::io::ErrorKind::AlreadyExists,
+        "no free temporary file name",
+    ))
 }
 
 /// Makes the rename durable. Best effort: some file systems refuse to sync a directory

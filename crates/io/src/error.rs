@@ -7,14 +7,15 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
-    /// The operating system refused or failed an operation.
-    #[error("{}: {source}", path.display())]
+    /// The operating system refused or failed an operation. The message already holds the
+    /// cause, so it is not also chained as [`std::error::Error::source`] (a report that walks
+    /// the chain would print it twice).
+    #[error("{}: {error}", path.display())]
     Io {
-        /// The file.
+        /// The file (the user's path, never a temporary's).
         path: PathBuf,
         /// The underlying error.
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// The file is not a valid file of its format (bad magic, corrupt or truncated data).
     #[error("{}: {message}{}", path.display(), at.map(|o| format!(" (at byte {o})")).unwrap_or_default())]
@@ -58,10 +59,18 @@ pub enum Error {
 
 impl Error {
     /// An I/O error on `path`.
-    pub fn io(path: &Path, source: std::io::Error) -> Self {
+    pub fn io(path: &Path, error: std::io::Error) -> Self {
         Error::Io {
             path: path.to_path_buf(),
-            source,
+            error,
+        }
+    }
+
+    /// The operating system's error, when this is an [`Error::Io`].
+    pub fn io_error(&self) -> Option<&std::io::Error> {
+        match self {
+            Error::Io { error, .. } => Some(error),
+            _ => None,
         }
     }
 

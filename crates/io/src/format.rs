@@ -48,7 +48,12 @@ pub fn detect_format(path: &Path) -> Result<InputFormat> {
             Err(e) => return Err(Error::io(path, e)),
         }
     }
-    let magic = &magic[..got];
+    detect_magic(&magic[..got], path)
+}
+
+/// The format from a file's first bytes (`magic`, up to 4), else `path`'s extension.
+fn detect_magic(magic: &[u8], path: &Path) -> Result<InputFormat> {
+    let got = magic.len();
     if got == 0 {
         return Err(Error::format(path, "file is empty", Some(0)));
     }
@@ -102,6 +107,48 @@ pub fn open(path: &Path, options: &OpenOptions) -> Result<Box<dyn RowReader>> {
     }
 }
 
+/// Opens a whole file held in memory (standard input, read once, for two passes); `name`
+/// names it in `info` and in errors.
+pub fn open_bytes(
+    bytes: std::sync::Arc<[u8]>,
+    name: &Path,
+    options: &OpenOptions,
+) -> Result<Box<dyn RowReader>> {
+    let magic = &bytes[..bytes.len().min(4)];
+    let format = detect_magic(magic, name)?;
+    let src = std::io::Cursor::new(std::sync::Arc::clone(&bytes));
+    Ok(match format {
+        InputFormat::Rgbe => Box::new(crate::rgbe::RgbeReader::from_reader(
+            src,
+            name.to_path_buf(),
+            &options.limits,
+        )?),
+        InputFormat::Pfm => Box::new(crate::pfm::PfmReader::from_reader(
+            src,
+            name.to_path_buf(),
+            &options.limits,
+        )?),
+        InputFormat::Exr => Box::new(crate::exr::ExrReader::new(name, src, options)?),
+    })
+}
+
+/// Reads all of `src` (standard input) into memory for [`open_bytes`], refusing more than
+/// the allocation limit before holding it; `name` names it in errors.
+pub fn read_all_bounded(
+    mut src: impl Read,
+    name: &Path,
+    limits: &crate::Limits,
+) -> Result<std::sync::Arc<[u8]>> {
+    let cap = limits.max_alloc;
+    let mut bytes = Vec::new();
+    (&mut src)
+        .take(cap.saturating_add(1))
+        .read_to_end(&mut bytes)
+        .map_err(|e| Error::io(name, e))?;
+    limits.check_alloc(name, bytes.len() as u64)?;
+    Ok(bytes.into())
+}
+
 /// Decodes all of `path` into one buffer of `height × width × channels` values.
 pub fn read_image(path: &Path, options: &OpenOptions) -> Result<(ImageInfo, Vec<f32>)> {
     let mut reader = open(path, options)?;
@@ -135,6 +182,11 @@ pub enum OutputFormat {
 }
 
 impl OutputFormat {
+    /// The format named `name` (an extension: png, jpg, jpeg, exr, pfm, hdr, pic, rgbe).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::from_path(Path::new(&format!("x.{name}")))
+    }
+
     /// The format for `path`'s extension, if it has a known one.
     pub fn from_path(path: &Path) -> Option<Self> {
         let ext = path.extension()?.to_str()?.to_ascii_lowercase();
@@ -172,6 +224,9 @@ pub struct OutputOptions {
     pub jpeg_quality: u8,
     /// PNG only: compression effort.
     pub png_compression: PngCompression,
+    /// The format, whatever the output's extension (needed for `-`, standard output);
+    /// `None`: by the extension.
+    pub format: Option<OutputFormat>,
 }
 
 impl Default for OutputOptions {
@@ -180,11 +235,13 @@ impl Default for OutputOptions {
             bit_depth: 8,
             jpeg_quality: 92,
             png_compression: PngCompression::Fast,
+            format: None,
         }
     }
 }
 
-/// Creates a writer for `path` (format from its extension) of `width × height` pixels with
+/// Creates a writer for `path` (format from `options.format`, else its extension; `-` is
+/// standard output, see [`crate::atomic`]) of `width × height` pixels with
 /// `channels` (3, or 4 to keep alpha where the format can). The file appears only when the
 /// writer's `finish` succeeds.
 pub fn create_writer(
@@ -194,7 +251,8 @@ pub fn create_writer(
     channels: usize,
     options: &OutputOptions,
 ) -> Result<Box<dyn RowWriter>> {
-    let format = OutputFormat::from_path(path).ok_or_else(|| {
+    let format = options.format.or_else(|| OutputFormat::from_path(path));
+    let format = format.ok_or_else(|| {
         Error::usage(
             path,
             "unknown output extension (use .png, .jpg, .exr, .pfm or .hdr)",

@@ -20,8 +20,8 @@ pub mod rgbe;
 
 pub use error::{Error, Result};
 pub use format::{
-    create_writer, detect_format, formats_markdown, open, read_image, FormatSupport, InputFormat,
-    OpenOptions, OutputFormat, OutputOptions, PngCompression, FORMATS,
+    create_writer, detect_format, formats_markdown, open, open_bytes, read_all_bounded, read_image,
+    FormatSupport, InputFormat, OpenOptions, OutputFormat, OutputOptions, PngCompression, FORMATS,
 };
 pub use limits::Limits;
 

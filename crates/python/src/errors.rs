@@ -37,7 +37,10 @@ fn with_filename(py: Python<'_>, err: PyErr, path: &Path) -> PyErr {
 pub fn io_error(py: Python<'_>, e: hdrtm_io::Error) -> PyErr {
     use hdrtm_io::Error;
     match &e {
-        Error::Io { path, source } => match source.raw_os_error() {
+        Error::Io {
+            path,
+            error: source,
+        } => match source.raw_os_error() {
             // OSError(errno, strerror, filename) picks the subclass for the errno itself.
             Some(errno) => {
                 let text = source.to_string();

@@ -393,6 +393,7 @@ fn out_options(bit_depth: u8, quality: u8, compression: &str) -> PyResult<hdrtm_
         bit_depth,
         jpeg_quality: quality,
         png_compression: png_compression(compression)?,
+        format: None,
     })
 }
 

@@ -92,22 +92,7 @@ fn parse_number(key: &str, v: &str) -> Result<f64, BadRequest> {
 }
 
 /// Every field of [`Params`] with its CLI flag, in the order the page shows them.
-pub const PARAM_FLAGS: &[(&str, &str)] = &[
-    ("display_adaptation", "--lda"),
-    ("max_contrast", "--cmax"),
-    ("display_max", "--ldmax"),
-    ("white_display", "--white-display"),
-    ("sample_fraction", "--sample-fraction"),
-    ("white_percentile", "--white-percentile"),
-    ("dark_adaptation_divisor", "--dark-adaptation-divisor"),
-    ("dark_white_divisor", "--dark-white-divisor"),
-    ("log_offset", "--log-offset"),
-    ("luminance_weights", "--luminance-weights"),
-    ("luminance_scale", "--luminance-scale"),
-    ("saturation", "--saturation"),
-    ("adaptation", "--adaptation"),
-    ("white", "--white"),
-];
+pub use crate::args::PARAM_FLAGS;
 
 /// Query keys that are not parameters.
 const OTHER_KEYS: &[&str] = &[

@@ -62,7 +62,7 @@ impl Write for SeekWrite<'_> {
 impl Seek for SeekWrite<'_> {
     fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
         self.0.seek(pos).map_err(|e| match e {
-            Error::Io { source, .. } => source,
+            Error::Io { error, .. } => error,
             other => std::io::Error::other(other.to_string()),
         })
     }
