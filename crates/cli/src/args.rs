@@ -383,10 +383,15 @@ fn parse_bit_depth(s: &str) -> Result<u8, String> {
 
 /// Parses `--limits`.
 pub fn parse_limits(s: &str) -> Result<hdrtm_io::Limits, String> {
+    parse_limits_from(s, hdrtm_io::Limits::default())
+}
+
+/// Parses `--limits`: the limits named replace those of `base`.
+pub fn parse_limits_from(s: &str, base: hdrtm_io::Limits) -> Result<hdrtm_io::Limits, String> {
     if s.trim().eq_ignore_ascii_case("none") {
         return Ok(hdrtm_io::Limits::none());
     }
-    let mut l = hdrtm_io::Limits::default();
+    let mut l = base;
     for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
         let (key, value) = part
             .split_once('=')

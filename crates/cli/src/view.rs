@@ -4,27 +4,36 @@
 //!
 //! Safe by default: it binds 127.0.0.1 (another address only with `--host`, with a warning),
 //! every request must carry a random token (query `t=` or the cookie the page sets), only the
-//! inputs named on the command line are reachable (by index, never by path), request bodies
-//! are bounded and a fixed pool of workers serves the requests. The page's assets are
-//! embedded in the binary.
+//! inputs named on the command line are reachable (by index, never by path), only `Host`
+//! values naming this server are answered, request heads and bodies are bounded in size and
+//! time, open connections are capped below the descriptor limit, and a fixed pool of workers
+//! renders. Inputs are decoded under limits far below the main command's (`--limits`). The
+//! page's assets are embedded in the binary.
 
 mod api;
 mod query;
 mod render;
+mod server;
 mod state;
 
 use crate::args::{Filter, ParamArgs};
 use clap::Args;
 use hdrtm_core::operators::Operator;
+use std::io::Write;
 use std::net::IpAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-use std::time::Duration;
 
-/// Requests served at once (each request may use rayon's threads as well).
-const WORKERS: usize = 4;
+/// `view`'s decode limits unless `--limits` is given: the viewer holds every input whole,
+/// so far less than the main command's 16 GiB.
+pub fn default_limits() -> hdrtm_io::Limits {
+    hdrtm_io::Limits {
+        max_pixels: 1 << 28,
+        max_alloc: 2 << 30,
+        ..hdrtm_io::Limits::default()
+    }
+}
 
 /// `hdrtm view` arguments.
 #[derive(Debug, Args)]
@@ -81,6 +90,12 @@ pub struct ViewArgs {
     #[arg(long, default_value_t = 1920, value_name = "PX", value_parser = clap::value_parser!(u32).range(64..=8192))]
     pub preview_size: u32,
 
+    /// Decode limits: 'none', or comma-separated width=N, height=N, pixels=N, alloc=N
+    /// (suffixes k, M, G). Defaults for view (it holds every input whole): 262144 × 262144,
+    /// 2^28 pixels, 2 GiB.
+    #[arg(long, value_name = "LIMITS")]
+    pub limits: Option<String>,
+
     #[command(flatten)]
     pub params: ParamArgs,
 }
@@ -117,7 +132,17 @@ pub fn run(args: &ViewArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let state = match state::State::load(args, params, export_dir) {
+    let limits = match &args.limits {
+        None => default_limits(),
+        Some(l) => match crate::args::parse_limits_from(l, default_limits()) {
+            Ok(l) => l,
+            Err(e) => {
+                eprintln!("hdrtm: error: --limits: {e}");
+                return ExitCode::from(2);
+            }
+        },
+    };
+    let state = match state::State::load(args, params, export_dir, limits) {
         Ok(s) => Arc::new(s),
         Err(e) => {
             eprintln!("hdrtm: error: {e:#}");
@@ -125,66 +150,69 @@ pub fn run(args: &ViewArgs) -> ExitCode {
         }
     };
     if !args.host.is_loopback() {
-        eprintln!(
+        let _ = writeln!(
+            std::io::stderr(),
             "hdrtm: warning: listening on {}, not loopback: anyone who can reach this address \
              and learns the URL can see these images",
             args.host
         );
     }
-    let server = match tiny_http::Server::http((args.host, args.port)) {
-        Ok(s) => Arc::new(s),
+    let rt = match server::runtime() {
+        Ok(rt) => rt,
         Err(e) => {
-            eprintln!(
-                "hdrtm: error: cannot listen on {}:{}: {e}",
-                args.host, args.port
-            );
+            eprintln!("hdrtm: error: cannot start the server: {e}");
             return ExitCode::from(1);
         }
     };
-    let addr = match server.server_addr().to_ip() {
-        Some(a) => a,
-        None => {
-            eprintln!("hdrtm: error: not an IP listener");
-            return ExitCode::from(1);
+    rt.block_on(async {
+        let listener = match server::bind(args.host, args.port) {
+            Ok(l) => l,
+            Err(e) => {
+                eprintln!(
+                    "hdrtm: error: cannot listen on {}:{}: {e}",
+                    args.host, args.port
+                );
+                return ExitCode::from(1);
+            }
+        };
+        let addr = match listener.local_addr() {
+            Ok(a) => a,
+            Err(e) => {
+                eprintln!("hdrtm: error: cannot listen: {e}");
+                return ExitCode::from(1);
+            }
+        };
+        let host = match addr.ip() {
+            IpAddr::V6(ip) => format!("[{ip}]"),
+            IpAddr::V4(ip) => ip.to_string(),
+        };
+        let url = format!("http://{host}:{}/?t={}", addr.port(), state.token);
+        if let Err(code) = print_url(&url) {
+            return code;
         }
-    };
-    let host = match addr.ip() {
-        IpAddr::V6(ip) => format!("[{ip}]"),
-        IpAddr::V4(ip) => ip.to_string(),
-    };
-    println!("http://{host}:{}/?t={}", addr.port(), state.token);
-    eprintln!("hdrtm view: open the URL above in a browser; Ctrl-C stops the server");
-    use std::io::Write;
-    let _ = std::io::stdout().flush();
+        note("open the URL above in a browser; Ctrl-C stops the server");
+        server::serve(listener, state, args.host).await
+    })
+}
 
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = Arc::clone(&stop);
-        if let Err(e) = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst)) {
-            eprintln!("hdrtm: warning: cannot handle Ctrl-C: {e}");
+/// Prints the URL on stdout and flushes. A write error is exit 1 with a message, except a
+/// closed pipe (the reader has gone), which ends quietly.
+fn print_url(url: &str) -> Result<(), ExitCode> {
+    let mut out = std::io::stdout().lock();
+    match writeln!(out, "{url}").and_then(|()| out.flush()) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Err(ExitCode::from(1)),
+        Err(e) => {
+            let _ = writeln!(
+                std::io::stderr(),
+                "hdrtm: error: cannot write to standard output: {e}"
+            );
+            Err(ExitCode::from(1))
         }
     }
-    let workers: Vec<_> = (0..WORKERS)
-        .map(|_| {
-            let (server, state, stop) =
-                (Arc::clone(&server), Arc::clone(&state), Arc::clone(&stop));
-            std::thread::spawn(move || {
-                while !stop.load(Ordering::SeqCst) {
-                    match server.recv_timeout(Duration::from_millis(200)) {
-                        Ok(Some(req)) => api::handle(&state, req),
-                        Ok(None) => {}
-                        Err(e) => {
-                            eprintln!("hdrtm view: {e}");
-                            std::thread::sleep(Duration::from_millis(50));
-                        }
-                    }
-                }
-            })
-        })
-        .collect();
-    for w in workers {
-        let _ = w.join();
-    }
-    eprintln!("hdrtm view: stopped");
-    ExitCode::SUCCESS
+}
+
+/// A `hdrtm view:` line on stderr; never fails (nothing to do when stderr is gone).
+fn note(msg: &str) {
+    let _ = writeln!(std::io::stderr(), "hdrtm view: {msg}");
 }

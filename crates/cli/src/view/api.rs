@@ -1,4 +1,4 @@
-//! Routing, the token check, bounded bodies and the endpoints.
+//! Routing, the token check and the endpoints.
 //!
 //! Every route is a fixed path; inputs are addressed by their index on the command line
 //! (`img=N`), so no part of a URL ever becomes a path on disk. The one path a client sends
@@ -9,9 +9,8 @@ use super::query::{self, BadRequest, Query, Settings};
 use super::render::{self, Mode};
 use super::state::State;
 use hdrtm_core::operators::Operator;
-use std::io::Read;
+use hyper::Method;
 use std::path::{Component, Path, PathBuf};
-use tiny_http::{Header, Method, Request, Response};
 
 /// Request bodies larger than this are refused (413).
 pub const MAX_BODY: usize = 64 << 10;
@@ -20,27 +19,39 @@ const INDEX_HTML: &str = include_str!("../../assets/view/index.html");
 const APP_JS: &str = include_str!("../../assets/view/app.js");
 const APP_CSS: &str = include_str!("../../assets/view/app.css");
 
-type Reply = Response<std::io::Cursor<Vec<u8>>>;
+/// A response: status, headers in order, body.
+pub struct Reply {
+    pub status: u16,
+    pub headers: Vec<(&'static str, String)>,
+    pub body: Vec<u8>,
+}
 
-fn header(k: &str, v: &str) -> Header {
-    Header::from_bytes(k.as_bytes(), v.as_bytes()).expect("static header names and values")
+impl Reply {
+    pub fn with_header(mut self, name: &'static str, value: impl Into<String>) -> Self {
+        self.headers.push((name, value.into()));
+        self
+    }
 }
 
 fn reply(status: u16, content_type: &str, body: Vec<u8>) -> Reply {
-    Response::from_data(body)
-        .with_status_code(status)
-        .with_header(header("Content-Type", content_type))
-        .with_header(header("Cache-Control", "no-store"))
-        .with_header(header("X-Content-Type-Options", "nosniff"))
-        .with_header(header("Referrer-Policy", "no-referrer"))
-        .with_header(header("X-Frame-Options", "DENY"))
-        .with_header(header(
-            "Content-Security-Policy",
-            "default-src 'self'; img-src 'self' blob: data:; style-src 'self'; script-src 'self'; frame-ancestors 'none'",
-        ))
+    Reply {
+        status,
+        headers: Vec::new(),
+        body,
+    }
+    .with_header("Content-Type", content_type)
+    .with_header("Cache-Control", "no-store")
+    .with_header("X-Content-Type-Options", "nosniff")
+    .with_header("Referrer-Policy", "no-referrer")
+    .with_header("X-Frame-Options", "DENY")
+    .with_header(
+        "Content-Security-Policy",
+        "default-src 'self'; img-src 'self' blob: data:; style-src 'self'; script-src 'self'; frame-ancestors 'none'",
+    )
 }
 
-fn text(status: u16, msg: &str) -> Reply {
+/// A plain-text response.
+pub fn text(status: u16, msg: &str) -> Reply {
     reply(status, "text/plain; charset=utf-8", msg.as_bytes().to_vec())
 }
 
@@ -50,77 +61,63 @@ fn json(v: &serde_json::Value) -> Reply {
 
 fn png(img: &render::Rgb8) -> Reply {
     reply(200, "image/png", render::png(img))
-        .with_header(header("X-Width", &img.width.to_string()))
-        .with_header(header("X-Height", &img.height.to_string()))
+        .with_header("X-Width", img.width.to_string())
+        .with_header("X-Height", img.height.to_string())
 }
 
 fn eq_ct(a: &[u8], b: &[u8]) -> bool {
     a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
 }
 
-/// Whether the request carries the token, in the query (`t=`) or the cookie.
-fn authorised(state: &State, q: &Query, req: &Request) -> bool {
-    let token = state.token.as_bytes();
-    if q.get("t").is_some_and(|t| eq_ct(t.as_bytes(), token)) {
-        return true;
-    }
-    req.headers()
-        .iter()
-        .filter(|h| h.field.equiv("Cookie"))
-        .flat_map(|h| h.value.as_str().split(';'))
-        .filter_map(|c| c.trim().split_once('='))
-        .any(|(k, v)| k == "hdrtm_token" && eq_ct(v.as_bytes(), token))
+fn forbidden() -> Reply {
+    text(
+        403,
+        "forbidden: this server needs its token (see the URL it printed)",
+    )
 }
 
-/// Serves one request (answers it in every case).
-pub fn handle(state: &State, mut req: Request) {
-    let url = req.url().to_string();
-    let (path, qs) = url.split_once('?').unwrap_or((&url, ""));
-    let response = match Query::parse(qs) {
-        Err(_) if qs.contains("t=") => text(400, "malformed query"),
-        Err(_) => text(
-            403,
-            "forbidden: this server needs its token (see the URL it printed)",
-        ),
-        Ok(q) if !authorised(state, &q, &req) => text(
-            403,
-            "forbidden: this server needs its token (see the URL it printed)",
-        ),
+/// Checks the token, in the query (`t=`) or a `Cookie` header: the query on success, else
+/// the response (403, or 400 for a malformed query that tries to carry a token). Runs before
+/// any byte of a body is read.
+pub fn authorise<'a>(
+    state: &State,
+    qs: &str,
+    cookies: impl IntoIterator<Item = &'a str>,
+) -> Result<Query, Reply> {
+    let token = state.token.as_bytes();
+    match Query::parse(qs) {
+        Err(_) if qs.contains("t=") => Err(text(400, "malformed query")),
+        Err(_) => Err(forbidden()),
         Ok(q) => {
-            let body = if *req.method() == Method::Post {
-                match read_body(&mut req) {
-                    Ok(b) => Some(b),
-                    Err(r) => {
-                        let _ = req.respond(r);
-                        return;
-                    }
-                }
-            } else {
-                None
+            let in_query = q.get("t").is_some_and(|t| eq_ct(t.as_bytes(), token));
+            let in_cookie = || {
+                cookies
+                    .into_iter()
+                    .flat_map(|h| h.split(';'))
+                    .filter_map(|c| c.trim().split_once('='))
+                    .any(|(k, v)| k == "hdrtm_token" && eq_ct(v.as_bytes(), token))
             };
-            match route(state, req.method(), path, &q, body.as_deref()) {
-                Ok(r) => r,
-                Err(BadRequest(msg)) => text(400, &msg),
+            if in_query || in_cookie() {
+                Ok(q)
+            } else {
+                Err(forbidden())
             }
         }
-    };
-    let _ = req.respond(response);
+    }
 }
 
-fn read_body(req: &mut Request) -> Result<Vec<u8>, Reply> {
-    let too_big = || text(413, &format!("request body over {MAX_BODY} bytes"));
-    if req.body_length().is_some_and(|n| n > MAX_BODY) {
-        return Err(too_big());
+/// Answers an authorised request (CPU work: runs off the network thread).
+pub fn respond(
+    state: &State,
+    method: &Method,
+    path: &str,
+    q: &Query,
+    body: Option<&[u8]>,
+) -> Reply {
+    match route(state, method, path, q, body) {
+        Ok(r) => r,
+        Err(BadRequest(msg)) => text(400, &msg),
     }
-    let mut body = Vec::new();
-    req.as_reader()
-        .take(MAX_BODY as u64 + 1)
-        .read_to_end(&mut body)
-        .map_err(|e| text(400, &format!("cannot read the request body: {e}")))?;
-    if body.len() > MAX_BODY {
-        return Err(too_big());
-    }
-    Ok(body)
 }
 
 fn route(
@@ -130,7 +127,7 @@ fn route(
     q: &Query,
     body: Option<&[u8]>,
 ) -> Result<Reply, BadRequest> {
-    let get = *method == Method::Get || *method == Method::Head;
+    let get = *method == Method::GET || *method == Method::HEAD;
     let settings = || Settings::from_query(q, state.inputs.len(), state.temporal);
     let mode = || match q.get("mode") {
         None | Some("mapped") => Ok(Mode::Mapped),
@@ -140,25 +137,23 @@ fn route(
         ))),
     };
     Ok(match (get, path) {
-        (true, "/") => {
-            reply(200, "text/html; charset=utf-8", INDEX_HTML.into()).with_header(header(
-                "Set-Cookie",
-                &format!(
-                    "hdrtm_token={}; Path=/; HttpOnly; SameSite=Strict",
-                    state.token
-                ),
-            ))
-        }
+        (true, "/") => reply(200, "text/html; charset=utf-8", INDEX_HTML.into()).with_header(
+            "Set-Cookie",
+            format!(
+                "hdrtm_token={}; Path=/; HttpOnly; SameSite=Strict",
+                state.token
+            ),
+        ),
         (true, "/app.js") => reply(200, "text/javascript; charset=utf-8", APP_JS.into()),
         (true, "/app.css") => reply(200, "text/css; charset=utf-8", APP_CSS.into()),
         (true, "/api/info") => json(&info(state)),
         (true, "/api/preview") => {
             let t = std::time::Instant::now();
             let img = render::preview(state, &settings()?, mode()?)?;
-            png(&img).with_header(header(
+            png(&img).with_header(
                 "X-Render-Ms",
-                &format!("{:.1}", t.elapsed().as_secs_f64() * 1e3),
-            ))
+                format!("{:.1}", t.elapsed().as_secs_f64() * 1e3),
+            )
         }
         (true, "/api/tile") => {
             let (z, x, y) = (q.usize("z")?, q.usize("x")?, q.usize("y")?);
@@ -176,7 +171,7 @@ fn route(
             text(200, &command(state, &s, out))
         }
         (true, "/api/sequence") => json(&sequence(state, &settings()?)?),
-        (false, "/api/export") if *method == Method::Post => export(state, body.unwrap_or(&[]))?,
+        (false, "/api/export") if *method == Method::POST => export(state, body.unwrap_or(&[]))?,
         _ => text(404, "not found"),
     })
 }

@@ -276,6 +276,16 @@ pub fn shell_quote(s: &str) -> String {
     }
 }
 
+/// A file name as one shell word that the parser cannot take for an option: a leading `-`
+/// gets `./` before it, then [`shell_quote`].
+pub fn path_word(s: &str) -> String {
+    if s.starts_with('-') {
+        shell_quote(&format!("./{s}"))
+    } else {
+        shell_quote(s)
+    }
+}
+
 /// The `hdrtm` flags of every parameter that differs from its default.
 pub fn param_flags(p: &Params) -> Vec<String> {
     let d = Params::default();
@@ -302,9 +312,9 @@ pub fn command_line(
     if sequence.is_some() {
         words.push("sequence".into());
     }
-    words.extend(inputs.iter().map(|p| shell_quote(&p.to_string_lossy())));
+    words.extend(inputs.iter().map(|p| path_word(&p.to_string_lossy())));
     words.push("-o".into());
-    words.push(shell_quote(output));
+    words.push(path_word(output));
     if s.op != Operator::Barladian2005 {
         words.push("--operator".into());
         words.push(s.op.name().into());
@@ -370,5 +380,25 @@ mod tests {
             c,
             "hdrtm 'my dir/in.hdr' -o in.png --cmax 50 --saturation 0.8"
         );
+    }
+
+    #[test]
+    fn names_starting_with_a_dash_are_not_options() {
+        let s = settings("").unwrap();
+        let c = command_line(&[std::path::Path::new("-x.hdr")], "-x.png", &s, None);
+        assert_eq!(c, "hdrtm ./-x.hdr -o ./-x.png");
+        let c = command_line(&[std::path::Path::new("-a b.hdr")], "--.png", &s, None);
+        assert_eq!(c, "hdrtm './-a b.hdr' -o ./--.png");
+        let seq = TemporalFilter::default();
+        let c = command_line(
+            &[
+                std::path::Path::new("-f1.exr"),
+                std::path::Path::new("f2.exr"),
+            ],
+            "out/{stem}.png",
+            &s,
+            Some(&seq),
+        );
+        assert_eq!(c, "hdrtm sequence ./-f1.exr f2.exr -o 'out/{stem}.png'");
     }
 }

@@ -107,8 +107,16 @@ pub struct State {
 }
 
 impl State {
-    pub fn load(args: &ViewArgs, params: Params, export_dir: PathBuf) -> anyhow::Result<Self> {
-        let open = hdrtm_io::OpenOptions::default();
+    pub fn load(
+        args: &ViewArgs,
+        params: Params,
+        export_dir: PathBuf,
+        limits: hdrtm_io::Limits,
+    ) -> anyhow::Result<Self> {
+        let open = hdrtm_io::OpenOptions {
+            limits,
+            ..hdrtm_io::OpenOptions::default()
+        };
         let mut inputs = Vec::with_capacity(args.inputs.len());
         for path in &args.inputs {
             let (info, data) = hdrtm_io::read_image(path, &open)
