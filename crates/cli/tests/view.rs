@@ -937,8 +937,9 @@ fn survives_idle_floods_slow_uploads_and_huge_headers() {
     drop(idle);
 }
 
-/// Connections beyond what the descriptor limit allows do not end the listener: with room
-/// for very few, a flood of connections comes and goes and the server still answers.
+/// Running out of descriptors does not end the listener: with room for five connections
+/// (`ulimit -n 12`, seven taken at the start), `accept` fails with EMFILE under a flood of
+/// idle connections, and the server still answers every authorised request within a second.
 #[cfg(target_os = "linux")]
 #[test]
 fn accept_survives_running_out_of_descriptors() {
@@ -947,7 +948,7 @@ fn accept_survives_running_out_of_descriptors() {
     let mut child = Command::new("sh")
         .current_dir(dir.path())
         .arg("-c")
-        .arg("ulimit -n 24 && exec \"$0\" view --port 0 a.pfm")
+        .arg("ulimit -n 12 && exec \"$0\" view --port 0 a.pfm")
         .arg(binary())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -963,7 +964,7 @@ fn accept_survives_running_out_of_descriptors() {
         .unwrap()
         .split_once("/?t=")
         .unwrap();
-    let s = Server {
+    let mut s = Server {
         child,
         addr: addr.to_string(),
         token: token.to_string(),
@@ -971,7 +972,6 @@ fn accept_survives_running_out_of_descriptors() {
     let flood: Vec<TcpStream> = (0..200)
         .filter_map(|_| TcpStream::connect(&s.addr).ok())
         .collect();
-    std::thread::sleep(Duration::from_millis(300));
     for _ in 0..5 {
         let t = std::time::Instant::now();
         assert_eq!(s.get("/api/info", "").status, 200);
@@ -980,6 +980,20 @@ fn accept_survives_running_out_of_descriptors() {
     drop(flood);
     std::thread::sleep(Duration::from_millis(200));
     assert_eq!(s.get("/api/info", "").status, 200);
+    let _ = s.child.kill();
+    let _ = s.child.wait();
+    let mut err = String::new();
+    s.child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    // The flood did run the server out of descriptors.
+    assert!(
+        err.contains("accept: ") && err.contains("holding at most"),
+        "{err}"
+    );
 }
 
 /// `view` decodes under limits of its own, far below the main command's: a tiny file that

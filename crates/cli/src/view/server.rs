@@ -9,8 +9,10 @@
 //!   close the connection rather than drain it. An accepted body must arrive within
 //!   [`BODY_TIMEOUT`].
 //! - Open connections are capped well below the descriptor limit ([`connection_cap`]): a new
-//!   one over the cap closes the oldest connection with no request in progress. Errors of
-//!   `accept` (EMFILE and the like) are waited out; the listener is never given up.
+//!   one over the cap closes the oldest connection with no request in progress. When
+//!   `accept` runs out of descriptors all the same (EMFILE, ENFILE), the cap goes down and
+//!   an idle connection is closed, or the server waits a moment; the listener is never
+//!   given up.
 //! - Rendering runs on at most [`WORKERS`] blocking threads at once.
 //!
 //! No signal is handled here: Ctrl-C ends the process wherever it is.
@@ -45,6 +47,10 @@ pub const HEADER_TIMEOUT: Duration = Duration::from_secs(10);
 pub const BODY_TIMEOUT: Duration = Duration::from_secs(10);
 /// Pause after an `accept` error that is not about one connection (EMFILE, ENFILE, ENOMEM).
 const ACCEPT_BACKOFF: Duration = Duration::from_millis(50);
+/// The connection cap never goes below this (a page loads several resources at once).
+const MIN_CAP: usize = 4;
+/// `errno` of "too many open files" for this process (the same on Linux, macOS and BSDs).
+const EMFILE: i32 = 24;
 /// Pending connections the kernel queues: enough that a flood does not make a real client's
 /// connect wait for a SYN retry.
 const BACKLOG: u32 = 1024;
@@ -77,7 +83,8 @@ struct Conn {
 
 /// The open connections, oldest first.
 struct Conns {
-    cap: usize,
+    /// The most held open; lowered when `accept` runs out of descriptors all the same.
+    cap: AtomicUsize,
     next: Mutex<(u64, BTreeMap<u64, Arc<Conn>>)>,
 }
 
@@ -88,7 +95,7 @@ impl Conns {
         let mut g = self.next.lock().unwrap_or_else(|e| e.into_inner());
         let (next, open) = &mut *g;
         let mut evicted = false;
-        if open.len() >= self.cap {
+        if open.len() >= self.cap.load(Ordering::SeqCst) {
             if !Self::evict_locked(open) {
                 return None;
             }
@@ -102,6 +109,16 @@ impl Conns {
         });
         open.insert(id, Arc::clone(&conn));
         Some((id, conn, evicted))
+    }
+
+    /// Out of descriptors with the connections open now: holds one fewer from now on (at
+    /// least [`MIN_CAP`]) and tells the oldest idle one to close (false when every one is
+    /// busy). The new cap.
+    fn out_of_descriptors(&self) -> (usize, bool) {
+        let mut g = self.next.lock().unwrap_or_else(|e| e.into_inner());
+        let cap = g.1.len().saturating_sub(1).max(MIN_CAP);
+        let cap = self.cap.fetch_min(cap, Ordering::SeqCst).min(cap);
+        (cap, Self::evict_locked(&mut g.1))
     }
 
     /// Tells the oldest idle connection to close; false when every one is busy.
@@ -192,7 +209,7 @@ pub async fn serve(listener: TcpListener, state: Arc<State>, host: IpAddr) -> ! 
         host,
         renders: Arc::new(Semaphore::new(WORKERS)),
         conns: Conns {
-            cap,
+            cap: AtomicUsize::new(cap),
             next: Mutex::new((0, BTreeMap::new())),
         },
     });
@@ -206,12 +223,30 @@ pub async fn serve(listener: TcpListener, state: Arc<State>, host: IpAddr) -> ! 
                 if matches!(e.kind(), ConnectionAborted | ConnectionReset | Interrupted) {
                     continue;
                 }
-                // Out of descriptors or memory: free an idle connection, wait, go on.
-                if last_report.map_or(true, |t| t.elapsed() > Duration::from_secs(10)) {
-                    super::note(&format!("accept: {e} (retrying)"));
+                // Out of this process's descriptors: hold fewer connections, free an idle
+                // one and go on (wait first when none could be freed). Out of the system's
+                // descriptors or memory: free an idle one, wait, go on.
+                let report = last_report.map_or(true, |t| t.elapsed() > Duration::from_secs(10));
+                if report {
                     last_report = Some(Instant::now());
                 }
-                ctx.conns.evict_oldest_idle();
+                if e.raw_os_error() == Some(EMFILE) {
+                    let (cap, freed) = ctx.conns.out_of_descriptors();
+                    if report {
+                        super::note(&format!(
+                            "accept: {e}; holding at most {cap} connections from now on"
+                        ));
+                    }
+                    if freed {
+                        tokio::task::yield_now().await;
+                        continue;
+                    }
+                } else {
+                    if report {
+                        super::note(&format!("accept: {e} (retrying)"));
+                    }
+                    ctx.conns.evict_oldest_idle();
+                }
                 tokio::time::sleep(ACCEPT_BACKOFF).await;
                 continue;
             }
@@ -465,25 +500,47 @@ mod tests {
         assert!(connection_cap(None) < 256);
     }
 
+    fn conns(cap: usize) -> Conns {
+        Conns {
+            cap: AtomicUsize::new(cap),
+            next: Mutex::new((0, BTreeMap::new())),
+        }
+    }
+
     #[test]
     fn eviction_takes_the_oldest_idle_connection() {
-        let conns = Conns {
-            cap: 2,
-            next: Mutex::new((0, BTreeMap::new())),
-        };
-        let (_, a, ev) = conns.admit().unwrap();
-        assert!(!ev);
+        let conns = conns(2);
+        let (_, a, evicted) = conns.admit().unwrap();
+        assert!(!evicted);
         let (_, b, _) = conns.admit().unwrap();
         let busy = Busy::new(&a);
-        // a is busy: b goes.
-        let (_, _c, ev) = conns.admit().unwrap();
-        assert!(ev);
+        // At the cap, a busy: b goes (only the registry and this test held it).
+        let (_, c, evicted) = conns.admit().unwrap();
+        assert!(evicted);
         assert_eq!(Arc::strong_count(&b), 1);
         assert_eq!(Arc::strong_count(&a), 3);
         drop(busy);
-        let _keep = Busy::new(&a);
-        let _keep_c = Busy::new(&_c);
+        // a idle again, and older than c: a goes.
+        let (_, d, _) = conns.admit().unwrap();
+        assert_eq!(Arc::strong_count(&a), 1);
+        let _busy = (Busy::new(&c), Busy::new(&d));
         // Every connection busy: the new one is refused.
         assert!(conns.admit().is_none());
+    }
+
+    #[test]
+    fn running_out_of_descriptors_lowers_the_cap() {
+        let conns = conns(10);
+        let held: Vec<_> = (0..6).map(|_| conns.admit().unwrap().1).collect();
+        // Six open: five from now on, and the oldest idle goes.
+        assert_eq!(conns.out_of_descriptors(), (5, true));
+        assert_eq!(Arc::strong_count(&held[0]), 1);
+        // Never below MIN_CAP, never up again.
+        assert_eq!(conns.out_of_descriptors(), (MIN_CAP, true));
+        conns.cap.store(2, Ordering::SeqCst);
+        assert_eq!(conns.out_of_descriptors().0, 2);
+        // Nothing idle: nothing freed.
+        let _busy: Vec<_> = held.iter().map(Busy::new).collect();
+        assert!(!conns.out_of_descriptors().1);
     }
 }
