@@ -107,7 +107,8 @@ fn parse_operator(s: &str) -> Result<Operator, String> {
     })
 }
 
-/// Runs `hdrtm view`.
+/// Runs `hdrtm view`; returns only when the server cannot start (then it serves until the
+/// process is stopped).
 pub fn run(args: &ViewArgs) -> ExitCode {
     let params = args.params.apply(hdrtm_core::Params::default());
     if let Err(e) = params.validate() {

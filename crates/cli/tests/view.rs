@@ -938,8 +938,9 @@ fn survives_idle_floods_slow_uploads_and_huge_headers() {
 }
 
 /// Running out of descriptors does not end the listener: with room for five connections
-/// (`ulimit -n 12`, seven taken at the start), `accept` fails with EMFILE under a flood of
-/// idle connections, and the server still answers every authorised request within a second.
+/// (`ulimit -n 12`; the runtime, the listener and the standard streams take seven),
+/// `accept` fails with EMFILE under a flood of idle connections, and the server still
+/// answers every authorised request within a second.
 #[cfg(target_os = "linux")]
 #[test]
 fn accept_survives_running_out_of_descriptors() {
@@ -948,7 +949,8 @@ fn accept_survives_running_out_of_descriptors() {
     let mut child = Command::new("sh")
         .current_dir(dir.path())
         .arg("-c")
-        .arg("ulimit -n 12 && exec \"$0\" view --port 0 a.pfm")
+        // Descriptors inherited from the test runner (a jobserver's) closed: they would count.
+        .arg("ulimit -n 12 && exec 3>&- 4>&- 5>&- 6>&- 7>&- 8>&- 9>&- \"$0\" view --port 0 a.pfm")
         .arg(binary())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

@@ -10,9 +10,9 @@
 //!   [`BODY_TIMEOUT`].
 //! - Open connections are capped well below the descriptor limit ([`connection_cap`]): a new
 //!   one over the cap closes the oldest connection with no request in progress. When
-//!   `accept` runs out of descriptors all the same (EMFILE, ENFILE), the cap goes down and
-//!   an idle connection is closed, or the server waits a moment; the listener is never
-//!   given up.
+//!   `accept` fails all the same, an idle connection is closed (on EMFILE the cap goes down
+//!   too) and the server tries again, after a moment when nothing could be freed; the
+//!   listener is never given up.
 //! - Rendering runs on at most [`WORKERS`] blocking threads at once.
 //!
 //! No signal is handled here: Ctrl-C ends the process wherever it is.
