@@ -92,6 +92,28 @@ impl Server {
         parse_reply(&buf)
     }
 
+    /// GET `path?t=TOKEN&query`, failing when the reply takes `limit` or longer; the time.
+    fn get_within(&self, path: &str, query: &str, limit: Duration) -> Duration {
+        let t = std::time::Instant::now();
+        let mut s = TcpStream::connect_timeout(&self.addr.parse().unwrap(), limit)
+            .unwrap_or_else(|e| panic!("{path}: cannot connect: {e}"));
+        s.set_read_timeout(Some(limit)).unwrap();
+        write!(
+            s,
+            "GET {path}?t={}&{query} HTTP/1.1\r\nHost: {}\r\nConnection: close\r\n\r\n",
+            self.token, self.addr
+        )
+        .unwrap();
+        let mut buf = Vec::new();
+        s.read_to_end(&mut buf)
+            .unwrap_or_else(|e| panic!("{path}: no reply within {limit:?}: {e}"));
+        let took = t.elapsed();
+        let r = parse_reply(&buf);
+        assert_eq!(r.status, 200, "{path}: {}", r.text());
+        assert!(took < limit, "{path} took {took:?}");
+        took
+    }
+
     /// GET `target` exactly as written (no normalisation).
     fn get_raw(&self, target: &str, extra_headers: &str) -> Reply {
         self.raw(
@@ -880,31 +902,37 @@ fn survives_idle_floods_slow_uploads_and_huge_headers() {
             }
         }));
     }
-    // The idle flood: connect and say nothing.
-    let mut idle = Vec::with_capacity(idle_n);
-    for _ in 0..idle_n {
-        if let Ok(c) = TcpStream::connect_timeout(&s.addr.parse().unwrap(), Duration::from_secs(2))
-        {
-            idle.push(c);
-        }
-    }
+    // The idle flood, over the first 2 s: connect and say nothing.
+    let flood = {
+        let addr: std::net::SocketAddr = s.addr.parse().unwrap();
+        std::thread::spawn(move || {
+            let mut idle = Vec::with_capacity(idle_n);
+            for i in 0..idle_n {
+                if let Ok(c) = TcpStream::connect_timeout(&addr, Duration::from_secs(2)) {
+                    idle.push(c);
+                }
+                if i % 10 == 9 {
+                    std::thread::sleep(Duration::from_millis(20));
+                }
+            }
+            idle
+        })
+    };
     // Authorised requests, each timed, over about 4 s of attack.
     let mut worst = Duration::ZERO;
     let mut probes = 0;
     for i in 0..16 {
-        let t = std::time::Instant::now();
-        let r = if i % 4 == 3 {
-            s.get("/api/preview", "")
+        let path = if i % 4 == 3 {
+            "/api/preview"
         } else {
-            s.get("/api/info", "")
+            "/api/info"
         };
-        let took = t.elapsed();
-        assert_eq!(r.status, 200, "{}", r.text());
-        assert!(took < Duration::from_secs(1), "request {i} took {took:?}");
+        let took = s.get_within(path, "", Duration::from_secs(1));
         worst = worst.max(took);
         probes += 1;
         std::thread::sleep(Duration::from_millis(250));
     }
+    let idle = flood.join().unwrap();
     let open_fds = std::fs::read_dir(format!("/proc/{pid}/fd"))
         .map(|d| d.count())
         .unwrap_or(0);
@@ -975,9 +1003,7 @@ fn accept_survives_running_out_of_descriptors() {
         .filter_map(|_| TcpStream::connect(&s.addr).ok())
         .collect();
     for _ in 0..5 {
-        let t = std::time::Instant::now();
-        assert_eq!(s.get("/api/info", "").status, 200);
-        assert!(t.elapsed() < Duration::from_secs(1), "{:?}", t.elapsed());
+        s.get_within("/api/info", "", Duration::from_secs(1));
     }
     drop(flood);
     std::thread::sleep(Duration::from_millis(200));
