@@ -626,6 +626,7 @@ fn host_must_name_this_server() {
         "127.0.0.1".to_string(),
         format!("127.0.0.1:{}", port.parse::<u16>().unwrap().wrapping_add(1)),
         format!("10.1.2.3:{port}"),
+        format!("café.example:{port}"),
     ] {
         let r = get(&format!("Host: {host}\r\n"), &target);
         assert_eq!(r.status, 403, "{host}: {}", r.text());

@@ -370,22 +370,17 @@ async fn handle(ctx: &Ctx, req: Request<Incoming>) -> Response<Full<Bytes>> {
     let unread = !req.body().is_end_stream();
     let refuse = |r: Reply| into_response(r, unread);
     let hosts: Vec<&HeaderValue> = req.headers().get_all(HOST).iter().collect();
-    let port = ctx.local.port();
-    let host_value = match hosts[..] {
-        [h] => h.to_str().ok(),
-        _ => None,
-    };
-    let Some(host_value) = host_value else {
+    let [host_value] = hosts[..] else {
         return refuse(api::text(
             400,
             "bad request: exactly one Host header is needed",
         ));
     };
-    let authority_ok = req
-        .uri()
-        .authority()
-        .map_or(true, |a| host_ok(a.as_str(), ctx.host, port));
-    if !host_ok(host_value, ctx.host, port) || !authority_ok {
+    let port = ctx.local.port();
+    let names_us = |v: &str| host_ok(v, ctx.host, port);
+    let host_good = host_value.to_str().is_ok_and(names_us)
+        && req.uri().authority().map_or(true, |a| names_us(a.as_str()));
+    if !host_good {
         return refuse(api::text(
             403,
             "forbidden: bad Host header (open the URL the server printed)",
