@@ -217,3 +217,23 @@ fn print_url(url: &str) -> Result<(), ExitCode> {
 fn note(msg: &str) {
     let _ = writeln!(std::io::stderr(), "hdrtm view: {msg}");
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn limits_named_replace_only_their_own_view_default() {
+        let d = default_limits();
+        assert!(d.max_alloc < hdrtm_io::Limits::default().max_alloc);
+        let l = crate::args::parse_limits_from("pixels=1G", d).unwrap();
+        assert_eq!(l.max_pixels, 1 << 30);
+        assert_eq!(l.max_alloc, 2 << 30);
+        let l = crate::args::parse_limits_from("alloc=8G", d).unwrap();
+        assert_eq!((l.max_pixels, l.max_alloc), (1 << 28, 8 << 30));
+        assert_eq!(
+            crate::args::parse_limits_from("none", d).unwrap(),
+            hdrtm_io::Limits::none()
+        );
+    }
+}
