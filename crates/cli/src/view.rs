@@ -18,6 +18,7 @@ mod state;
 
 use crate::args::{Filter, ParamArgs};
 use clap::Args;
+use hdrtm_cli::say;
 use hdrtm_core::operators::Operator;
 use std::io::Write;
 use std::net::IpAddr;
@@ -112,11 +113,11 @@ fn parse_operator(s: &str) -> Result<Operator, String> {
 pub fn run(args: &ViewArgs) -> ExitCode {
     let params = args.params.apply(hdrtm_core::Params::default());
     if let Err(e) = params.validate() {
-        eprintln!("hdrtm: error: {e}");
+        say!("hdrtm: error: {}", crate::args::param_error(&e));
         return ExitCode::from(2);
     }
     if args.sequence && !(args.fps > 0.0 && args.fps.is_finite()) {
-        eprintln!("hdrtm: error: --fps must be > 0");
+        say!("hdrtm: error: --fps must be > 0");
         return ExitCode::from(2);
     }
     let export_dir = match &args.export_dir {
@@ -126,7 +127,7 @@ pub fn run(args: &ViewArgs) -> ExitCode {
     let export_dir = match export_dir.canonicalize() {
         Ok(d) if d.is_dir() => d,
         _ => {
-            eprintln!(
+            say!(
                 "hdrtm: error: export directory {} does not exist",
                 export_dir.display()
             );
@@ -138,7 +139,7 @@ pub fn run(args: &ViewArgs) -> ExitCode {
         Some(l) => match crate::args::parse_limits_from(l, default_limits()) {
             Ok(l) => l,
             Err(e) => {
-                eprintln!("hdrtm: error: --limits: {e}");
+                say!("hdrtm: error: --limits: {e}");
                 return ExitCode::from(2);
             }
         },
@@ -146,7 +147,7 @@ pub fn run(args: &ViewArgs) -> ExitCode {
     let state = match state::State::load(args, params, export_dir, limits) {
         Ok(s) => Arc::new(s),
         Err(e) => {
-            eprintln!("hdrtm: error: {e:#}");
+            say!("hdrtm: error: {e:#}");
             return ExitCode::from(1);
         }
     };
@@ -161,7 +162,7 @@ pub fn run(args: &ViewArgs) -> ExitCode {
     let rt = match server::runtime() {
         Ok(rt) => rt,
         Err(e) => {
-            eprintln!("hdrtm: error: cannot start the server: {e}");
+            say!("hdrtm: error: cannot start the server: {e}");
             return ExitCode::from(1);
         }
     };
@@ -169,9 +170,10 @@ pub fn run(args: &ViewArgs) -> ExitCode {
         let listener = match server::bind(args.host, args.port) {
             Ok(l) => l,
             Err(e) => {
-                eprintln!(
+                say!(
                     "hdrtm: error: cannot listen on {}:{}: {e}",
-                    args.host, args.port
+                    args.host,
+                    args.port
                 );
                 return ExitCode::from(1);
             }
@@ -179,7 +181,7 @@ pub fn run(args: &ViewArgs) -> ExitCode {
         let addr = match listener.local_addr() {
             Ok(a) => a,
             Err(e) => {
-                eprintln!("hdrtm: error: cannot listen: {e}");
+                say!("hdrtm: error: cannot listen: {e}");
                 return ExitCode::from(1);
             }
         };

@@ -504,12 +504,11 @@ fn copied_command_for_a_dash_name_runs() {
     assert!(dir.path().join("-x.png").is_file());
 }
 
-/// Whether `status` is how SIGINT ends the server: 130 from the process-wide handler, the
-/// default action (killed by SIGINT) where none is installed, or a clean exit.
+/// Whether `status` is how SIGINT ends the server: 130 from the process-wide handler (which
+/// removes an export's temporary on the way out).
 #[cfg(unix)]
 fn stopped_by_sigint(status: std::process::ExitStatus) -> bool {
-    use std::os::unix::process::ExitStatusExt;
-    status.code() == Some(130) || status.signal() == Some(2) || status.success()
+    status.code() == Some(130)
 }
 
 /// Waits at most `limit` for `child` to end.
@@ -562,8 +561,7 @@ fn only_loopback_by_default_and_ctrl_c_stops() {
     }
 }
 
-/// Ctrl-C stops a server that slow uploads keep busy. The process-wide SIGINT handler lands
-/// separately: 130, the default action and a clean exit are all accepted, a hang is not.
+/// Ctrl-C stops a server that slow uploads keep busy, with 130.
 #[cfg(unix)]
 #[test]
 fn ctrl_c_stops_a_server_busy_with_slow_uploads() {
