@@ -1139,3 +1139,97 @@ fn preview_latency() {
         wall_ms.iter().copied().fold(0.0, f64::max)
     );
 }
+
+/// An export onto a full disk (a 512 KiB tmpfs filled every 32 KiB) is never a 200 with a
+/// truncated file: either the complete PNG, or 507 naming the file and "No space", the old
+/// export intact and no temporary left. Needs root to mount the tmpfs.
+#[cfg(target_os = "linux")]
+#[test]
+fn exports_on_a_full_disk_fail_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    scene(dir.path(), "a.pfm", 300, 200);
+    let mnt = dir.path().join("mnt");
+    std::fs::create_dir(&mnt).unwrap();
+    let mounted = Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=512k", "tmpfs"])
+        .arg(&mnt)
+        .status()
+        .is_ok_and(|s| s.success());
+    if !mounted {
+        return note_skip(
+            "view::exports_on_a_full_disk_fail_cleanly",
+            "cannot mount a tmpfs (needs root)",
+        );
+    }
+    struct Unmount<'a>(&'a Path);
+    impl Drop for Unmount<'_> {
+        fn drop(&mut self) {
+            let _ = Command::new("umount").arg(self.0).status();
+        }
+    }
+    let _unmount = Unmount(&mnt);
+    let s = start(
+        dir.path(),
+        &["a.pfm", "--export-dir", mnt.to_str().unwrap()],
+    );
+    let r = s.export("img=0", "want.png", false);
+    assert_eq!(r.status, 200, "{}", r.text());
+    let want = std::fs::read(mnt.join("want.png")).unwrap();
+    std::fs::remove_file(mnt.join("want.png")).unwrap();
+    let old = b"an earlier export".to_vec();
+    let (mut ok, mut full) = (0, 0);
+    for existing in [false, true] {
+        for kib in (0..512).step_by(32).chain([512]) {
+            for e in std::fs::read_dir(&mnt).unwrap() {
+                std::fs::remove_file(e.unwrap().path()).unwrap();
+            }
+            let target = mnt.join("out.png");
+            if existing {
+                std::fs::write(&target, &old).unwrap();
+            }
+            {
+                let mut f = std::fs::File::create(mnt.join("fill")).unwrap();
+                for _ in 0..kib {
+                    if f.write_all(&[0u8; 1024]).is_err() {
+                        break;
+                    }
+                }
+            }
+            let r = s.export("img=0", "out.png", true);
+            let what = format!("{kib} KiB filled, existing {existing}");
+            let names: Vec<String> = std::fs::read_dir(&mnt)
+                .unwrap()
+                .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                .collect();
+            assert!(
+                !names.iter().any(|n| n.ends_with(".hdrtm-tmp")),
+                "{what}: {names:?}"
+            );
+            if r.status == 200 {
+                assert!(
+                    std::fs::read(&target).unwrap() == want,
+                    "{what}: a wrong file"
+                );
+                ok += 1;
+            } else {
+                assert_eq!(r.status, 507, "{what}: {}", r.text());
+                assert!(
+                    r.text().contains("No space") && r.text().contains("out.png"),
+                    "{}",
+                    r.text()
+                );
+                if existing {
+                    assert_eq!(
+                        std::fs::read(&target).unwrap(),
+                        old,
+                        "{what}: old export lost"
+                    );
+                } else {
+                    assert!(!target.exists(), "{what}: a partial export");
+                }
+                full += 1;
+            }
+        }
+    }
+    assert!(ok > 0 && full > 0, "written {ok}, refused {full}");
+}

@@ -326,7 +326,16 @@ fn export(state: &State, body: &[u8]) -> Result<Reply, BadRequest> {
     let s = Settings::from_query(&Query::parse(&r.query)?, state.inputs.len(), state.temporal)?;
     let target = export_target(state, &r.path, r.overwrite)?;
     let t = std::time::Instant::now();
-    render::export(state, &s, &target)?;
+    match render::export(state, &s, &target) {
+        Ok(()) => {}
+        Err(render::ExportError::Bad(b)) => return Err(b),
+        Err(render::ExportError::Write(e)) => {
+            let full = e
+                .io_error()
+                .is_some_and(|io| io.kind() == std::io::ErrorKind::StorageFull);
+            return Ok(text(if full { 507 } else { 500 }, &e.to_string()));
+        }
+    }
     Ok(json(&serde_json::json!({
         "path": target.display().to_string(),
         "seconds": t.elapsed().as_secs_f64(),

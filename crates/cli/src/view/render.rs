@@ -425,15 +425,28 @@ pub fn pixel(
     }))
 }
 
+/// Why an export failed: the request (400), or writing the file (a full disk: 507; other
+/// I/O: 500), which is the server's problem, not the client's.
+pub enum ExportError {
+    Bad(BadRequest),
+    Write(hdrtm_io::Error),
+}
+
+impl From<BadRequest> for ExportError {
+    fn from(b: BadRequest) -> Self {
+        ExportError::Bad(b)
+    }
+}
+
 /// Writes the full-resolution image for the settings to `path` (PNG or JPEG, atomically).
-pub fn export(state: &State, s: &Settings, path: &std::path::Path) -> Result<(), BadRequest> {
+pub fn export(state: &State, s: &Settings, path: &std::path::Path) -> Result<(), ExportError> {
     let input = &state.inputs[s.img];
     let full = &input.full;
     let opts = hdrtm_io::OutputOptions::default();
-    let mut writer =
-        hdrtm_io::create_writer(path, full.width, full.height, 3, &opts).map_err(bad)?;
+    let w = ExportError::Write;
+    let mut writer = hdrtm_io::create_writer(path, full.width, full.height, 3, &opts).map_err(w)?;
     if writer.sample_kind() != hdrtm_io::SampleKind::U8 {
-        return Err(BadRequest("export writes 8-bit PNG or JPEG only".into()));
+        return Err(BadRequest("export writes 8-bit PNG or JPEG only".into()).into());
     }
     let mut row = vec![0u8; full.width * 3];
     if s.op == Operator::Barladian2005 {
@@ -443,16 +456,16 @@ pub fn export(state: &State, s: &Settings, path: &std::path::Path) -> Result<(),
         for y in 0..full.height {
             m.map_row(view.row(y), full.channels, OutputBuf::U8(&mut row), 3)
                 .map_err(bad)?;
-            writer.write_row(hdrtm_io::Row::U8(&row)).map_err(bad)?;
+            writer.write_row(hdrtm_io::Row::U8(&row)).map_err(w)?;
         }
     } else {
         let linear = operator_full(state, s)?;
         for l in linear.chunks_exact(full.width * 3) {
             encode_linear(l, &mut row);
-            writer.write_row(hdrtm_io::Row::U8(&row)).map_err(bad)?;
+            writer.write_row(hdrtm_io::Row::U8(&row)).map_err(w)?;
         }
     }
-    writer.finish().map_err(bad)
+    writer.finish().map_err(w)
 }
 
 #[cfg(test)]
