@@ -310,10 +310,21 @@ fn label_lines(p: &Panel, width: f32) -> Vec<(String, bool)> {
             .iter()
             .map(|(k, v)| format!("{k} {}", draw::short(*v))),
     );
-    let mut l: Vec<(String, bool)> = draw::wrap(&score_items(&p.tmqi), "   ", SCORE_SIZE, width)
-        .into_iter()
-        .map(|s| (s, true))
-        .collect();
+    // A score is three short items; a reason it is missing is words to wrap.
+    let score_lines = match &p.tmqi {
+        Ok(_) => draw::wrap(&score_items(&p.tmqi), "   ", SCORE_SIZE, width),
+        Err(_) => {
+            let words: Vec<String> = score_items(&p.tmqi)[0]
+                .split(' ')
+                .map(str::to_string)
+                .collect();
+            draw::wrap(&words, " ", SCORE_SIZE, width)
+                .into_iter()
+                .take(3)
+                .collect()
+        }
+    };
+    let mut l: Vec<(String, bool)> = score_lines.into_iter().map(|s| (s, true)).collect();
     l.extend(
         draw::wrap(&items, "  ·  ", PARAM_SIZE, width)
             .into_iter()
@@ -328,14 +339,59 @@ fn label_lines(p: &Panel, width: f32) -> Vec<(String, bool)> {
 struct Layout {
     width: usize,
     height: usize,
+    /// Each panel's image (where its pixels are drawn) and label.
     panels: Vec<(Rect, Rect)>,
+    /// Each panel's cell: the image centred in it, the label below it.
+    #[serde(skip)]
+    cells: Vec<Rect>,
+    /// Pixels are drawn `zoom × zoom` (images smaller than a cell are enlarged).
+    zoom: usize,
     map: Rect,
     legend: Rect,
     histogram: Rect,
 }
 
+/// The smallest panel cell: room for the label's text and the legend's ticks, whatever the
+/// image's size (1 × 1 and 100000 × 1 included).
+const MIN_CELL: (usize, usize) = (240, 160);
+
+/// A sheet with more pixels than this is refused (a lower --max-size fits it).
+const MAX_SHEET_PIXELS: usize = 1 << 27;
+
+/// Enlarges an RGB image `zoom` times by pixel replication.
+fn zoom_rgb(rgb: &[u8], w: usize, h: usize, zoom: usize) -> Vec<u8> {
+    if zoom == 1 {
+        return rgb.to_vec();
+    }
+    let mut out = Vec::with_capacity(rgb.len() * zoom * zoom);
+    for y in 0..h {
+        let start = out.len();
+        for px in rgb[y * w * 3..(y + 1) * w * 3].chunks_exact(3) {
+            for _ in 0..zoom {
+                out.extend_from_slice(px);
+            }
+        }
+        for _ in 1..zoom {
+            out.extend_from_within(start..start + w * zoom * 3);
+        }
+    }
+    out
+}
+
+/// `image` (`w × h`) centred in `cell`.
+fn centred(cell: Rect, w: usize, h: usize) -> Rect {
+    Rect {
+        x: cell.x + (cell.width - w) / 2,
+        y: cell.y + (cell.height - h) / 2,
+        width: w,
+        height: h,
+    }
+}
+
 fn layout(p: &Prepared, panels: &[Panel], columns: usize) -> Layout {
-    let (pw, ph) = (p.width, p.height);
+    let zoom = (MIN_CELL.0 / p.width).min(MIN_CELL.1 / p.height).max(1);
+    let (iw, ih) = (p.width * zoom, p.height * zoom);
+    let (pw, ph) = (iw.max(MIN_CELL.0), ih.max(MIN_CELL.1));
     let cols = columns.min(panels.len()).max(1);
     let rows = panels.len().div_ceil(cols);
     let line_h = |n: usize| 8 + 26 + n * 19 + 6;
@@ -347,17 +403,20 @@ fn layout(p: &Prepared, panels: &[Panel], columns: usize) -> Layout {
     let grid_w = cols * pw + (cols - 1) * GAP;
     let top = MARGIN + 40;
     let mut rects = Vec::new();
+    let mut cells = Vec::new();
     for (i, _) in panels.iter().enumerate() {
         let (c, r) = (i % cols, i / cols);
         let x = MARGIN + c * (pw + GAP);
         let y = top + r * (ph + label_h + GAP);
+        let cell = Rect {
+            x,
+            y,
+            width: pw,
+            height: ph,
+        };
+        cells.push(cell);
         rects.push((
-            Rect {
-                x,
-                y,
-                width: pw,
-                height: ph,
-            },
+            centred(cell, iw, ih),
             Rect {
                 x,
                 y: y + ph,
@@ -367,14 +426,14 @@ fn layout(p: &Prepared, panels: &[Panel], columns: usize) -> Layout {
         ));
     }
     let bottom = top + rows * (ph + label_h + GAP) + 30;
-    let map = Rect {
+    let map_cell = Rect {
         x: MARGIN,
         y: bottom,
         width: pw,
         height: ph,
     };
     let legend = Rect {
-        x: map.x + pw + 12,
+        x: map_cell.x + pw + 12,
         y: bottom,
         width: 96,
         height: ph,
@@ -394,7 +453,9 @@ fn layout(p: &Prepared, panels: &[Panel], columns: usize) -> Layout {
         width,
         height,
         panels: rects,
-        map,
+        cells,
+        zoom,
+        map: centred(map_cell, iw, ih),
         legend,
         histogram,
     }
@@ -442,8 +503,18 @@ fn draw_sheet(
     panels: &[Panel],
     params: &Params,
     columns: usize,
-) -> (Canvas, Layout) {
+) -> anyhow::Result<(Canvas, Layout)> {
     let lay = layout(p, panels, columns);
+    if lay.width.saturating_mul(lay.height) > MAX_SHEET_PIXELS {
+        bail!(
+            "{}: the sheet would be {}×{} px for panels of {}×{}; a smaller --max-size fits it",
+            input.display(),
+            lay.width,
+            lay.height,
+            p.width,
+            p.height
+        );
+    }
     let mut c = Canvas::new(lay.width, lay.height, BG);
     let name = input
         .file_name()
@@ -467,11 +538,19 @@ fn draw_sheet(
         &sub,
     );
 
-    for (q, (img, lab)) in panels.iter().zip(&lay.panels) {
+    for ((q, (img, lab)), cell) in panels.iter().zip(&lay.panels).zip(&lay.cells) {
+        let (img, cell) = (*img, *cell);
         match &q.srgb {
-            Some(rgb) => c.blit(img.x, img.y, img.width, img.height, rgb),
+            Some(rgb) => c.blit(
+                img.x,
+                img.y,
+                img.width,
+                img.height,
+                &zoom_rgb(rgb, p.width, p.height, lay.zoom),
+            ),
             None => {
-                c.fill(*img, [236, 236, 234]);
+                let img = cell;
+                c.fill(img, [236, 236, 234]);
                 for d in (0..img.width + img.height).step_by(14) {
                     for t in 0..img.height {
                         let x = d as i64 - t as i64;
@@ -498,10 +577,10 @@ fn draw_sheet(
         // Around the panel, never over the image.
         c.outline(
             Rect {
-                x: img.x - 1,
-                y: img.y - 1,
-                width: img.width + 2,
-                height: img.height + lab.height + 2,
+                x: cell.x - 1,
+                y: cell.y - 1,
+                width: cell.width + 2,
+                height: cell.height + lab.height + 2,
             },
             LIGHT,
         );
@@ -534,9 +613,10 @@ fn draw_sheet(
         }
     };
     let m = lay.map;
+    // Above the map's cell (the legend's top), however small the map is.
     c.text(
-        m.x as f32,
-        (m.y - 10) as f32,
+        MARGIN as f32,
+        (lay.legend.y - 10) as f32,
         SCORE_SIZE,
         INK,
         "Luminance (false colour)",
@@ -545,7 +625,13 @@ fn draw_sheet(
     for &l in &lum {
         map_rgb.extend_from_slice(&draw::turbo(t_of(l)));
     }
-    c.blit(m.x, m.y, m.width, m.height, &map_rgb);
+    c.blit(
+        m.x,
+        m.y,
+        m.width,
+        m.height,
+        &zoom_rgb(&map_rgb, p.width, p.height, lay.zoom),
+    );
 
     let lg = lay.legend;
     let bar = Rect {
@@ -581,7 +667,7 @@ fn draw_sheet(
     );
 
     draw_histogram(&mut c, lay.histogram, &lum, (d0, d1), e);
-    (c, lay)
+    Ok((c, lay))
 }
 
 fn draw_histogram(c: &mut Canvas, r: Rect, lum: &[f64], (d0, d1): (i32, i32), e: &Estimate) {
@@ -743,7 +829,7 @@ fn sheet(
     let p = prepare(input, args.max_size, params)?;
     let panels: Vec<Panel> = ops.iter().map(|&op| run_operator(op, &p, params)).collect();
     let columns = args.columns.map(usize::from).unwrap_or(4);
-    let (canvas, lay) = draw_sheet(input, &p, &panels, params, columns);
+    let (canvas, lay) = draw_sheet(input, &p, &panels, params, columns)?;
     write_png(out, &canvas).with_context(|| format!("cannot write {}", out.display()))?;
     if args.json {
         let panels_json: Vec<serde_json::Value> = panels
