@@ -4,7 +4,7 @@
 # playwright-core from npm; never a browser download), builds the CLI, runs the test.
 # Artefacts (screenshot) go to target/browser-artifacts/. Exits non-zero on failure.
 #
-#   scripts/browser-test.sh [INPUT.hdr]     default: $HDRTM_CORPUS/radiance/memorial.hdr
+#   scripts/browser-test.sh [INPUT]     default: data/sample.exr (bundled: no corpus needed)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -25,7 +25,6 @@ fi
 
 target=${CARGO_TARGET_DIR:-$root/target}
 cargo build -p hdrtm-cli --bin hdrtm
-corpus=${HDRTM_CORPUS:-$root/../shared/hdr}
-input=${1:-$corpus/radiance/memorial.hdr}
+input=${1:-$root/data/sample.exr}
 HDRTM_BIN="$target/debug/hdrtm" HDRTM_ARTIFACTS="$root/target/browser-artifacts" \
   timeout 600 node "$tests/view.test.mjs" "$input"

@@ -1,13 +1,26 @@
 #!/usr/bin/env bash
 # The whole test suite: formatting, lints, every Rust test, the Python package's tests.
-# Needs the shared corpus at ../shared/hdr (or $HDRTM_CORPUS); with CI set, tests that need it
-# fail when it is missing instead of skipping.
+# Tests that need the shared corpus at ../shared/hdr (or $HDRTM_CORPUS) skip without it, and
+# the last line says how many did and why; with CI set, they fail instead.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-export HDRTM_CORPUS="${HDRTM_CORPUS:-$PWD/../shared/hdr}"
 export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
 
 step() { printf '\n== %s\n' "$*"; }
+
+# Every test that skips appends "test<TAB>reason" here (the Rust tests' common::skipped, the
+# Python tests' conftest); the last line of the output counts them per reason.
+mkdir -p target
+export HDRTM_SKIP_LOG="$PWD/target/skipped-tests.tsv"
+: >"$HDRTM_SKIP_LOG"
+skip_summary() {
+  if [ -s "$HDRTM_SKIP_LOG" ]; then
+    sort -u "$HDRTM_SKIP_LOG" | awk -F '\t' '{ n[$2]++ } END { for (r in n) printf "%d tests skipped: %s\n", n[r], r }' | sort -rn
+  else
+    echo "0 tests skipped"
+  fi
+}
+trap skip_summary EXIT
 
 # Reference implementations the cross-check tests compare against (Debian pfstools/pfstmo),
 # and the test suite's Python environment (numpy, colour-hdri, ... for the Rust tests too).

@@ -9,8 +9,8 @@
 
 mod common;
 
-use common::{corpus, hdrtm_os, manifest, read_png, stderr, write_pfm};
-use std::path::Path;
+use common::{corpus_if_present, hdrtm_os, manifest, read_png, sample, stderr, write_pfm};
+use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
@@ -197,13 +197,18 @@ fn check_case(dir: &Path, ext: &str, label: &str, bytes: &[u8]) -> i32 {
 
 #[test]
 fn corpus_truncated_and_corrupted_never_panics_hangs_or_leaves_files() {
-    let Some(corpus) = corpus() else {
-        return;
+    // Every corpus file, or without the corpus the bundled sample alone.
+    let files: Vec<(PathBuf, String, usize, usize)> = match corpus_if_present() {
+        Some(corpus) => manifest(&corpus)
+            .into_iter()
+            .map(|(rel, _, w, h, _)| (corpus.join(&rel), rel, w, h))
+            .collect(),
+        None => vec![(sample(), "sample.exr".into(), 587, 675)],
     };
     let all_full = std::env::var_os("HDRTM_HOSTILE_FULL").is_some();
     let mut cases = Vec::new();
-    for (i, (rel, _, w, h, _)) in manifest(&corpus).into_iter().enumerate() {
-        let bytes = std::fs::read(corpus.join(&rel)).unwrap();
+    for (i, (path, rel, w, h)) in files.into_iter().enumerate() {
+        let bytes = std::fs::read(&path).unwrap();
         let ext = Path::new(&rel)
             .extension()
             .map(|e| e.to_string_lossy().into_owned())

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{corpus, hdrtm_os, read_png, stderr, write_pfm};
+use common::{corpus_if_present, hdrtm_os, read_png, sample, stderr, write_pfm};
 use hdrtm_core::operators::Operator;
 
 #[test]
@@ -48,9 +48,12 @@ fn every_operator_maps_a_tiny_pfm() {
 }
 
 #[test]
-fn every_operator_maps_a_corpus_image() {
-    let Some(corpus) = corpus() else { return };
-    let input = corpus.join("radiance/imagers_image1.hdr");
+fn every_operator_maps_a_real_image() {
+    // A corpus image when there is one, else the bundled sample.
+    let (input, size) = match corpus_if_present() {
+        Some(c) => (c.join("radiance/imagers_image1.hdr"), (128, 85)),
+        None => (sample(), (587, 675)),
+    };
     let dir = tempfile::tempdir().unwrap();
     for op in Operator::ALL {
         let out = dir.path().join(format!("{}.png", op.name()));
@@ -63,7 +66,7 @@ fn every_operator_maps_a_corpus_image() {
         ]);
         assert!(o.status.success(), "{}: {}", op.name(), stderr(&o));
         let (w, h, _, _, px) = read_png(&out);
-        assert_eq!((w, h), (128, 85), "{}", op.name());
+        assert_eq!((w, h), size, "{}", op.name());
         // Not all one value: the operator did something with the image.
         assert!(px.iter().any(|&v| v != px[0]), "{}", op.name());
     }

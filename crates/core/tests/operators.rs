@@ -416,8 +416,34 @@ fn corpus() -> Option<PathBuf> {
     } else if std::env::var_os("CI").is_some() {
         panic!("HDR corpus not found at {}", dir.display());
     } else {
-        eprintln!("note: no corpus at {}; skipping", dir.display());
+        skipped(&match std::env::var_os("HDRTM_CORPUS") {
+            Some(_) => format!("HDR corpus not found at {}", dir.display()),
+            None => "HDR corpus not found at ../shared/hdr".to_string(),
+        });
         None
+    }
+}
+
+/// Records that the running test skipped, and why: one line `crate::test<TAB>reason` appended
+/// to the file named by `$HDRTM_SKIP_LOG` (scripts/test.sh counts them at the end), and a note
+/// on stderr.
+fn skipped(reason: &str) {
+    eprintln!("note: skipping: {reason}");
+    let Some(log) = std::env::var_os("HDRTM_SKIP_LOG") else {
+        return;
+    };
+    let test = std::thread::current()
+        .name()
+        .unwrap_or("unknown")
+        .to_string();
+    let line = format!("{}::{test}\t{reason}\n", env!("CARGO_CRATE_NAME"));
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&log);
+    // One write per line: appends from parallel tests do not interleave.
+    if let Ok(mut f) = file {
+        let _ = std::io::Write::write_all(&mut f, line.as_bytes());
     }
 }
 
@@ -522,7 +548,7 @@ fn pfstmo(input: &Path, name: &str, args: &str, out: &Path) -> (usize, usize, Ve
 fn cross_check_against_pfstmo() {
     let Some(corpus) = corpus() else { return };
     if !(have("pfsin") && have("pfsout") && have("pfstmo_drago03")) {
-        eprintln!("note: pfstools/pfstmo missing; skipping");
+        skipped("pfstools/pfstmo not installed");
         return;
     }
     let dir = work_dir();
@@ -600,10 +626,11 @@ fn cross_check_tumblin_against_colour_hdri() {
                 py.display()
             );
         }
-        eprintln!("note: colour-hdri missing; skipping");
+        skipped("colour-hdri not installed in the test Python");
         return;
     }
     if !have("pfsin") {
+        skipped("pfstools/pfstmo not installed");
         return;
     }
     let dir = work_dir();

@@ -4,24 +4,8 @@ use hdrtm_io::exr::{decode_bytes, ExrWriter};
 use hdrtm_io::{read_image, Error, ImageInfo, Limits, OpenOptions, Row, RowWriter};
 use std::path::{Path, PathBuf};
 
-/// The shared corpus: `$HDRTM_CORPUS`, else `../shared/hdr` beside the repository. `None`
-/// (with a note) when it is missing; a panic instead when `CI` is set.
-fn corpus() -> Option<PathBuf> {
-    let dir = std::env::var_os("HDRTM_CORPUS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/hdr"));
-    if dir.join("MANIFEST.tsv").is_file() {
-        return Some(dir);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!(
-            "HDR corpus not found at {} (set HDRTM_CORPUS)",
-            dir.display()
-        );
-    }
-    eprintln!("note: HDR corpus not found at {}; skipping", dir.display());
-    None
-}
+mod common;
+use common::corpus;
 
 /// `(path, width, height)` of every `.exr` row of `MANIFEST.tsv`.
 fn manifest_exr(dir: &Path) -> Vec<(String, usize, usize)> {

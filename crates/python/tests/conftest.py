@@ -19,12 +19,29 @@ def _need(what: str) -> NoReturn:
     pytest.skip(f"{what} is missing")
 
 
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    """Appends `test<TAB>reason` of each skipped test to $HDRTM_SKIP_LOG, when set
+    (scripts/test.sh counts them per reason at the end, with the Rust tests' skips)."""
+    log = os.environ.get("HDRTM_SKIP_LOG")
+    if not (log and report.skipped):
+        return
+    longrepr = report.longrepr
+    reason = longrepr[2] if isinstance(longrepr, tuple) else str(longrepr)
+    reason = reason.removeprefix("Skipped: ")
+    with open(log, "a", encoding="utf-8") as f:
+        f.write(f"python::{report.nodeid}\t{reason}\n")
+
+
 @pytest.fixture(scope="session")
 def corpus() -> Path:
     """The shared HDR corpus: $HDRTM_CORPUS, else ../shared/hdr beside the repository."""
-    root = Path(os.environ.get("HDRTM_CORPUS", REPO.parent / "shared" / "hdr"))
+    env = os.environ.get("HDRTM_CORPUS")
+    root = Path(env) if env else REPO.parent / "shared" / "hdr"
     if not (root / "MANIFEST.tsv").is_file():
-        _need(f"the HDR corpus ({root})")
+        if os.environ.get("CI"):
+            pytest.fail(f"HDR corpus not found at {root}, and CI is set: the test must not skip")
+        # The same reason as the Rust tests give, so that the summary counts them together.
+        pytest.skip(f"HDR corpus not found at {env if env else '../shared/hdr'}")
     return root
 
 

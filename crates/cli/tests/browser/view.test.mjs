@@ -1,7 +1,9 @@
 // End-to-end test of `hdrtm view` in a real headless browser: Debian's Chromium driven by
 // playwright-core (no browser download). Run by scripts/browser-test.sh, or by hand:
 //
-//   HDRTM_BIN=target/debug/hdrtm node crates/cli/tests/browser/view.test.mjs [INPUT.hdr]
+//   HDRTM_BIN=target/debug/hdrtm node crates/cli/tests/browser/view.test.mjs [INPUT]
+//
+// INPUT defaults to the bundled data/sample.exr, so the test needs no corpus.
 //
 // Writes a screenshot to target/browser-artifacts/ (HDRTM_DOCS_SCREENSHOT=path writes one
 // more copy there). Prints 'N passed, N failed' and exits non-zero on a failure.
@@ -16,7 +18,7 @@ import { fileURLToPath } from 'node:url';
 const here = path.dirname(fileURLToPath(import.meta.url));
 const root = path.resolve(here, '../../../..');
 const bin = path.resolve(process.env.HDRTM_BIN || path.join(root, 'target/debug/hdrtm'));
-const input = path.resolve(process.argv[2] || path.join(root, '../shared/hdr/radiance/memorial.hdr'));
+const input = path.resolve(process.argv[2] || path.join(root, 'data/sample.exr'));
 const artifacts = path.resolve(process.env.HDRTM_ARTIFACTS || path.join(root, 'target/browser-artifacts'));
 const chromiumPath = process.env.CHROMIUM || '/usr/bin/chromium';
 const WAIT = 30_000;
@@ -106,7 +108,7 @@ try {
     assert(d.left.n > 100 && d.left.mean.some((v) => v > 10), `blank canvas ${JSON.stringify(d)}`);
     const est = await page.textContent('#estimate');
     assert(/Lwa/.test(est) && /Lwhite0/.test(est) && /samples/.test(est), est);
-    assert((await page.textContent('#title')).includes('memorial.hdr') || !input.endsWith('memorial.hdr'));
+    assert((await page.textContent('#title')).includes(path.basename(input)));
   });
 
   await step('every parameter has a slider and a mark', async () => {

@@ -5,13 +5,26 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 /// The shared HDR corpus: `$HDRTM_CORPUS`, else `../shared/hdr` beside the repository.
-/// Missing: a panic under CI (tests that need it must fail, not skip), else `None`.
+/// Missing: a panic under CI (tests that need it must fail, not skip), else `None`, recorded
+/// as a skip of the running test ([`skipped`]).
 pub fn corpus() -> Option<PathBuf> {
+    corpus_dir()
+        .map_err(|dir| skipped(&corpus_missing_reason(&dir)))
+        .ok()
+}
+
+/// [`corpus`] for a test that runs on the bundled sample without it: no skip is recorded.
+pub fn corpus_if_present() -> Option<PathBuf> {
+    corpus_dir().ok()
+}
+
+/// The corpus directory, or `Err(where it was looked for)`; a panic under CI.
+fn corpus_dir() -> Result<PathBuf, PathBuf> {
     let dir = std::env::var_os("HDRTM_CORPUS")
         .map(PathBuf::from)
         .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/hdr"));
     if dir.join("MANIFEST.tsv").is_file() {
-        return Some(dir);
+        return Ok(dir);
     }
     if std::env::var_os("CI").is_some() {
         panic!(
@@ -19,8 +32,45 @@ pub fn corpus() -> Option<PathBuf> {
             dir.display()
         );
     }
-    eprintln!("note: HDR corpus not found at {}; skipping", dir.display());
-    None
+    Err(dir)
+}
+
+/// Records that the running test skipped, and why: one line `crate::test<TAB>reason` appended
+/// to the file named by `$HDRTM_SKIP_LOG` (scripts/test.sh counts them at the end), and a note
+/// on stderr.
+pub fn skipped(reason: &str) {
+    eprintln!("note: skipping: {reason}");
+    let Some(log) = std::env::var_os("HDRTM_SKIP_LOG") else {
+        return;
+    };
+    let test = std::thread::current()
+        .name()
+        .unwrap_or("unknown")
+        .to_string();
+    let line = format!("{}::{test}\t{reason}\n", env!("CARGO_CRATE_NAME"));
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&log);
+    // One write per line: appends from parallel tests do not interleave.
+    if let Ok(mut f) = file {
+        let _ = std::io::Write::write_all(&mut f, line.as_bytes());
+    }
+}
+
+/// Where the corpus is looked for, as the skip reason names it: `$HDRTM_CORPUS` when set,
+/// else `../shared/hdr` (relative to the repository).
+fn corpus_missing_reason(dir: &Path) -> String {
+    match std::env::var_os("HDRTM_CORPUS") {
+        Some(_) => format!("HDR corpus not found at {}", dir.display()),
+        None => "HDR corpus not found at ../shared/hdr".to_string(),
+    }
+}
+
+/// The bundled sample, `data/sample.exr` (587×675 OpenEXR): the input of tests that need a
+/// real HDR file but not the corpus.
+pub fn sample() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/sample.exr")
 }
 
 /// Rows of MANIFEST.tsv: (relative path, format description, width, height, notes).

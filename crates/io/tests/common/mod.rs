@@ -20,11 +20,40 @@ pub fn corpus() -> Option<PathBuf> {
             dir.display()
         );
     }
-    eprintln!(
-        "note: HDR corpus not found at {}; skipping (set HDRTM_CORPUS)",
-        dir.display()
-    );
+    skipped(&corpus_missing_reason(&dir));
     None
+}
+
+/// Records that the running test skipped, and why: one line `crate::test<TAB>reason` appended
+/// to the file named by `$HDRTM_SKIP_LOG` (scripts/test.sh counts them at the end), and a note
+/// on stderr.
+pub fn skipped(reason: &str) {
+    eprintln!("note: skipping: {reason}");
+    let Some(log) = std::env::var_os("HDRTM_SKIP_LOG") else {
+        return;
+    };
+    let test = std::thread::current()
+        .name()
+        .unwrap_or("unknown")
+        .to_string();
+    let line = format!("{}::{test}\t{reason}\n", env!("CARGO_CRATE_NAME"));
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&log);
+    // One write per line: appends from parallel tests do not interleave.
+    if let Ok(mut f) = file {
+        let _ = std::io::Write::write_all(&mut f, line.as_bytes());
+    }
+}
+
+/// Where the corpus is looked for, as the skip reason names it: `$HDRTM_CORPUS` when set,
+/// else `../shared/hdr` (relative to the repository).
+fn corpus_missing_reason(dir: &Path) -> String {
+    match std::env::var_os("HDRTM_CORPUS") {
+        Some(_) => format!("HDR corpus not found at {}", dir.display()),
+        None => "HDR corpus not found at ../shared/hdr".to_string(),
+    }
 }
 
 /// One line of `MANIFEST.tsv`.
