@@ -43,6 +43,9 @@ export HDRTM_PYTHON="$PWD/.venv/bin/python"
 step "cargo fmt --check"
 cargo fmt --all -- --check
 
+step "rust-version: no dependency needs a newer Rust (clippy checks std APIs against it)"
+.venv/bin/python scripts/msrv-check.py
+
 step "cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 

@@ -46,7 +46,9 @@ impl SampleGrid {
 
     /// Whether row `y` holds samples.
     pub fn has_row(&self, y: usize) -> bool {
-        y >= self.y0 && (y - self.y0) % self.step == 0 && (y - self.y0) / self.step < self.rows
+        y >= self.y0
+            && (y - self.y0).is_multiple_of(self.step)
+            && (y - self.y0) / self.step < self.rows
     }
 
     /// The sampled rows, top to bottom.

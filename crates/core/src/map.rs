@@ -594,7 +594,7 @@ mod tests {
         for v in row.iter_mut() {
             s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
             *v = 10f32.powf((s >> 8) as f32 / 16_777_216.0 * 12.0 - 6.0)
-                * if s % 97 == 0 { -1.0 } else { 1.0 };
+                * if s.is_multiple_of(97) { -1.0 } else { 1.0 };
         }
         row[5] = f32::NAN;
         row[77] = f32::INFINITY;

@@ -136,7 +136,7 @@ pub fn hdr_luminance(image: &ImageView<'_>) -> Vec<f64> {
 /// values 0..255). `channels` is 1 (grey, taken as is), 2 (grey + alpha), 3 or 4 (alpha
 /// ignored).
 pub fn ldr_luminance(pixels: &[u8], channels: usize) -> Result<Vec<f64>, TmqiError> {
-    if !(1..=4).contains(&channels) || pixels.len() % channels != 0 {
+    if !(1..=4).contains(&channels) || !pixels.len().is_multiple_of(channels) {
         return Err(TmqiError::InvalidBuffer(format!(
             "{} bytes of {channels}-channel pixels",
             pixels.len()

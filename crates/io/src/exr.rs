@@ -821,7 +821,7 @@ impl<R: Read + Seek + Send> ExrReader<R> {
         let error = std::sync::Mutex::new(None::<(usize, Error)>);
         let fail = |index: usize, e: Error| {
             let mut slot = error.lock().unwrap_or_else(|p| p.into_inner());
-            if slot.as_ref().map_or(true, |(i, _)| index < *i) {
+            if slot.as_ref().is_none_or(|(i, _)| index < *i) {
                 *slot = Some((index, e));
             }
         };
@@ -851,7 +851,7 @@ impl<R: Read + Seek + Send> ExrReader<R> {
                     scope.spawn(move |_| {
                         let (bw, bh) = (bounds.size.x(), bounds.size.y());
                         let y0 = bounds.position.y() as usize;
-                        let wanted = |j: usize| wanted.as_ref().map_or(true, |w| w(y0 + j));
+                        let wanted = |j: usize| wanted.as_ref().is_none_or(|w| w(y0 + j));
                         let mut decode =
                             |dest| layout.decode_into(header, &mut data, bounds, dest, &wanted);
                         let decoded = match out {
@@ -1132,7 +1132,7 @@ fn decode_block(
             | Compression::DWAA(_)
             | Compression::DWAB(_) => {
                 let area = bw * bh;
-                if area == 0 || true_size % area != 0 {
+                if area == 0 || !true_size.is_multiple_of(area) {
                     return Err(unsupported(
                         "subsampled channels that do not divide the block evenly",
                     ));

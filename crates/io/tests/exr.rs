@@ -2,7 +2,7 @@
 
 use hdrtm_io::exr::{decode_bytes, ExrWriter};
 use hdrtm_io::{read_image, Error, ImageInfo, Limits, OpenOptions, Row, RowWriter};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 mod common;
 use common::corpus;

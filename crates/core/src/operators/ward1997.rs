@@ -297,7 +297,7 @@ impl FoveaGather {
             self.cnt[x / block] += 1;
         }
         self.y += 1;
-        if self.y % block == 0 || self.y == self.height {
+        if self.y.is_multiple_of(block) || self.y == self.height {
             // Black fovea pixels have no log: left out of the histogram.
             for (s, n) in self.sum.iter_mut().zip(&mut self.cnt) {
                 let l = *s / f64::from((*n).max(1));

@@ -247,7 +247,7 @@ pub(super) fn inflate_zip<T>(
             return Err(super::invalid("zip data size"));
         }
         let count = expected / lines.bytes.max(1);
-        if lines.bytes % 2 == 0 && (0..count).any(|j| !(lines.wanted)(j)) {
+        if lines.bytes.is_multiple_of(2) && (0..count).any(|j| !(lines.wanted)(j)) {
             unpredict_lines(
                 inflated,
                 out,
