@@ -169,12 +169,7 @@ impl Setup {
             return;
         }
         self.bars.suspend(|| {
-            let how = match (r.streamed, r.passes) {
-                (false, _) => "decoded into memory".to_string(),
-                (true, 1) => "streamed in one pass".to_string(),
-                (true, 2) => "streamed in two passes".to_string(),
-                (true, n) => format!("streamed in {n} passes"),
-            };
+            let how = report::reading(r);
             eprintln!(
                 "{}: {}, {how} in {:.3} s, total {:.3} s",
                 input.display(),

@@ -13,6 +13,48 @@ fn num(v: f64) -> String {
     }
 }
 
+/// How the input was read, as `--print-params` and `-v` both say it: "decoded into memory",
+/// or "streamed in N passes" (only the sampled rows when nothing is written).
+pub fn reading(r: &Report) -> String {
+    match (r.streamed, r.passes) {
+        (false, _) => "decoded into memory".to_string(),
+        (true, 1) => "streamed in one pass".to_string(),
+        (true, 2) => "streamed in two passes".to_string(),
+        (true, n) => format!("streamed in {n} passes"),
+    }
+}
+
+/// The white fine-tuning's result: `W` and what it achieves. `W = ∞` is explained, since it
+/// does not reach the target (section 3: no finite W exists once `T(Lwhite0) ≥
+/// Ldwt/(1 − Ldwt)`, and a black initial white has nothing to tune).
+fn white_line(r: &Report) -> String {
+    let e = &r.estimate;
+    let target = r.params.white_display;
+    let ld0 = e.white_display_initial;
+    let reached = hdrtm_core::curve::reinhard(ld0, e.reinhard_white);
+    if e.reinhard_white.is_finite() {
+        return format!(
+            "{} so that R(T(Lwhite0)) = {target}; physical {} cd/m²",
+            num(e.reinhard_white),
+            num(e.white_physical)
+        );
+    }
+    let why = if ld0 <= 0.0 {
+        "the initial white is black, nothing to tune".to_string()
+    } else if target * (1.0 + ld0) - ld0 <= 0.0 {
+        format!(
+            "no finite W gives R(T(Lwhite0)) = {target}, as T(Lwhite0) ≥ {target}/(1 − {target}) = {}",
+            (target / (1.0 - target) * 1e4).round() / 1e4
+        )
+    } else {
+        "given".to_string()
+    };
+    format!(
+        "∞ ({why}): R(x) = x/(1 + x), R(T(Lwhite0)) = {}",
+        num(reached)
+    )
+}
+
 /// The human table printed by `--print-params`.
 pub fn table(r: &Report) -> String {
     let e = &r.estimate;
@@ -25,12 +67,12 @@ pub fn table(r: &Report) -> String {
         "default"
     };
     let mut s = format!(
-        "{}: {}×{} {}{}\n",
+        "{}: {}×{} {}, {}\n",
         i.path.display(),
         i.width,
         i.height,
         i.format.name(),
-        if r.streamed { ", streamed" } else { "" }
+        reading(r)
     );
     let mut line = |k: &str, v: String| s.push_str(&format!("  {k:<28} {v}\n"));
     line(
@@ -79,15 +121,7 @@ pub fn table(r: &Report) -> String {
             num(e.white_display_initial)
         ),
     );
-    line(
-        "Reinhard white W",
-        format!(
-            "{} so that R(T(Lwhite0)) = {}; physical {} cd/m²",
-            num(e.reinhard_white),
-            r.params.white_display,
-            num(e.white_physical)
-        ),
-    );
+    line("Reinhard white W", white_line(r));
     line(
         "γw, γd, m",
         format!(
