@@ -20,5 +20,7 @@ def test_readme_python_example_runs(tmp_path: Path) -> None:
         exec(compile(code, "README.md", "exec"), {})
     finally:
         os.chdir(cwd)
-    assert (tmp_path / "sample.png").stat().st_size > 1000
+    # Its own names: sample.png is the first command's output, which it must not replace.
+    assert not (tmp_path / "sample.png").exists()
+    assert (tmp_path / "sample-python.png").stat().st_size > 1000
     assert (tmp_path / "sample-c50.png").stat().st_size > 1000
