@@ -269,13 +269,15 @@ fn score_table_has_one_row_per_file_and_the_means() {
 }
 
 #[test]
-fn sheet_of_memorial_shows_every_operator() {
-    let Some(corpus) = common::corpus() else {
-        return;
+fn sheet_of_a_real_image_shows_every_operator() {
+    // memorial.hdr (512×768) from the corpus, else the bundled sample (587×675); fitted into
+    // 640×640 they are 427×640 and 557×640.
+    let (input, fitted) = match common::corpus_if_present() {
+        Some(c) => (c.join("radiance/memorial.hdr"), [427, 640]),
+        None => (common::sample(), [557, 640]),
     };
     let dir = tempfile::tempdir().unwrap();
-    let sheet = dir.path().join("memorial.png");
-    let input = corpus.join("radiance/memorial.hdr");
+    let sheet = dir.path().join("sheet.png");
     let o = hdrtm_os([
         "compare".as_ref(),
         input.as_os_str(),
@@ -295,10 +297,13 @@ fn sheet_of_memorial_shows_every_operator() {
         .map(|o| o.name())
         .collect();
     assert_eq!(names, all);
-    // memorial is 512×768: fitted into 640×640 it is 427×640.
-    assert_eq!(j["size"], serde_json::json!([427, 640]));
+    assert_eq!(j["size"], serde_json::json!(fitted));
     let q = panels[0]["tmqi"]["q"].as_f64().unwrap();
-    assert!(q > 0.7 && q <= 1.0, "barladian2005 TMQI on memorial {q}");
+    assert!(
+        q > 0.7 && q <= 1.0,
+        "barladian2005 TMQI on {} {q}",
+        input.display()
+    );
     let s = Sheet::read(&sheet);
     assert_eq!(s.width as u64, j["sheet"]["width"].as_u64().unwrap());
     for p in panels {

@@ -5,7 +5,7 @@ use hdrtm_io::{read_image, Error, ImageInfo, Limits, OpenOptions, Row, RowWriter
 use std::path::Path;
 
 mod common;
-use common::corpus;
+use common::{corpus, corpus_files_or_sample};
 
 /// `(path, width, height)` of every `.exr` row of `MANIFEST.tsv`.
 fn manifest_exr(dir: &Path) -> Vec<(String, usize, usize)> {
@@ -207,8 +207,7 @@ fn high_level_rgba(path: &Path) -> (usize, usize, Vec<[f32; 4]>) {
 /// The exr crate's own high-level reader, an independent path: bit-exact agreement.
 #[test]
 fn agrees_bit_exactly_with_the_exr_crate_high_level_reader() {
-    let Some(dir) = corpus() else { return };
-    for rel in [
+    for (rel, path) in corpus_files_or_sample(&[
         "exr_compression/comp_zip.exr",
         "exr_compression/comp_piz.exr",
         "exr_compression/lineOrder_decreasing.exr",
@@ -219,8 +218,7 @@ fn agrees_bit_exactly_with_the_exr_crate_high_level_reader() {
         "openexr-images/MultiResolution_KernerEnvLatLong.exr",
         "openexr-images/ScanLines_Cannon.exr",
         "openexr-images/TestImages_AllHalfValues.exr",
-    ] {
-        let path = dir.join(rel);
+    ]) {
         let (info, data) = read(&path);
         let (w, h, px) = high_level_rgba(&path);
         assert_eq!((w, h), (info.width, info.height), "{rel}");
@@ -383,8 +381,7 @@ fn limits_are_checked_before_decoding() {
 
 #[test]
 fn truncated_files_are_errors_not_panics() {
-    let Some(dir) = corpus() else { return };
-    for rel in [
+    for (rel, path) in corpus_files_or_sample(&[
         "exr_compression/comp_zip.exr",
         "exr_compression/comp_piz.exr",
         "exr_compression/comp_b44.exr",
@@ -394,8 +391,8 @@ fn truncated_files_are_errors_not_panics() {
         "openexr-images/MultiView_Fog.exr",
         "openexr-images/LuminanceChroma_MtTamNorth.exr",
         "openexr-images/TestImages_WideFloatRange.exr",
-    ] {
-        let bytes = std::fs::read(dir.join(rel)).unwrap();
+    ]) {
+        let bytes = std::fs::read(&path).unwrap();
         let n = bytes.len();
         for cut in [0, 3, 8, 60, 300, n / 3, n / 2, n - 1000, n - 7, n - 1] {
             let r = decode_bytes(&bytes[..cut], &OpenOptions::default());
@@ -532,11 +529,11 @@ mod fuzz {
 
         #[test]
         fn corrupted_real_files_never_panic(seed in any::<u64>(), flips in 1usize..24) {
-            let Some(dir) = corpus() else { return Ok(()) };
-            let names = ["exr_compression/comp_zip.exr", "exr_compression/comp_b44.exr",
-                "exr_compression/comp_piz.exr", "openexr-images/MultiView_Fog.exr",
-                "exr_compression/comp_dwaa_v2.exr", "openexr-images/Tiles_GoldenGate.exr"];
-            let mut bytes = std::fs::read(dir.join(names[(seed % names.len() as u64) as usize])).unwrap();
+            let files = corpus_files_or_sample(&["exr_compression/comp_zip.exr",
+                "exr_compression/comp_b44.exr", "exr_compression/comp_piz.exr",
+                "openexr-images/MultiView_Fog.exr", "exr_compression/comp_dwaa_v2.exr",
+                "openexr-images/Tiles_GoldenGate.exr"]);
+            let mut bytes = std::fs::read(&files[(seed % files.len() as u64) as usize].1).unwrap();
             let mut state = seed | 1;
             for _ in 0..flips {
                 state ^= state << 13; state ^= state >> 7; state ^= state << 17;

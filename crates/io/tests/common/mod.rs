@@ -5,14 +5,33 @@
 use std::path::{Path, PathBuf};
 
 /// The shared corpus: `$HDRTM_CORPUS`, else `../shared/hdr` beside the repository. `None`
-/// (with a note) when it is missing; a panic instead when `CI` is set, so CI cannot pass
-/// by skipping.
+/// when it is missing, recorded as a skip of the running test ([`skipped`]); a panic instead
+/// when `CI` is set, so CI cannot pass by skipping.
 pub fn corpus() -> Option<PathBuf> {
+    corpus_dir()
+        .map_err(|dir| skipped(&corpus_missing_reason(&dir)))
+        .ok()
+}
+
+/// `rels` in the corpus, or without it the bundled `data/sample.exr` alone (no skip
+/// recorded): `(name, path)` for tests that need real files, not particular ones.
+pub fn corpus_files_or_sample(rels: &[&str]) -> Vec<(String, PathBuf)> {
+    match corpus_dir() {
+        Ok(dir) => rels.iter().map(|r| (r.to_string(), dir.join(r))).collect(),
+        Err(_) => vec![(
+            "data/sample.exr".to_string(),
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/sample.exr"),
+        )],
+    }
+}
+
+/// The corpus directory, or `Err(where it was looked for)`; a panic under CI.
+fn corpus_dir() -> Result<PathBuf, PathBuf> {
     let dir = std::env::var_os("HDRTM_CORPUS")
         .map(PathBuf::from)
         .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/hdr"));
     if dir.join("MANIFEST.tsv").is_file() {
-        return Some(dir);
+        return Ok(dir);
     }
     if std::env::var_os("CI").is_some() {
         panic!(
@@ -20,8 +39,7 @@ pub fn corpus() -> Option<PathBuf> {
             dir.display()
         );
     }
-    skipped(&corpus_missing_reason(&dir));
-    None
+    Err(dir)
 }
 
 /// Records that the running test skipped, and why: one line `crate::test<TAB>reason` appended
