@@ -708,7 +708,7 @@ fn oversized_request_heads_get_431() {
     let before = rss(s.child.id());
     let (status, sent) = huge_header(&s.addr, 300 << 20);
     assert!(sent < 300 << 20, "the server read all {sent} bytes");
-    assert!(status.map_or(true, |st| st == 431), "{status:?}");
+    assert!(status.is_none_or(|st| st == 431), "{status:?}");
     if let (Some((_, peak0)), Some((_, peak1))) = (before, rss(s.child.id())) {
         assert!(
             peak1 < peak0 + (32 << 20),

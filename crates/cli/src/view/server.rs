@@ -226,7 +226,7 @@ pub async fn serve(listener: TcpListener, state: Arc<State>, host: IpAddr) -> ! 
                 // Out of this process's descriptors: hold fewer connections, free an idle
                 // one and go on (wait first when none could be freed). Out of the system's
                 // descriptors or memory: free an idle one, wait, go on.
-                let report = last_report.map_or(true, |t| t.elapsed() > Duration::from_secs(10));
+                let report = last_report.is_none_or(|t| t.elapsed() > Duration::from_secs(10));
                 if report {
                     last_report = Some(Instant::now());
                 }
@@ -379,7 +379,7 @@ async fn handle(ctx: &Ctx, req: Request<Incoming>) -> Response<Full<Bytes>> {
     let port = ctx.local.port();
     let names_us = |v: &str| host_ok(v, ctx.host, port);
     let host_good = host_value.to_str().is_ok_and(names_us)
-        && req.uri().authority().map_or(true, |a| names_us(a.as_str()));
+        && req.uri().authority().is_none_or(|a| names_us(a.as_str()));
     if !host_good {
         return refuse(api::text(
             403,
