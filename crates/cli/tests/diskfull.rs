@@ -54,7 +54,7 @@ impl Drop for Mount {
 }
 
 fn skip(reason: &str) {
-    note_skip("diskfull::every_output_on_a_full_disk", reason);
+    skipped(reason);
 }
 
 /// A 256 × 256 crop of the bundled sample, as PFM: small enough that most outputs fit in

@@ -9,10 +9,6 @@ use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-fn sample() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/sample.exr")
-}
-
 fn bin() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_hdrtm"));
     c.env_remove("CI");
@@ -103,7 +99,7 @@ fn full_standard_streams_are_errors_and_closed_pipes_end_quietly() {
     let input = small(dir.path());
     let out = dir.path().join("o.png");
     let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") else {
-        return note_skip("hardening::full_standard_streams", "no /dev/full");
+        return skipped("no /dev/full");
     };
     // --json on a full stdout: exit 1 and a message.
     let o = bin()

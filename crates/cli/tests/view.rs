@@ -1156,10 +1156,7 @@ fn exports_on_a_full_disk_fail_cleanly() {
         .status()
         .is_ok_and(|s| s.success());
     if !mounted {
-        return note_skip(
-            "view::exports_on_a_full_disk_fail_cleanly",
-            "cannot mount a tmpfs (needs root)",
-        );
+        return skipped("cannot mount a tmpfs (needs root)");
     }
     struct Unmount<'a>(&'a Path);
     impl Drop for Unmount<'_> {

@@ -156,19 +156,3 @@ pub fn read_png(path: &Path) -> (usize, usize, usize, u8, Vec<u16>) {
         samples,
     )
 }
-
-/// Records that `test` skipped for `reason`: a note on stderr and, when `$HDRTM_SKIP_LOG`
-/// names a file, one line `test<TAB>reason` appended to it (scripts/test.sh counts them).
-pub fn note_skip(test: &str, reason: &str) {
-    eprintln!("note: {test} skipped: {reason}");
-    if let Some(log) = std::env::var_os("HDRTM_SKIP_LOG") {
-        use std::io::Write;
-        if let Ok(mut f) = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(log)
-        {
-            let _ = writeln!(f, "{test}\t{reason}");
-        }
-    }
-}
