@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Runs one fuzz target for a set time:  fuzz/run.sh TARGET SECONDS [libFuzzer args...]
-# Targets: rgbe pfm exr params_json cli_patterns pipeline.
+# Targets: rgbe pfm exr ldr params_json cli_patterns pipeline.
 # Needs cargo-fuzz (`cargo install cargo-fuzz`) and a nightly toolchain (`+nightly`); with only
 # a stable one, RUSTC_BOOTSTRAP=1 stands in for nightly (set HDRTM_FUZZ_TOOLCHAIN=stable).
 # The seed corpus is the regression folder of the target (and small files of the shared HDR
@@ -22,6 +22,7 @@ case "$target" in
   rgbe) seed "$regress/rgbe" '*'; seed "$shared/radiance" '*.hdr'; seed "$shared/radiance_lbnl" '*.hdr' ;;
   pfm) seed "$regress/pfm" '*'; printf 'PF\n2 1\n-1.0\n%024d' 0 > "$corpus/seed-min.pfm" ;;
   exr) seed "$regress/exr" '*'; seed "$shared" '*.exr' ;;
+  ldr) seed "$here/../crates/cli/tests/regressions/ldr" '*'; seed "$here/../crates/cli/tests/golden" '*.png' ;;
   pipeline) for f in "$regress"/*/*; do [ -f "$f" ] && cp -n "$f" "$corpus/" ; done ;;
   params_json) printf '{"white_display": 0.9}' > "$corpus/seed-bare.json"
     printf '{"params": {"saturation": 1.2}, "estimate": {"width": 1}}' > "$corpus/seed-est.json" ;;

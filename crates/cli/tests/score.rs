@@ -143,3 +143,51 @@ fn png_and_jpeg_of_the_same_mapping_score_alike() {
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("pixel count"), "{}", stderr(&o));
 }
+
+/// The fuzz target's limits (`fuzz/fuzz_targets/common.rs`).
+fn fuzz_limits() -> hdrtm_io::Limits {
+    hdrtm_io::Limits {
+        max_width: 1 << 14,
+        max_height: 1 << 14,
+        max_pixels: 1 << 20,
+        max_alloc: 64 << 20,
+    }
+}
+
+/// Every file of `tests/regressions/ldr/` (hand-made, and what `fuzz/run.sh ldr` finds)
+/// through the LDR reader: decoded or refused with a message, never a panic, within 10 s.
+#[test]
+fn ldr_regressions_never_panic() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/regressions/ldr");
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    assert!(files.len() >= 6, "{files:?}");
+    let mut refused = 0;
+    for path in files {
+        let bytes = std::fs::read(&path).unwrap();
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let r = std::panic::catch_unwind(|| {
+                hdrtm_cli::ldr::decode_bytes(&bytes, &fuzz_limits())
+                    .map(|(w, h, l)| (w, h, l.len()))
+                    .map_err(|e| format!("{e:#}"))
+            });
+            let _ = tx.send(r);
+        });
+        let name = path.display();
+        match rx.recv_timeout(std::time::Duration::from_secs(10)) {
+            Ok(Ok(Ok((w, h, n)))) => assert_eq!(w * h, n, "{name}"),
+            Ok(Ok(Err(e))) => {
+                assert!(!e.is_empty(), "{name}");
+                refused += 1;
+            }
+            Ok(Err(_)) => panic!("{name}: the reader panicked"),
+            Err(_) => panic!("{name}: no result within 10 s"),
+        }
+    }
+    // The hand-made ones are all broken or too large.
+    assert!(refused >= 6, "{refused} refused");
+}
