@@ -1,8 +1,10 @@
-//! The testable pieces of the `hdrtm` command line that need no files: output naming for
-//! batches and sequences (also fuzzed, see `fuzz/`), and the use of standard output.
+//! The testable pieces of the `hdrtm` command line: output naming for batches and sequences,
+//! the LDR reader of `hdrtm score` (both fuzzed, see `fuzz/`), inputs with `-` as standard
+//! input, and the use of standard output.
 #![forbid(unsafe_code)]
 
 pub mod frames;
 pub mod input;
+pub mod ldr;
 pub mod outputs;
 pub mod stdio;
