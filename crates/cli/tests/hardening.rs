@@ -366,3 +366,44 @@ fn io_errors_say_their_cause_once_and_name_the_users_path() {
     );
     assert!(e.contains(&missing_dir.display().to_string()), "{e}");
 }
+
+#[test]
+fn inputs_read_into_memory_are_bounded() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("z.png");
+    // /dev/zero (a character device, read once) is refused by its first bytes, at once.
+    if Path::new("/dev/zero").exists() {
+        let t = std::time::Instant::now();
+        let o = bin().arg("/dev/zero").arg("-o").arg(&out).output().unwrap();
+        assert_eq!(o.status.code(), Some(1));
+        assert!(
+            stderr(&o).contains("/dev/zero: unrecognised file"),
+            "{}",
+            stderr(&o)
+        );
+        assert!(t.elapsed() < std::time::Duration::from_secs(20));
+    }
+    // A stream with a valid signature is read up to the allocation limit, then refused.
+    let mut child = bin()
+        .args(["-", "-o"])
+        .arg(&out)
+        .args(["--limits", "alloc=1M"])
+        .stdin(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let writer = std::thread::spawn(move || {
+        let _ = stdin.write_all(b"#?RADIANCE\n");
+        let _ = stdin.write_all(&vec![0u8; 4 << 20]);
+    });
+    let o = child.wait_with_output().unwrap();
+    let _ = writer.join();
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(
+        e.contains("<standard input>") && e.contains("exceeds the limit"),
+        "{e}"
+    );
+    assert!(!out.exists());
+}

@@ -141,8 +141,14 @@ pub fn read_all_bounded(
 ) -> Result<std::sync::Arc<[u8]>> {
     let cap = limits.max_alloc;
     let mut bytes = Vec::new();
+    // The format first: `/dev/zero` or text is refused at once, not after `cap` bytes.
     (&mut src)
-        .take(cap.saturating_add(1))
+        .take(4)
+        .read_to_end(&mut bytes)
+        .map_err(|e| Error::io(name, e))?;
+    detect_magic(&bytes, name)?;
+    (&mut src)
+        .take(cap.saturating_add(1).saturating_sub(bytes.len() as u64))
         .read_to_end(&mut bytes)
         .map_err(|e| Error::io(name, e))?;
     limits.check_alloc(name, bytes.len() as u64)?;
