@@ -86,26 +86,31 @@ fn s(p: &Path) -> String {
     p.display().to_string()
 }
 
+/// `hdrtm IN -o OUT`.
+fn map(i: &Path, _: &Path, o: &Path) -> Vec<String> {
+    vec![s(i), "-o".into(), s(o)]
+}
+
 const CASES: &[Case] = &[
     Case {
         name: "out.png",
-        args: |i, _, o| vec![s(i), "-o".into(), s(o)],
+        args: map,
     },
     Case {
         name: "out.jpg",
-        args: |i, _, o| vec![s(i), "-o".into(), s(o)],
+        args: map,
     },
     Case {
         name: "out.exr",
-        args: |i, _, o| vec![s(i), "-o".into(), s(o)],
+        args: map,
     },
     Case {
         name: "out.pfm",
-        args: |i, _, o| vec![s(i), "-o".into(), s(o)],
+        args: map,
     },
     Case {
         name: "out.hdr",
-        args: |i, _, o| vec![s(i), "-o".into(), s(o)],
+        args: map,
     },
     Case {
         name: "out16.png",
