@@ -1,0 +1,512 @@
+//! [`ExrReader::new`] in named steps, and serving rows ([`RowReader`]) through the fast
+//! path's bands or the subsampled path's lines.
+
+use super::chunk::{self, Counting, Part};
+use super::select::{part_name, select, LayerChannels, Mode};
+use super::{color, fast, map_exr_error, ExrReader, Primaries, BATCH_LINES};
+use crate::{Error, ImageInfo, InputFormat, OpenOptions, Result, RowReader};
+use exr::math::Vec2;
+use exr::meta::attribute::{IntegerBounds, LineOrder};
+use exr::meta::header::Header;
+use exr::meta::{BlockDescription, MetaData};
+use std::collections::VecDeque;
+use std::io::{Read, Seek};
+use std::path::Path;
+
+fn bounds_text(b: IntegerBounds) -> String {
+    let end = b.max();
+    format!(
+        "({}, {}) – ({}, {})",
+        b.position.x(),
+        b.position.y(),
+        end.x(),
+        end.y()
+    )
+}
+
+fn primaries_of(header: &Header) -> Option<Primaries> {
+    header.shared_attributes.chromaticities.map(|c| Primaries {
+        red: [f64::from(c.red.x()), f64::from(c.red.y())],
+        green: [f64::from(c.green.x()), f64::from(c.green.y())],
+        blue: [f64::from(c.blue.x()), f64::from(c.blue.y())],
+        white: [f64::from(c.white.x()), f64::from(c.white.y())],
+    })
+}
+
+/// Reads and validates the headers; returns them and the offset where they end.
+fn read_meta<R: Read>(path: &Path, src: &mut R) -> Result<(MetaData, u64)> {
+    let mut counting = Counting { inner: src, pos: 0 };
+    let meta = MetaData::read_from_buffered(&mut counting, false)
+        .map_err(|e| map_exr_error(path, e, None))?;
+    let headers_end = counting.pos;
+    check_sampling(path, &meta.headers)?;
+    // The crate's validation refuses any subsampling: let it validate everything else on a
+    // copy with unit sampling.
+    let mut unit = meta.headers.clone();
+    for header in unit.iter_mut() {
+        for c in header.channels.list.iter_mut() {
+            c.sampling = Vec2(1, 1);
+        }
+    }
+    MetaData::validate(&unit, false).map_err(|e| map_exr_error(path, e, None))?;
+    Ok((meta, headers_end))
+}
+
+/// Checks what the crate's validation does not: that every sampling is non-zero, divides
+/// the data window, and is only used in flat scanline parts.
+fn check_sampling(path: &Path, headers: &[Header]) -> Result<()> {
+    for header in headers {
+        let window = header.data_window();
+        for c in &header.channels.list {
+            let (sx, sy) = (c.sampling.x(), c.sampling.y());
+            if sx == 0 || sy == 0 {
+                return Err(Error::format(
+                    path,
+                    format!("channel {} has zero sampling", c.name),
+                    None,
+                ));
+            }
+            if (sx, sy) != (1, 1) {
+                let aligned = window.position.x().rem_euclid(sx as i32) == 0
+                    && window.position.y().rem_euclid(sy as i32) == 0
+                    && window.size.x() % sx == 0
+                    && window.size.y() % sy == 0;
+                if !aligned {
+                    return Err(Error::format(
+                        path,
+                        format!(
+                            "channel {}'s sampling {sx}×{sy} does not divide the data window",
+                            c.name
+                        ),
+                        None,
+                    ));
+                }
+                if header.blocks.has_tiles() || header.deep {
+                    return Err(Error::format(
+                        path,
+                        format!("channel {} is subsampled in a tiled or deep part", c.name),
+                        None,
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The `--verbose` notes every file gets: compression, part, layer, channels, windows,
+/// line order and tiling.
+fn base_notes(
+    meta: &MetaData,
+    part: usize,
+    layer: &str,
+    names: &[String],
+) -> Vec<(String, String)> {
+    let header = &meta.headers[part];
+    let mut notes = vec![
+        ("compression".to_string(), header.compression.to_string()),
+        (
+            "part".to_string(),
+            match part_name(header) {
+                Some(n) => format!("{part} '{n}' of {}", meta.headers.len()),
+                None => format!("{part} of {}", meta.headers.len()),
+            },
+        ),
+        (
+            "layer".to_string(),
+            if layer.is_empty() {
+                "(default)".to_string()
+            } else {
+                layer.to_string()
+            },
+        ),
+        ("channels".to_string(), names.join(", ")),
+        ("data window".to_string(), bounds_text(header.data_window())),
+        (
+            "display window".to_string(),
+            bounds_text(header.shared_attributes.display_window),
+        ),
+        (
+            "line order".to_string(),
+            match header.line_order {
+                LineOrder::Increasing => "increasing y",
+                LineOrder::Decreasing => "decreasing y (rows reordered top first)",
+                LineOrder::Unspecified => "unspecified (rows read top first)",
+            }
+            .to_string(),
+        ),
+    ];
+    if let BlockDescription::Tiles(t) = header.blocks {
+        notes.push((
+            "tiles".to_string(),
+            format!(
+                "{}×{}, {:?} (level 0 read)",
+                t.tile_size.x(),
+                t.tile_size.y(),
+                t.level_mode
+            ),
+        ));
+    }
+    notes
+}
+
+/// The matrix to linear Rec.709 when the file's primaries differ (not for luminance only).
+fn rec709_matrix(
+    path: &Path,
+    mode: Mode,
+    primaries: Option<Primaries>,
+    notes: &mut Vec<(String, String)>,
+) -> Result<Option<[[f32; 3]; 3]>> {
+    Ok(match (mode, primaries) {
+        (Mode::Luma(_), _) | (_, None) => None,
+        (_, Some(p)) if p.is_rec709() => None,
+        (_, Some(p)) => {
+            let m = color::to_rec709(&p).ok_or_else(|| {
+                Error::format(path, "the chromaticities attribute is degenerate", None)
+            })?;
+            notes.push((
+                "chromaticities".to_string(),
+                format!(
+                    "converted to linear Rec.709 from R {:?} G {:?} B {:?} W {:?} (through XYZ, no chromatic adaptation)",
+                    p.red, p.green, p.blue, p.white
+                ),
+            ));
+            Some(m.map(|row| row.map(|v| v as f32)))
+        }
+    })
+}
+
+/// Pixel height of a chunk row and chunks per row (1 for scanlines), checked against the
+/// chunk count.
+fn chunk_grid(path: &Path, header: &Header, width: usize, height: usize) -> Result<(usize, usize)> {
+    let (block_height, blocks_across) = match header.blocks {
+        BlockDescription::ScanLines => (header.compression.scan_lines_per_block(), 1),
+        BlockDescription::Tiles(t) => {
+            if t.tile_size.x() == 0 || t.tile_size.y() == 0 {
+                return Err(Error::format(path, "tile size is zero", None));
+            }
+            (t.tile_size.y(), width.div_ceil(t.tile_size.x()))
+        }
+    };
+    let block_rows = height.div_ceil(block_height);
+    if block_rows.saturating_mul(blocks_across) > header.chunk_count {
+        return Err(Error::format(
+            path,
+            "the chunk count does not cover the image",
+            None,
+        ));
+    }
+    Ok((block_height, blocks_across))
+}
+
+/// The fast path's layout, when no channel is subsampled and the mode is RGB or Y.
+fn fast_layout(
+    header: &Header,
+    chosen: &LayerChannels,
+    mode: Mode,
+    alpha: Option<usize>,
+    channels: usize,
+    matrix: Option<[[f32; 3]; 3]>,
+) -> Option<fast::Layout> {
+    if !chosen.sampling.iter().all(|&s| s == (1, 1)) {
+        return None;
+    }
+    let header_channel = |slot: Option<usize>| slot.map(|s| chosen.slots[s]);
+    let sources = match mode {
+        Mode::Rgb([r, g, b]) => Some([r, g, b].map(header_channel)),
+        Mode::Luma(l) => Some([Some(l); 3].map(header_channel)),
+        Mode::LumaChroma { .. } => None,
+    };
+    sources.map(|[r, g, b]| {
+        fast::Layout::new(header, &[r, g, b, header_channel(alpha)], channels, matrix)
+    })
+}
+
+impl<R: Read + Seek> ExrReader<R> {
+    /// Reads the headers and offset table of `src` and prepares to stream rows.
+    pub fn new(path: &Path, mut src: R, options: &OpenOptions) -> Result<Self> {
+        let (meta, headers_end) = read_meta(path, &mut src)?;
+        let (part, layer) = select(path, &meta.headers, options.exr_part.as_deref())?;
+        let header = &meta.headers[part];
+        if header.deep {
+            return Err(Error::unsupported(path, "deep OpenEXR data"));
+        }
+        let (width, height) = (header.layer_size.x(), header.layer_size.y());
+        options
+            .limits
+            .check_dimensions(path, width as u64, height as u64)?;
+
+        let chosen = LayerChannels::of(header, &layer);
+        let mut notes = base_notes(&meta, part, &layer, &chosen.names);
+        let primaries = primaries_of(header);
+        let mode = chosen.mode(path, primaries, &meta.headers, &mut notes)?;
+        let alpha = chosen.get("A");
+        let channels: usize = if alpha.is_some() { 4 } else { 3 };
+        let matrix = rec709_matrix(path, mode, primaries, &mut notes)?;
+
+        let luminance_scale = header
+            .own_attributes
+            .white_luminance
+            .map(f64::from)
+            .filter(|v| v.is_finite() && *v > 0.0);
+
+        let (block_height, blocks_across) = chunk_grid(path, header, width, height)?;
+        let max_y_sampling = chosen.sampling.iter().map(|s| s.1).max().unwrap_or(1);
+
+        // What one chunk row costs: decompressed bytes plus decoded lines (with look-ahead).
+        let lines_held = (block_height as u64)
+            .saturating_mul(2)
+            .saturating_add(max_y_sampling as u64);
+        let row_bytes = (width as u64).saturating_mul(
+            (header.channels.bytes_per_pixel as u64)
+                .saturating_add(4 * chosen.slots.len() as u64 + 4 * channels as u64),
+        );
+        options
+            .limits
+            .check_alloc(path, lines_held.saturating_mul(row_bytes))?;
+        let offsets =
+            chunk::read_offsets(path, &mut src, &meta, part, headers_end, &options.limits)?;
+
+        let info = ImageInfo {
+            path: path.to_path_buf(),
+            format: InputFormat::Exr,
+            width,
+            height,
+            channels,
+            luminance_scale,
+            streaming: true,
+            notes,
+        };
+        let scratch = vec![vec![0.0f32; width]; chosen.slots.len()];
+        let fast = fast_layout(header, &chosen, mode, alpha, channels, matrix);
+        let LayerChannels {
+            slots, sampling, ..
+        } = chosen;
+        Ok(ExrReader {
+            info,
+            path: path.to_path_buf(),
+            src,
+            meta,
+            part,
+            offsets,
+            slots,
+            sampling,
+            mode,
+            alpha,
+            matrix,
+            block_height,
+            blocks_across,
+            max_y_sampling,
+            lines: VecDeque::new(),
+            lines_start: 0,
+            loaded_end: 0,
+            next_block_row: 0,
+            next_row: 0,
+            scratch,
+            fast,
+            band: Vec::new(),
+            band_start: 0,
+            pool: Vec::new(),
+            wanted: None,
+        })
+    }
+}
+
+impl<R: Read + Seek + Send> ExrReader<R> {
+    /// Row `y` through the fast path: from the band, loading the next one when it runs out.
+    fn fast_row(&mut self, layout: &fast::Layout, y: usize, dst: &mut [f32]) -> Result<()> {
+        if self.wanted.as_ref().is_some_and(|w| !w(y)) {
+            return Err(Error::usage(
+                &self.path,
+                format!("row {y} was announced as skipped"),
+            ));
+        }
+        self.ensure_band(layout, y)?;
+        let row = self.info.row_len();
+        let at = (y - self.band_start) * row;
+        dst.copy_from_slice(&self.band[at..at + row]);
+        Ok(())
+    }
+
+    /// Loads the next band if row `y` is past the current one.
+    fn ensure_band(&mut self, layout: &fast::Layout, y: usize) -> Result<()> {
+        if y >= self.loaded_end {
+            let k = self.next_block_row;
+            let rows_left = self.info.height.div_ceil(self.block_height) - k;
+            let n = BATCH_LINES
+                .div_ceil(self.block_height)
+                .clamp(1, rows_left.max(1));
+            self.load_band(layout, k, n)?;
+            self.next_block_row += n;
+        }
+        Ok(())
+    }
+
+    /// The fast path: decodes chunk rows `k0..k0 + n` into `band` (replacing it), each chunk
+    /// straight into its rows. Chunks are decompressed in parallel (rayon) while the next
+    /// ones are read; tiles are decoded into their own buffers first, then copied.
+    fn load_band(&mut self, layout: &fast::Layout, k0: usize, n: usize) -> Result<()> {
+        let height = self.info.height;
+        let (row, channels) = (self.info.row_len(), self.info.channels);
+        let (block_height, blocks_across) = (self.block_height, self.blocks_across);
+        let y_first = k0 * block_height;
+        let y_end = height.min((k0 + n) * block_height);
+        let mut band = std::mem::take(&mut self.band);
+        band.resize((y_end - y_first) * row, 0.0);
+        let part = Part {
+            path: &self.path,
+            meta: &self.meta,
+            part: self.part,
+            offsets: &self.offsets,
+            block_height: self.block_height,
+        };
+        let header = &self.meta.headers[self.part];
+        let src = &mut self.src;
+        let wanted = &self.wanted;
+        let pool = std::sync::Mutex::new(std::mem::take(&mut self.pool));
+        let tiles = std::sync::Mutex::new(Vec::new());
+        // The first error by chunk index, so that the message does not depend on timing.
+        let error = std::sync::Mutex::new(None::<(usize, Error)>);
+        let fail = |index: usize, e: Error| {
+            let mut slot = error.lock().unwrap_or_else(|p| p.into_inner());
+            if slot.as_ref().is_none_or(|(i, _)| index < *i) {
+                *slot = Some((index, e));
+            }
+        };
+        rayon::scope(|scope| {
+            let mut rows = band.chunks_mut(block_height * row);
+            for k in k0..k0 + n {
+                let band_rows = rows.next().expect("the band holds every chunk row");
+                // Scanline chunks decode straight into their rows; tiles into their own.
+                let mut band_rows = Some(band_rows).filter(|_| blocks_across == 1);
+                for tx in 0..blocks_across {
+                    let index = k * blocks_across + tx;
+                    let buf = pool
+                        .lock()
+                        .unwrap_or_else(|p| p.into_inner())
+                        .pop()
+                        .unwrap_or_default();
+                    let chunk = part.read_chunk(src, index, (tx, k), buf);
+                    let (mut data, bounds, at) = match chunk {
+                        Ok(c) => c,
+                        Err(e) => {
+                            fail(index, e);
+                            return;
+                        }
+                    };
+                    let out = band_rows.take();
+                    let (pool, tiles, fail) = (&pool, &tiles, &fail);
+                    scope.spawn(move |_| {
+                        let (bw, bh) = (bounds.size.x(), bounds.size.y());
+                        let y0 = bounds.position.y() as usize;
+                        let wanted = |j: usize| wanted.as_ref().is_none_or(|w| w(y0 + j));
+                        let mut decode =
+                            |dest| layout.decode_into(header, &mut data, bounds, dest, &wanted);
+                        let decoded = match out {
+                            Some(rows) => decode(fast::Dest {
+                                out: rows,
+                                stride: row,
+                                x0: bounds.position.x() as usize,
+                            }),
+                            None => {
+                                let mut tile = vec![0f32; bw * bh * channels];
+                                let stride = bw * channels;
+                                decode(fast::Dest {
+                                    out: &mut tile,
+                                    stride,
+                                    x0: 0,
+                                })
+                                .map(|()| {
+                                    let mut t = tiles.lock().unwrap_or_else(|p| p.into_inner());
+                                    t.push((tile, bounds));
+                                })
+                            }
+                        };
+                        if let Err(e) = decoded {
+                            fail(index, map_exr_error(part.path, e, Some(at)));
+                        }
+                        pool.lock().unwrap_or_else(|p| p.into_inner()).push(data);
+                    });
+                }
+            }
+        });
+        self.pool = pool.into_inner().unwrap_or_else(|p| p.into_inner());
+        if let Some((_, e)) = error.into_inner().unwrap_or_else(|p| p.into_inner()) {
+            return Err(e);
+        }
+        for (tile, bounds) in tiles.into_inner().unwrap_or_else(|p| p.into_inner()) {
+            let bx = bounds.position.x() as usize;
+            let by = bounds.position.y() as usize - y_first;
+            let len = bounds.size.x() * channels;
+            for (j, src) in tile.chunks_exact(len.max(1)).enumerate() {
+                let at = (by + j) * row + bx * channels;
+                band[at..at + len].copy_from_slice(src);
+            }
+        }
+        self.band = band;
+        self.band_start = y_first;
+        self.loaded_end = y_end;
+        Ok(())
+    }
+}
+
+impl<R: Read + Seek + Send> RowReader for ExrReader<R> {
+    fn info(&self) -> &ImageInfo {
+        &self.info
+    }
+
+    fn announce_rows(&mut self, wanted: crate::RowFilter) {
+        self.wanted = Some(wanted);
+    }
+
+    fn skip_row(&mut self) -> Result<()> {
+        if self.fast.is_none() || self.wanted.is_none() {
+            let mut scratch = vec![0.0; self.info.row_len()];
+            return self.read_row(&mut scratch);
+        }
+        if self.next_row >= self.info.height {
+            return Err(Error::usage(
+                &self.path,
+                format!("all {} rows have been read", self.info.height),
+            ));
+        }
+        // The fast path decodes what it must (the chunk) and converts only announced rows.
+        if let Some(layout) = self.fast.take() {
+            let loaded = self.ensure_band(&layout, self.next_row);
+            self.fast = Some(layout);
+            loaded?;
+        }
+        self.next_row += 1;
+        Ok(())
+    }
+
+    fn read_row(&mut self, dst: &mut [f32]) -> Result<()> {
+        let y = self.next_row;
+        if y >= self.info.height {
+            return Err(Error::usage(
+                &self.path,
+                format!("all {} rows have been read", self.info.height),
+            ));
+        }
+        if dst.len() != self.info.row_len() {
+            return Err(Error::usage(
+                &self.path,
+                format!(
+                    "row buffer holds {} values, expected {}",
+                    dst.len(),
+                    self.info.row_len()
+                ),
+            ));
+        }
+        if let Some(layout) = self.fast.take() {
+            let loaded = self.fast_row(&layout, y, dst);
+            self.fast = Some(layout);
+            loaded?;
+            self.next_row += 1;
+            return Ok(());
+        }
+        self.subsampled_row(y, dst)?;
+        self.next_row += 1;
+        Ok(())
+    }
+}

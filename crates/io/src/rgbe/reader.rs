@@ -1,0 +1,292 @@
+//! [`RgbeReader`]: header, orientation and colour conversion around the scanline decoder.
+
+use super::color::{
+    apply_matrix, exponent_table, invert3, pixel, rgb_to_xyz_matrix, RADIANCE_PRIMARIES,
+};
+use super::header::{parse_header, Orientation, PixelFormat};
+use super::scanline::ScanDecoder;
+use super::Src;
+use crate::atomic;
+use crate::{Error, ImageInfo, InputFormat, Limits, Result, RowReader};
+use std::fs::File;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+/// Streaming reader of Radiance pictures, over a file or any other byte source.
+///
+/// Rows come top row first, left to right, whatever the file's orientation; files that are
+/// not stored `-Y … +X …` or `-Y … -X …` are decoded whole at open ([`ImageInfo::streaming`]
+/// is then `false`). `FORMAT=32-bit_rle_xyze` pixels are converted to linear RGB in the
+/// header's `PRIMARIES=` (Radiance's standard primaries when absent); out-of-gamut colours
+/// come out with negative components.
+pub struct RgbeReader<R = File> {
+    info: ImageInfo,
+    src: Src<R>,
+    orientation: Orientation,
+    /// Planar R, G, B, E of the current file scanline (streaming only).
+    planes: Vec<u8>,
+    /// The whole image, standard orientation, interleaved RGBE (non-streaming only).
+    image: Option<Vec<u8>>,
+    exp: [f32; 256],
+    xyz_to_rgb: Option<[[f32; 3]; 3]>,
+    next_row: usize,
+    failed: bool,
+}
+
+impl RgbeReader<File> {
+    /// Opens `path`, parses the header and checks `limits`.
+    pub fn open(path: &Path, limits: &Limits) -> Result<Self> {
+        let file = atomic::open_file(path)?;
+        RgbeReader::from_reader(file, path.to_path_buf(), limits)
+    }
+}
+
+impl<R: Read + Send> RgbeReader<R> {
+    /// Reads a Radiance picture from `reader`; `path` names it in `info` and in errors.
+    pub fn from_reader(reader: R, path: PathBuf, limits: &Limits) -> Result<Self> {
+        let mut src = Src::new(reader);
+        let header = parse_header(&mut src, &path)?;
+        limits.check_dimensions(&path, header.width, header.height)?;
+        let too_big = || Error::format(&path, "image dimensions overflow this platform", None);
+        let width = usize::try_from(header.width).map_err(|_| too_big())?;
+        let height = usize::try_from(header.height).map_err(|_| too_big())?;
+        let o = header.orientation;
+        let scan_len = if o.y_major { width } else { height };
+        let scans = if o.y_major { height } else { width };
+
+        let mut notes = header.notes;
+        notes.push((
+            "format".into(),
+            match header.format {
+                PixelFormat::Rgbe => "32-bit_rle_rgbe".into(),
+                PixelFormat::Xyze => "32-bit_rle_xyze, converted to linear RGB".to_string(),
+            },
+        ));
+        if let Some(e) = header.exposure {
+            notes.push(("EXPOSURE (product)".into(), format!("{e}")));
+        }
+        let xyz_to_rgb = match header.format {
+            PixelFormat::Rgbe => None,
+            PixelFormat::Xyze => {
+                let prims = header.primaries.unwrap_or(RADIANCE_PRIMARIES);
+                let m = rgb_to_xyz_matrix(&prims)
+                    .and_then(|m| invert3(&m))
+                    .ok_or_else(|| {
+                        Error::format(&path, "PRIMARIES= are degenerate (no XYZ→RGB matrix)", None)
+                    })?;
+                notes.push((
+                    "XYZ to RGB".into(),
+                    if header.primaries.is_some() {
+                        "with the header's PRIMARIES".into()
+                    } else {
+                        "with Radiance's standard primaries, equal-energy white".to_string()
+                    },
+                ));
+                Some(m.map(|row| row.map(|v| v as f32)))
+            }
+        };
+        notes.push((
+            "orientation".into(),
+            match (o.streams(), o.x_decr) {
+                (true, false) => format!("{} (standard)", o.label()),
+                (true, true) => format!("{} (rows mirrored while streaming)", o.label()),
+                _ => format!("{} (decoded whole at open)", o.label()),
+            },
+        ));
+
+        // Scratch for one scanline: dimensions are checked, so this is bounded by the limits.
+        limits.check_alloc(&path, (scan_len as u64).saturating_mul(4))?;
+        let mut planes = vec![0u8; scan_len.checked_mul(4).ok_or_else(too_big)?];
+        let image = if o.streams() {
+            None
+        } else {
+            let bytes = (width as u64)
+                .saturating_mul(height as u64)
+                .saturating_mul(4);
+            limits.check_alloc(&path, bytes.saturating_add(scan_len as u64 * 4))?;
+            let len = width.checked_mul(height).and_then(|n| n.checked_mul(4));
+            let mut image = vec![0u8; len.ok_or_else(too_big)?];
+            for s in 0..scans {
+                ScanDecoder {
+                    src: &mut src,
+                    path: &path,
+                    scan: s,
+                }
+                .scanline(&mut planes)?;
+                for p in 0..scan_len {
+                    let (row, col) = o.to_row_col(s, p, width, height);
+                    let i = (row * width + col) * 4;
+                    for c in 0..4 {
+                        image[i + c] = planes[c * scan_len + p];
+                    }
+                }
+            }
+            planes = Vec::new();
+            Some(image)
+        };
+        Ok(RgbeReader {
+            info: ImageInfo {
+                path,
+                format: InputFormat::Rgbe,
+                width,
+                height,
+                channels: 3,
+                luminance_scale: header.exposure.map(|e| 179.0 / e),
+                streaming: image.is_none(),
+                notes,
+            },
+            src,
+            orientation: o,
+            planes,
+            image,
+            exp: exponent_table(),
+            xyz_to_rgb,
+            next_row: 0,
+            failed: false,
+        })
+    }
+
+    fn start_row(&self, dst_len: Option<usize>) -> Result<()> {
+        let path = &self.info.path;
+        if let Some(n) = dst_len {
+            if n != self.info.row_len() {
+                return Err(Error::usage(
+                    path,
+                    format!(
+                        "row buffer holds {n} values, a row has {}",
+                        self.info.row_len()
+                    ),
+                ));
+            }
+        }
+        if self.failed {
+            return Err(Error::usage(path, "the reader failed on an earlier row"));
+        }
+        if self.next_row >= self.info.height {
+            return Err(Error::usage(
+                path,
+                format!("all {} rows have been read", self.info.height),
+            ));
+        }
+        Ok(())
+    }
+
+    fn decode_scanline(&mut self) -> Result<()> {
+        let res = ScanDecoder {
+            src: &mut self.src,
+            path: &self.info.path,
+            scan: self.next_row,
+        }
+        .scanline(&mut self.planes);
+        self.failed = res.is_err();
+        res
+    }
+}
+
+impl<R: Read + Send> RowReader for RgbeReader<R> {
+    fn info(&self) -> &ImageInfo {
+        &self.info
+    }
+
+    fn read_row(&mut self, dst: &mut [f32]) -> Result<()> {
+        self.start_row(Some(dst.len()))?;
+        let w = self.info.width;
+        let exp = &self.exp;
+        if let Some(image) = &self.image {
+            let src = &image[self.next_row * w * 4..][..w * 4];
+            for (d, s) in dst.chunks_exact_mut(3).zip(src.chunks_exact(4)) {
+                d.copy_from_slice(&pixel(exp, s[0], s[1], s[2], s[3]));
+            }
+        } else {
+            self.decode_scanline()?;
+            let exp = &self.exp;
+            let (r, rest) = self.planes.split_at(w);
+            let (g, rest) = rest.split_at(w);
+            let (b, e) = rest.split_at(w);
+            let src = r.iter().zip(g).zip(b.iter().zip(e));
+            // `-X` files store each row right to left.
+            if self.orientation.x_decr {
+                for (d, ((r, g), (b, e))) in dst.chunks_exact_mut(3).zip(src.rev()) {
+                    d.copy_from_slice(&pixel(exp, *r, *g, *b, *e));
+                }
+            } else {
+                for (d, ((r, g), (b, e))) in dst.chunks_exact_mut(3).zip(src) {
+                    d.copy_from_slice(&pixel(exp, *r, *g, *b, *e));
+                }
+            }
+        }
+        if let Some(m) = &self.xyz_to_rgb {
+            apply_matrix(m, dst);
+        }
+        self.next_row += 1;
+        Ok(())
+    }
+
+    fn skip_row(&mut self) -> Result<()> {
+        self.start_row(None)?;
+        if self.image.is_none() {
+            self.decode_scanline()?;
+        }
+        self.next_row += 1;
+        Ok(())
+    }
+}
+
+/// Decodes a whole Radiance picture held in memory (the path reads `<memory>`), through the
+/// same code as [`RgbeReader`]: the entry point for fuzzing.
+pub fn decode_bytes(bytes: &[u8], limits: &Limits) -> Result<(ImageInfo, Vec<f32>)> {
+    let mut reader = RgbeReader::from_reader(bytes, PathBuf::from("<memory>"), limits)?;
+    let info = reader.info().clone();
+    let len = info.row_len() * info.height;
+    limits.check_alloc(&info.path, (len as u64).saturating_mul(4))?;
+    let mut data = vec![0.0f32; len];
+    for row in data.chunks_exact_mut(info.row_len()) {
+        reader.read_row(row)?;
+    }
+    Ok((info, data))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::test_files::decode;
+    use super::*;
+    use crate::rgbe::{rgb_to_rgbe, rgbe_to_rgb};
+
+    #[test]
+    fn huge_dimensions_hit_the_limit() {
+        let r = decode(b"#?RADIANCE\n\n-Y 1000000000 +X 1000000000\n");
+        assert!(matches!(r, Err(Error::Limit { .. })), "{r:?}");
+        let r = decode(b"#?RADIANCE\n\n+X 99999999999999999999 -Y 1\n");
+        assert!(matches!(r, Err(Error::Format { .. })), "{r:?}");
+    }
+
+    #[test]
+    fn exposure_and_notes() {
+        let mut v =
+            b"oconv x\nEXPOSURE=2\nEXPOSURE= 0.5e1\nCOLORCORR=1 1 1\n\n-Y 1 +X 1\n".to_vec();
+        v.extend([128, 128, 128, 129]);
+        let (info, _) = decode(&v).unwrap();
+        assert_eq!(info.luminance_scale, Some(179.0 / 10.0));
+        assert!(info.notes.iter().any(|(k, _)| k == "COLORCORR"));
+    }
+
+    #[test]
+    fn xyze_is_converted_to_rgb() {
+        // XYZ of RGB (1, 0, 0) in the standard primaries, encoded as XYZE.
+        let m = rgb_to_xyz_matrix(&RADIANCE_PRIMARIES).unwrap();
+        let xyz = [m[0][0] as f32, m[1][0] as f32, m[2][0] as f32];
+        let mut v = b"#?RADIANCE\nFORMAT=32-bit_rle_xyze\n\n-Y 1 +X 1\n".to_vec();
+        let px = rgb_to_rgbe(xyz);
+        v.extend(px);
+        let (info, data) = decode(&v).unwrap();
+        let exact = rgbe_to_rgb(px);
+        let inv = invert3(&m).unwrap();
+        for c in 0..3 {
+            let want: f64 = (0..3).map(|k| inv[c][k] * f64::from(exact[k])).sum();
+            assert!((f64::from(data[c]) - want).abs() < 1e-5, "{data:?}");
+        }
+        // Roughly red: within RGBE precision of (1, 0, 0).
+        assert!((data[0] - 1.0).abs() < 0.02 && data[1].abs() < 0.02 && data[2].abs() < 0.02);
+        assert!(info.notes.iter().any(|(k, _)| k == "XYZ to RGB"));
+    }
+}
