@@ -320,31 +320,12 @@ impl ParamArgs {
     }
 }
 
-/// Every field of [`hdrtm_core::Params`] with its CLI flag, in the order `hdrtm view` shows
-/// them.
-pub const PARAM_FLAGS: &[(&str, &str)] = &[
-    ("display_adaptation", "--lda"),
-    ("max_contrast", "--cmax"),
-    ("display_max", "--ldmax"),
-    ("white_display", "--white-display"),
-    ("sample_fraction", "--sample-fraction"),
-    ("white_percentile", "--white-percentile"),
-    ("dark_adaptation_divisor", "--dark-adaptation-divisor"),
-    ("dark_white_divisor", "--dark-white-divisor"),
-    ("log_offset", "--log-offset"),
-    ("luminance_weights", "--luminance-weights"),
-    ("luminance_scale", "--luminance-scale"),
-    ("saturation", "--saturation"),
-    ("adaptation", "--adaptation"),
-    ("white", "--white"),
-];
-
 /// A parameter error as a usage message naming the flag that sets the parameter.
 pub fn param_error(e: &hdrtm_core::CoreError) -> String {
     if let hdrtm_core::CoreError::InvalidParam { name, .. } = e {
         let field = name.split('[').next().unwrap_or(name);
-        if let Some((_, flag)) = PARAM_FLAGS.iter().find(|(n, _)| *n == field) {
-            return format!("{flag}: {e}");
+        if let Some(f) = hdrtm_core::PARAM_FIELDS.iter().find(|f| f.name == field) {
+            return format!("{}: {e}", f.flag);
         }
     }
     e.to_string()
@@ -373,12 +354,13 @@ fn parse_format(s: &str) -> Result<String, String> {
     }
 }
 
-fn parse_operator(s: &str) -> Result<hdrtm_core::operators::Operator, String> {
-    use hdrtm_core::operators::Operator;
-    Operator::from_name(s).ok_or_else(|| {
-        let names: Vec<&str> = Operator::ALL.iter().map(|o| o.name()).collect();
-        format!("unknown operator (use one of {})", names.join(", "))
-    })
+/// `--operator`'s parser (also `hdrtm view`'s and, per name, `hdrtm compare --operators`).
+pub(crate) fn parse_operator(s: &str) -> Result<hdrtm_core::operators::Operator, String> {
+    // clap quotes the value itself, so the message leaves the name out.
+    s.parse()
+        .map_err(|e: hdrtm_core::operators::UnknownOperator| {
+            format!("unknown operator ({})", e.hint())
+        })
 }
 
 /// The `--op-param NAME=VALUE` flags for `op`, set in order and then checked together;

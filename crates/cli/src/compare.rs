@@ -75,11 +75,9 @@ pub struct CompareArgs {
     pub params: crate::args::ParamArgs,
 }
 
+/// One name of `--operators`, spaces around it allowed (`a, b`).
 fn parse_operator(s: &str) -> Result<Operator, String> {
-    Operator::from_name(s.trim()).ok_or_else(|| {
-        let names: Vec<&str> = Operator::ALL.iter().map(|o| o.name()).collect();
-        format!("unknown operator (use one of {})", names.join(", "))
-    })
+    crate::args::parse_operator(s.trim())
 }
 
 /// Runs `hdrtm compare`.

@@ -80,7 +80,7 @@ pub struct ViewArgs {
     pub filter: Filter,
 
     /// The operator shown first.
-    #[arg(long, value_name = "NAME", default_value = "barladian2005", value_parser = parse_operator)]
+    #[arg(long, value_name = "NAME", default_value = "barladian2005", value_parser = crate::args::parse_operator)]
     pub operator: Operator,
 
     /// Directory exports are written to (default: the current directory).
@@ -99,13 +99,6 @@ pub struct ViewArgs {
 
     #[command(flatten)]
     pub params: ParamArgs,
-}
-
-fn parse_operator(s: &str) -> Result<Operator, String> {
-    Operator::from_name(s).ok_or_else(|| {
-        let names: Vec<&str> = Operator::ALL.iter().map(|o| o.name()).collect();
-        format!("unknown operator (use one of {})", names.join(", "))
-    })
 }
 
 /// Runs `hdrtm view`; returns only when the server cannot start (then it serves until the

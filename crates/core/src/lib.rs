@@ -36,4 +36,4 @@ pub use error::CoreError;
 pub use estimate::{estimate, Estimate, SampleGrid, Sampler};
 pub use image::ImageView;
 pub use map::{tonemap, Mapped, Mapper, Output, OutputBuf, RowStats};
-pub use params::{Params, DEFAULT_LUMINANCE_SCALE};
+pub use params::{ParamField, Params, DEFAULT_LUMINANCE_SCALE, PARAM_FIELDS};

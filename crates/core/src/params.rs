@@ -211,9 +211,91 @@ impl Params {
     }
 }
 
+/// One field of [`Params`] and the names that set it outside Rust.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ParamField {
+    /// The field's name, which is also its Python keyword.
+    pub name: &'static str,
+    /// The `hdrtm` flag.
+    pub flag: &'static str,
+}
+
+/// Every field of [`Params`], in declaration order: the one table the CLI flags, `hdrtm
+/// view`'s queries and the Python keywords are read from.
+pub const PARAM_FIELDS: &[ParamField] = &[
+    ParamField {
+        name: "display_adaptation",
+        flag: "--lda",
+    },
+    ParamField {
+        name: "max_contrast",
+        flag: "--cmax",
+    },
+    ParamField {
+        name: "display_max",
+        flag: "--ldmax",
+    },
+    ParamField {
+        name: "white_display",
+        flag: "--white-display",
+    },
+    ParamField {
+        name: "sample_fraction",
+        flag: "--sample-fraction",
+    },
+    ParamField {
+        name: "white_percentile",
+        flag: "--white-percentile",
+    },
+    ParamField {
+        name: "dark_adaptation_divisor",
+        flag: "--dark-adaptation-divisor",
+    },
+    ParamField {
+        name: "dark_white_divisor",
+        flag: "--dark-white-divisor",
+    },
+    ParamField {
+        name: "log_offset",
+        flag: "--log-offset",
+    },
+    ParamField {
+        name: "luminance_weights",
+        flag: "--luminance-weights",
+    },
+    ParamField {
+        name: "luminance_scale",
+        flag: "--luminance-scale",
+    },
+    ParamField {
+        name: "saturation",
+        flag: "--saturation",
+    },
+    ParamField {
+        name: "adaptation",
+        flag: "--adaptation",
+    },
+    ParamField {
+        name: "white",
+        flag: "--white",
+    },
+];
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn param_fields_name_every_field_in_order() {
+        let s = serde_json::to_string(&Params::default()).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&s).unwrap();
+        assert_eq!(v.as_object().unwrap().len(), PARAM_FIELDS.len());
+        let at: Vec<usize> = PARAM_FIELDS
+            .iter()
+            .map(|f| s.find(&format!("\"{}\":", f.name)).expect(f.name))
+            .collect();
+        assert!(at.windows(2).all(|w| w[0] < w[1]), "{at:?}");
+    }
 
     #[test]
     fn defaults_are_valid_and_match_the_spec() {

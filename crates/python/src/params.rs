@@ -6,24 +6,6 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString, PyTuple};
 
-/// Every field of [`Params`], in declaration order: the accepted keyword names.
-pub const PARAM_NAMES: [&str; 14] = [
-    "display_adaptation",
-    "max_contrast",
-    "display_max",
-    "white_display",
-    "sample_fraction",
-    "white_percentile",
-    "dark_adaptation_divisor",
-    "dark_white_divisor",
-    "log_offset",
-    "luminance_weights",
-    "luminance_scale",
-    "saturation",
-    "adaptation",
-    "white",
-];
-
 fn number(name: &str, v: &Bound<'_, PyAny>) -> PyResult<f64> {
     // bool is an int in Python, but True as a luminance is surely a mistake.
     if v.is_instance_of::<pyo3::types::PyBool>() || v.is_instance_of::<PyString>() {
@@ -48,6 +30,12 @@ fn type_error(name: &str, expected: &str, v: &Bound<'_, PyAny>) -> PyErr {
         .map(|n| n.to_string())
         .unwrap_or_else(|_| "?".into());
     PyTypeError::new_err(format!("parameter {name} must be {expected}, not {ty}"))
+}
+
+/// The accepted keywords (every field of [`Params`], in declaration order), comma-separated.
+fn keyword_names() -> String {
+    let names: Vec<&str> = hdrtm_core::PARAM_FIELDS.iter().map(|f| f.name).collect();
+    names.join(", ")
 }
 
 /// Sets the field `name` of `p` from a Python value. An unknown name is a `TypeError`, as
@@ -92,7 +80,7 @@ pub fn set_param(p: &mut Params, name: &str, v: &Bound<'_, PyAny>) -> PyResult<(
         other => {
             return Err(PyTypeError::new_err(format!(
                 "unexpected keyword argument '{other}' (parameters are: {})",
-                PARAM_NAMES.join(", ")
+                keyword_names()
             )))
         }
     }

@@ -180,9 +180,9 @@ fn info(state: &State) -> serde_json::Value {
     let p = &state.initial_params;
     let d = hdrtm_core::Params::default();
     let values = |p: &hdrtm_core::Params| -> serde_json::Map<String, serde_json::Value> {
-        query::PARAM_FLAGS
+        hdrtm_core::PARAM_FIELDS
             .iter()
-            .map(|(n, _)| (n.to_string(), query::param_value(p, n).into()))
+            .map(|f| (f.name.to_string(), query::param_value(p, f.name).into()))
             .collect()
     };
     serde_json::json!({
@@ -203,7 +203,7 @@ fn info(state: &State) -> serde_json::Value {
         })).collect::<Vec<_>>(),
         "initial": { "op": state.initial_operator.name(), "params": values(p) },
         "defaults": values(&d),
-        "flags": query::PARAM_FLAGS.iter().map(|(n, f)| serde_json::json!([n, f])).collect::<Vec<_>>(),
+        "flags": hdrtm_core::PARAM_FIELDS.iter().map(|f| serde_json::json!([f.name, f.flag])).collect::<Vec<_>>(),
         "sequence": state.sequence,
         "temporal": {
             "fps": state.temporal.fps,

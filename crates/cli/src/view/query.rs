@@ -3,7 +3,7 @@
 
 use hdrtm_core::operators::Operator;
 use hdrtm_core::temporal::{FilterKind, TemporalFilter};
-use hdrtm_core::Params;
+use hdrtm_core::{Params, PARAM_FIELDS};
 
 /// A client error: the message goes back with status 400.
 #[derive(Debug)]
@@ -90,9 +90,6 @@ fn parse_number(key: &str, v: &str) -> Result<f64, BadRequest> {
         ))),
     }
 }
-
-/// Every field of [`Params`] with its CLI flag, in the order the page shows them.
-pub use crate::args::PARAM_FLAGS;
 
 /// Query keys that are not parameters.
 const OTHER_KEYS: &[&str] = &[
@@ -195,8 +192,11 @@ impl Settings {
         }
         let op = match q.get("op") {
             None => Operator::Barladian2005,
-            Some(name) => Operator::from_name(name).ok_or_else(|| {
-                BadRequest(format!("invalid parameter op: unknown operator '{name}'"))
+            Some(name) => name.parse::<Operator>().map_err(|e| {
+                BadRequest(format!(
+                    "invalid parameter op: unknown operator '{}'",
+                    e.name
+                ))
             })?,
         };
         let mut params = Params::default();
@@ -241,9 +241,9 @@ impl Settings {
     /// A key that changes whenever the rendered pixels would.
     pub fn key(&self) -> String {
         let mut k = format!("{}|{}", self.img, self.op.name());
-        for (name, _) in PARAM_FLAGS {
+        for f in PARAM_FIELDS {
             k.push('|');
-            k.push_str(&param_value(&self.params, name));
+            k.push_str(&param_value(&self.params, f.name));
         }
         k
     }
@@ -275,10 +275,10 @@ pub fn path_word(s: &str) -> String {
 pub fn param_flags(p: &Params) -> Vec<String> {
     let d = Params::default();
     let mut out = Vec::new();
-    for (name, flag) in PARAM_FLAGS {
-        let (v, dv) = (param_value(p, name), param_value(&d, name));
+    for f in PARAM_FIELDS {
+        let (v, dv) = (param_value(p, f.name), param_value(&d, f.name));
         if v != dv && !v.is_empty() {
-            out.push(flag.to_string());
+            out.push(f.flag.to_string());
             out.push(v);
         }
     }

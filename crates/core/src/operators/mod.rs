@@ -100,6 +100,40 @@ impl Operator {
     }
 }
 
+impl std::str::FromStr for Operator {
+    type Err = UnknownOperator;
+
+    /// The operator called `s` ([`Operator::name`]).
+    fn from_str(s: &str) -> Result<Self, UnknownOperator> {
+        Operator::from_name(s).ok_or_else(|| UnknownOperator {
+            name: s.to_string(),
+        })
+    }
+}
+
+/// A name that is not an [`Operator`]'s.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct UnknownOperator {
+    /// The name given.
+    pub name: String,
+}
+
+impl UnknownOperator {
+    /// `use one of barladian2005, ...`: every valid name, in [`Operator::ALL`] order.
+    pub fn hint(&self) -> String {
+        let names: Vec<&str> = Operator::ALL.iter().map(|o| o.name()).collect();
+        format!("use one of {}", names.join(", "))
+    }
+}
+
+impl std::fmt::Display for UnknownOperator {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "unknown operator '{}' ({})", self.name, self.hint())
+    }
+}
+
+impl std::error::Error for UnknownOperator {}
+
 /// What an operator produced.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OperatorOutput {
@@ -262,4 +296,22 @@ pub fn streaming(
         Operator::Barladian2005 | Operator::Fattal2002 => return Ok(None),
     };
     Ok(Some(g))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_parse_back_and_unknown_ones_list_the_valid_names() {
+        for &op in Operator::ALL {
+            assert_eq!(op.name().parse::<Operator>(), Ok(op));
+        }
+        let e = "x".parse::<Operator>().unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "unknown operator 'x' (use one of barladian2005, tumblin1999, reinhard2002, \
+             reinhard2002-local, ward1997, drago2003, durand2002, fattal2002)"
+        );
+    }
 }
