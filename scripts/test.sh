@@ -49,8 +49,8 @@ step "rust-version: no dependency needs a newer Rust (clippy checks std APIs aga
 step "cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 
-step "cargo test (core, io, cli)"
-cargo test --locked -p hdrtm-core -p hdrtm-io -p hdrtm-cli
+step "cargo test (core, io, pipeline, cli)"
+cargo test --locked -p hdrtm-core -p hdrtm-io -p hdrtm-pipeline -p hdrtm-cli
 
 if [ -f scripts/python-test.sh ]; then
   step "Python package"

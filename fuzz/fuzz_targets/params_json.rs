@@ -1,6 +1,7 @@
-//! `--params` files: what `read_params_file` (in the binary) does, on arbitrary text: parse
-//! `Params` (bare, or under "params" with an optional "estimate"), validate, and for valid
-//! parameters and a deserialised estimate build a `Mapper` and map a row: outputs in [0, 1].
+//! `--params` files on arbitrary text: `hdrtm_pipeline::parse_params` itself, then its steps
+//! one by one: parse `Params` (bare, or under "params" with an optional "estimate"),
+//! validate, and for valid parameters and a deserialised estimate build a `Mapper` and map a
+//! row: outputs in [0, 1].
 #![no_main]
 
 use hdrtm_core::{Estimate, Mapper, OutputBuf, Params};
@@ -37,12 +38,15 @@ fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
     };
+    if let Ok(p) = hdrtm_pipeline::parse_params(text) {
+        let _ = p.validate();
+    }
     // Bare parameter objects, as `serde_json::from_str::<Params>`.
     if let Ok(p) = serde_json::from_str::<Params>(text) {
         let _ = p.validate();
     }
     let _ = serde_json::from_str::<Estimate>(text);
-    // The `read_params_file` shape.
+    // The `parse_params` shape.
     let Ok(v) = serde_json::from_str::<Value>(text) else {
         return;
     };

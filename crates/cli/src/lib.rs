@@ -4,7 +4,9 @@
 #![forbid(unsafe_code)]
 
 pub mod frames;
-pub mod input;
+/// Inputs with `-` as standard input (moved to `hdrtm_pipeline`, which opens every input
+/// through it).
+pub use hdrtm_pipeline::input;
 pub mod ldr;
 pub mod outputs;
 pub mod stdio;

@@ -3,9 +3,7 @@
 
 mod args;
 mod compare;
-mod pipeline;
 mod plot;
-mod reference;
 mod report;
 mod score;
 mod sequence;
@@ -55,9 +53,7 @@ impl Setup {
         // Parameters: defaults, then a --params file, then flags.
         let mut params = hdrtm_core::Params::default();
         if let Some(f) = &c.params_file {
-            let text = report::read_bounded(f, report::MAX_PARAMS_FILE)?;
-            params =
-                report::read_params_file(&text).map_err(|e| format!("{}: {e}", f.display()))?;
+            params = hdrtm_pipeline::read_params_file(f).map_err(|e| e.to_string())?;
         }
         let params = c.params.apply(params);
         params.validate().map_err(|e| args::param_error(&e))?;
@@ -105,29 +101,25 @@ impl Setup {
         })
     }
 
-    /// A job for one input, with a progress bar of its rows that shows only for big files.
-    pub fn job<'a>(
-        &'a self,
-        input: &'a Path,
+    /// A job for one input.
+    pub fn job(
+        &self,
+        input: &Path,
         output: Option<PathBuf>,
         params: hdrtm_core::Params,
         estimate: Option<hdrtm_core::Estimate>,
-        bar: &'a ProgressBar,
-    ) -> pipeline::Job<'a> {
-        pipeline::Job {
-            input,
-            output,
-            params,
-            open: &self.open,
-            out_options: &self.out_options,
-            stream: self.stream,
-            keep_alpha: self.keep_alpha,
-            supersample: self.supersample,
-            operator: self.operator,
-            op_params: self.op_params,
-            estimate,
-            progress: bar,
-        }
+    ) -> hdrtm_pipeline::Job {
+        let mut job = hdrtm_pipeline::Job::new(input, output);
+        job.params = params;
+        job.open = self.open.clone();
+        job.out_options = self.out_options;
+        job.stream = self.stream;
+        job.keep_alpha = self.keep_alpha;
+        job.supersample = self.supersample;
+        job.operator = self.operator;
+        job.op_params = self.op_params;
+        job.estimate = estimate;
+        job
     }
 
     /// A progress bar for the rows of `input`: hidden unless the file is big.
@@ -165,7 +157,7 @@ impl Setup {
     }
 
     /// Prints what `-v` shows for one finished input.
-    pub fn verbose_report(&self, input: &Path, r: &pipeline::Report) {
+    pub fn verbose_report(&self, input: &Path, r: &hdrtm_pipeline::Report) {
         if !self.verbose {
             return;
         }
@@ -258,8 +250,13 @@ fn map_images(cli: &Cli, setup: &Setup) -> ExitCode {
             b.set_message(input.display().to_string());
         }
         let rows_bar = setup.rows_bar(input);
-        let job = setup.job(input, output, setup.params.clone(), None, &rows_bar);
-        let result = pipeline::run(job).with_context(|| format!("{} failed", input.display()));
+        let job = setup.job(input, output, setup.params.clone(), None);
+        let advance = |p: hdrtm_pipeline::Progress| {
+            rows_bar.set_length(p.total);
+            rows_bar.set_position(p.done);
+        };
+        let result = hdrtm_pipeline::run_with_progress(job, &advance)
+            .with_context(|| format!("{} failed", input.display()));
         rows_bar.finish_and_clear();
         setup.bars.remove(&rows_bar);
         match result {

@@ -1,6 +1,6 @@
 //! The estimate as a table for people and as JSON for programs.
 
-use crate::pipeline::Report;
+use hdrtm_pipeline::Report;
 use serde_json::{json, Value};
 
 fn num(v: f64) -> String {
@@ -222,51 +222,4 @@ pub fn json(r: &Report) -> Value {
         "seconds": {"estimate": r.seconds_estimate, "total": r.seconds_total},
         "notes": r.info.notes.iter().map(|(k, v)| json!([k, v])).collect::<Vec<_>>(),
     })
-}
-
-/// Reads a `--params` file: the JSON of `--json` (its `params`, with the estimate's `Lwa`,
-/// `Lwhite0` and `k` fixed) or a bare parameter object.
-pub fn read_params_file(text: &str) -> Result<hdrtm_core::Params, String> {
-    let v: Value = serde_json::from_str(text).map_err(|e| format!("not valid JSON: {e}"))?;
-    let v = match v {
-        Value::Array(mut a) if a.len() == 1 => a.remove(0),
-        Value::Array(_) => return Err("holds several estimates; keep the one to apply".into()),
-        v => v,
-    };
-    if let Some(p) = v.get("params") {
-        let params: hdrtm_core::Params =
-            serde_json::from_value(p.clone()).map_err(|e| format!("in \"params\": {e}"))?;
-        match v.get("estimate") {
-            Some(e) => {
-                let est: hdrtm_core::Estimate = serde_json::from_value(e.clone())
-                    .map_err(|e| format!("in \"estimate\": {e}"))?;
-                Ok(est.fixed_params(&params))
-            }
-            None => Ok(params),
-        }
-    } else {
-        serde_json::from_value(v).map_err(|e| format!("not a parameter object: {e}"))
-    }
-}
-
-/// The largest `--params` file read: a saved estimate is a few KB.
-pub const MAX_PARAMS_FILE: u64 = 1 << 20;
-
-/// Reads the text file `path` of at most `max` bytes; `Err` is a message naming the file
-/// (a bigger file, `/dev/zero` or a never-ending pipe is refused once `max` bytes are read).
-pub fn read_bounded(path: &std::path::Path, max: u64) -> Result<String, String> {
-    use std::io::Read;
-    let name = path.display();
-    let file = std::fs::File::open(path).map_err(|e| format!("{name}: {e}"))?;
-    let mut bytes = Vec::new();
-    file.take(max + 1)
-        .read_to_end(&mut bytes)
-        .map_err(|e| format!("{name}: {e}"))?;
-    if bytes.len() as u64 > max {
-        return Err(format!(
-            "{name}: larger than {} KiB, too large for a parameter file",
-            max >> 10
-        ));
-    }
-    String::from_utf8(bytes).map_err(|_| format!("{name}: not UTF-8 text"))
 }

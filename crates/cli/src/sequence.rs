@@ -4,7 +4,7 @@
 //! image, so memory is bounded by the threads in use).
 
 use crate::args::{Filter, SequenceArgs};
-use crate::{pipeline, Setup};
+use crate::Setup;
 use anyhow::{Context, Result};
 use hdrtm_cli::frames::{expand_inputs, outputs, Frame};
 use hdrtm_cli::say;
@@ -49,12 +49,11 @@ pub fn run(args: &SequenceArgs, setup: &Setup) -> ExitCode {
 
     // Pass 1: every frame's own estimate.
     let bar = setup.items_bar(frames.len(), "frames estimated");
-    let hidden = indicatif::ProgressBar::hidden();
     let own: Vec<Result<Estimate>> = frames
         .par_iter()
         .map(|f| {
-            let job = setup.job(&f.input, None, setup.params.clone(), None, &hidden);
-            let r = pipeline::run(job)
+            let job = setup.job(&f.input, None, setup.params.clone(), None);
+            let r = hdrtm_pipeline::run(job)
                 .map(|r| r.estimate)
                 .with_context(|| format!("{} failed", f.input.display()));
             if let Some(b) = &bar {
@@ -119,7 +118,7 @@ pub fn run(args: &SequenceArgs, setup: &Setup) -> ExitCode {
         say!("hdrtm: {skipped} frames already written (--force rewrites them)");
     }
     let bar = setup.items_bar(todo.len(), "frames mapped");
-    let mapped: Vec<(usize, Result<pipeline::Report>)> = todo
+    let mapped: Vec<(usize, Result<hdrtm_pipeline::Report>)> = todo
         .into_par_iter()
         .map(|(i, est)| {
             let f = &frames[i];
@@ -128,9 +127,9 @@ pub fn run(args: &SequenceArgs, setup: &Setup) -> ExitCode {
                 Some(f.output.clone()),
                 setup.params.clone(),
                 Some(est),
-                &hidden,
             );
-            let r = pipeline::run(job).with_context(|| format!("{} failed", f.input.display()));
+            let r =
+                hdrtm_pipeline::run(job).with_context(|| format!("{} failed", f.input.display()));
             if let Some(b) = &bar {
                 b.inc(1);
             }

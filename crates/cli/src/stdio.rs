@@ -52,6 +52,10 @@ pub fn is_broken_pipe(e: &anyhow::Error) -> bool {
     e.chain().any(|c| {
         c.downcast_ref::<hdrtm_io::Error>()
             .and_then(hdrtm_io::Error::io_error)
+            .or_else(|| {
+                c.downcast_ref::<hdrtm_pipeline::Error>()
+                    .and_then(hdrtm_pipeline::Error::io_error)
+            })
             .or_else(|| c.downcast_ref::<std::io::Error>())
             .is_some_and(|io| io.kind() == ErrorKind::BrokenPipe)
     })

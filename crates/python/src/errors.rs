@@ -2,9 +2,9 @@
 //!
 //! `hdrtm_io::Error::Format` and `Unsupported` become [`FormatError`], `Limit` becomes
 //! [`LimitError`] (both `ValueError`s), `Io` becomes the `OSError` subclass for its errno
-//! (`FileNotFoundError`, `PermissionError`, ...), and core errors and bad arguments become
-//! `ValueError`. Each exception names the file in its message and, where there is one, in its
-//! `filename` attribute.
+//! (`FileNotFoundError`, `PermissionError`, ...), and core errors, bad arguments and a
+//! file-to-file run's own errors (`hdrtm_pipeline::Error`) become `ValueError`. Each exception
+//! names the file in its message and, where there is one, in its `filename` attribute.
 
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
@@ -74,8 +74,8 @@ pub fn core_error(e: hdrtm_core::CoreError) -> PyErr {
 pub enum Failure {
     Core(hdrtm_core::CoreError),
     Io(hdrtm_io::Error),
-    /// A core error about the file named.
-    CoreIn(std::path::PathBuf, hdrtm_core::CoreError),
+    /// A file-to-file run's error (`hdrtm_pipeline`).
+    Pipeline(hdrtm_pipeline::Error),
     Value(String),
 }
 
@@ -91,12 +91,27 @@ impl From<hdrtm_io::Error> for Failure {
     }
 }
 
+impl From<hdrtm_pipeline::Error> for Failure {
+    fn from(e: hdrtm_pipeline::Error) -> Self {
+        Failure::Pipeline(e)
+    }
+}
+
+/// The Python exception for a file-to-file run's error: the I/O crate's as [`io_error`], any
+/// other a `ValueError` (its message names the file).
+pub fn pipeline_error(py: Python<'_>, e: hdrtm_pipeline::Error) -> PyErr {
+    match e {
+        hdrtm_pipeline::Error::Io(e) => io_error(py, e),
+        e => PyValueError::new_err(e.to_string()),
+    }
+}
+
 impl Failure {
     pub fn into_py(self, py: Python<'_>) -> PyErr {
         match self {
             Failure::Core(e) => core_error(e),
             Failure::Io(e) => io_error(py, e),
-            Failure::CoreIn(path, e) => PyValueError::new_err(format!("{}: {e}", path.display())),
+            Failure::Pipeline(e) => pipeline_error(py, e),
             Failure::Value(m) => PyValueError::new_err(m),
         }
     }

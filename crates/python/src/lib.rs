@@ -9,7 +9,7 @@
 mod array;
 mod errors;
 mod params;
-mod pipeline;
+mod writer;
 
 use crate::array::{as_untyped, image_shape, Held, Rows};
 use crate::errors::Failure;
@@ -144,6 +144,18 @@ fn encode_linear(linear: &[f32], src: &[f32], c: usize, output: Output) -> Mappe
     }
 }
 
+/// The operator named `name` (`hdrtm.operators`); `ValueError` lists the names.
+fn operator_arg(name: &str) -> PyResult<hdrtm_core::operators::Operator> {
+    use hdrtm_core::operators::Operator;
+    Operator::from_name(name).ok_or_else(|| {
+        let names: Vec<&str> = Operator::ALL.iter().map(|o| o.name()).collect();
+        PyValueError::new_err(format!(
+            "operator = {name:?}: expected one of {}",
+            names.join(", ")
+        ))
+    })
+}
+
 /// Subpixel tone mapping (paper sections 1 and 4): estimate over the subpixels, map every
 /// subpixel, average each `n × n` block in linear display values, encode.
 fn map_supersampled(
@@ -214,13 +226,7 @@ fn tonemap<'py>(
     use hdrtm_core::operators::Operator;
     let output = output_kind(output)?;
     let p = params::resolve(params, luminance_scale, overrides)?;
-    let op = Operator::from_name(operator).ok_or_else(|| {
-        let names: Vec<&str> = Operator::ALL.iter().map(|o| o.name()).collect();
-        PyValueError::new_err(format!(
-            "operator = {operator:?}: expected one of {}",
-            names.join(", ")
-        ))
-    })?;
+    let op = operator_arg(operator)?;
     let op_params = params::operator_params(op, operator_params)?;
     let arr = as_untyped(rgb)?;
     array::check_float(&arr, "rgb")?;
@@ -438,19 +444,19 @@ fn write(
         let s = ro
             .as_slice()
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        py.detach(|| pipeline::write_image(&path, pipeline::ImageData::U8(s), w, h, c, &options))
+        py.detach(|| writer::write_image(&path, writer::ImageData::U8(s), w, h, c, &options))
     } else if let Ok(a) = packed.cast::<PyArray3<u16>>() {
         let ro = a.readonly();
         let s = ro
             .as_slice()
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        py.detach(|| pipeline::write_image(&path, pipeline::ImageData::U16(s), w, h, c, &options))
+        py.detach(|| writer::write_image(&path, writer::ImageData::U16(s), w, h, c, &options))
     } else if let Ok(a) = packed.cast::<PyArray3<f32>>() {
         let ro = a.readonly();
         let s = ro
             .as_slice()
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        py.detach(|| pipeline::write_image(&path, pipeline::ImageData::F32(s), w, h, c, &options))
+        py.detach(|| writer::write_image(&path, writer::ImageData::F32(s), w, h, c, &options))
     } else {
         // Byte-swapped integers.
         let kw = PyDict::new(py);
@@ -463,17 +469,24 @@ fn write(
 
 /// Tone maps the file `src` into the file `dst`, exactly as the command line
 /// `hdrtm SRC -o DST` does with the same parameters and options (section 3 estimation,
-/// eq. 1–6 mapping; see `tonemap`), and returns the estimate.
+/// eq. 1–6 mapping; see `tonemap`), and returns the estimate. The same code runs both
+/// (`hdrtm_pipeline`), so the files are the same bytes.
 ///
 /// The luminance scale is the file's own unless given (`179 / EXPOSURE` for RGBE, the
 /// OpenEXR `whiteLuminance`, else 179). `keep_alpha` keeps an input alpha channel in
 /// outputs that hold one; `bit_depth` (8 or 16), `quality` (JPEG) and `png_compression`
 /// are the CLI's options; `streaming` None streams as the CLI does (over 2 MP) in two
-/// passes.
+/// passes. `estimate` maps with exactly that estimate (e.g. from `filter_estimates`).
+///
+/// `supersample=N` reads `src` as N×N subpixels per output pixel, as `tonemap` does (the
+/// CLI's `--supersample N`; the default operator only). `operator` and `operator_params`
+/// are as for `tonemap` (the CLI's `--operator` and `--op-param`); the returned estimate is
+/// then the default operator's, for reference. Errors the CLI reports are `ValueError`s
+/// with its message (or the `OSError`, `FormatError` or `LimitError` of the file).
 #[pyfunction]
 #[pyo3(signature = (src, dst, *, params=None, keep_alpha=false, bit_depth=8, quality=92,
     png_compression="fast", exr_part=None, streaming=None, luminance_scale=None, estimate=None,
-    **overrides))]
+    supersample=1, operator="barladian2005", operator_params=None, **overrides))]
 #[allow(clippy::too_many_arguments)]
 fn tonemap_file(
     py: Python<'_>,
@@ -488,6 +501,9 @@ fn tonemap_file(
     streaming: Option<bool>,
     luminance_scale: Option<f64>,
     estimate: Option<PyRef<'_, PyEstimate>>,
+    supersample: usize,
+    operator: &str,
+    operator_params: Option<&Bound<'_, PyDict>>,
     overrides: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<PyEstimate> {
     let p = match &estimate {
@@ -501,24 +517,28 @@ fn tonemap_file(
         }
         _ => params::resolve(params, luminance_scale, overrides)?,
     };
-    let job = pipeline::FileJob {
-        src,
-        dst,
-        params: p.clone(),
-        open: hdrtm_io::OpenOptions {
-            exr_part,
-            ..Default::default()
-        },
-        out: out_options(bit_depth, quality, png_compression)?,
-        stream: streaming,
-        keep_alpha,
-        estimate: estimate.map(|e| e.inner.clone()),
+    if supersample == 0 {
+        return Err(PyValueError::new_err("supersample = 0: expected ≥ 1"));
+    }
+    let op = operator_arg(operator)?;
+    let mut job = hdrtm_pipeline::Job::new(src, Some(dst));
+    job.params = p.clone();
+    job.open = hdrtm_io::OpenOptions {
+        exr_part,
+        ..Default::default()
     };
-    let est = py
-        .detach(|| pipeline::run(&job))
-        .map_err(|e| e.into_py(py))?;
+    job.out_options = out_options(bit_depth, quality, png_compression)?;
+    job.stream = streaming;
+    job.keep_alpha = keep_alpha;
+    job.supersample = supersample;
+    job.operator = op;
+    job.op_params = params::operator_params(op, operator_params)?;
+    job.estimate = estimate.map(|e| e.inner.clone());
+    let report = py
+        .detach(|| hdrtm_pipeline::run(job))
+        .map_err(|e| errors::pipeline_error(py, e))?;
     Ok(PyEstimate {
-        inner: est,
+        inner: report.estimate,
         params: p,
     })
 }
@@ -542,27 +562,8 @@ fn estimate_file(
         ..Default::default()
     };
     let est = py
-        .detach(|| -> Result<hdrtm_core::Estimate, Failure> {
-            let mut reader = hdrtm_io::open(&path, &options)?;
-            let info = reader.info().clone();
-            let in_file = |e| Failure::CoreIn(path.clone(), e);
-            let mut sampler =
-                hdrtm_core::Sampler::new(info.width, info.height, &p, info.luminance_scale)
-                    .map_err(in_file)?;
-            let mut row = vec![0f32; info.row_len()];
-            let last = sampler.grid().row_indices().last().unwrap_or(0);
-            reader.announce_rows(std::sync::Arc::new(sampler.row_filter()));
-            for y in 0..=last.min(info.height.saturating_sub(1)) {
-                if sampler.wants_row(y) {
-                    reader.read_row(&mut row)?;
-                    sampler.push_row(y, &row, info.channels).map_err(in_file)?;
-                } else {
-                    reader.skip_row()?;
-                }
-            }
-            Ok(sampler.finish())
-        })
-        .map_err(|e| e.into_py(py))?;
+        .detach(|| hdrtm_pipeline::estimate_file(&path, &p, &options))
+        .map_err(|e| errors::pipeline_error(py, e))?;
     Ok(PyEstimate {
         inner: est,
         params: p,

@@ -77,3 +77,24 @@ def test_streaming_gives_the_same_file(corpus: Path, tmp_path: Path) -> None:
     eb = hdrtm.tonemap_file(src, b, streaming=True)
     assert ea == eb
     assert a.read_bytes() == b.read_bytes()
+
+
+@pytest.mark.parametrize(
+    ("flags", "kwargs"),
+    [
+        (["--supersample", "2"], {"supersample": 2}),
+        (["--operator", "reinhard2002-local"], {"operator": "reinhard2002-local"}),
+        (
+            ["--operator", "drago2003", "--streaming", "always"],
+            {"operator": "drago2003", "streaming": True},
+        ),
+    ],
+)
+def test_tonemap_file_operators_and_supersampling_match_the_cli_on_a_corpus_file(
+    corpus: Path, hdrtm_bin: Path, tmp_path: Path, flags: list[str], kwargs: dict
+) -> None:
+    src = corpus / "radiance/memorial.hdr"
+    cli_out, py_out = tmp_path / "cli.png", tmp_path / "py.png"
+    subprocess.run([str(hdrtm_bin), str(src), "-o", str(cli_out), "--quiet", *flags], check=True)
+    hdrtm.tonemap_file(src, py_out, **kwargs)
+    assert py_out.read_bytes() == cli_out.read_bytes()

@@ -93,3 +93,104 @@ def test_bad_operator_params_are_errors_naming_the_valid_ones(scene: np.ndarray)
         hdrtm.tonemap(scene, operator="durand2002", operator_params={"contrast": "high"})
     with pytest.raises(TypeError):
         hdrtm.tonemap(scene, operator="durand2002", operator_params={"contrast": True})
+
+
+def test_tonemap_file_writes_the_cli_bytes_for_every_operator(
+    scene: np.ndarray, tmp_path: Path, hdrtm_bin: Path
+) -> None:
+    src = tmp_path / "s.pfm"
+    hdrtm.write(src, scene)
+    for op in hdrtm.operators:
+        for streaming in ("auto", "always"):
+            cli, py = tmp_path / f"{op}-{streaming}-cli.png", tmp_path / f"{op}-{streaming}-py.png"
+            subprocess.run(
+                [
+                    str(hdrtm_bin),
+                    str(src),
+                    "-o",
+                    str(cli),
+                    "--operator",
+                    op,
+                    "--streaming",
+                    streaming,
+                ],
+                check=True,
+            )
+            hdrtm.tonemap_file(src, py, operator=op, streaming=streaming == "always" or None)
+            assert py.read_bytes() == cli.read_bytes(), (op, streaming)
+    # The other operators differ from the default one, so the operator was applied.
+    default = (tmp_path / "barladian2005-auto-py.png").read_bytes()
+    for op in hdrtm.operators[1:]:
+        assert (tmp_path / f"{op}-auto-py.png").read_bytes() != default, op
+
+
+def test_tonemap_file_operator_params_match_the_cli(
+    scene: np.ndarray, tmp_path: Path, hdrtm_bin: Path
+) -> None:
+    src = tmp_path / "s.pfm"
+    hdrtm.write(src, scene)
+    cli, py = tmp_path / "cli.png", tmp_path / "py.png"
+    subprocess.run(
+        [
+            str(hdrtm_bin),
+            str(src),
+            "-o",
+            str(cli),
+            "--operator",
+            "reinhard2002",
+            "--op-param",
+            "key=0.3",
+        ],
+        check=True,
+    )
+    hdrtm.tonemap_file(src, py, operator="reinhard2002", operator_params={"key": 0.3})
+    assert py.read_bytes() == cli.read_bytes()
+    plain = tmp_path / "plain.png"
+    hdrtm.tonemap_file(src, plain, operator="reinhard2002")
+    assert plain.read_bytes() != py.read_bytes()
+    with pytest.raises(ValueError, match="operator"):
+        hdrtm.tonemap_file(src, py, operator="nope")
+
+
+def test_tonemap_file_supersample_matches_the_cli(
+    scene: np.ndarray, tmp_path: Path, hdrtm_bin: Path
+) -> None:
+    src = tmp_path / "s.pfm"
+    hdrtm.write(src, np.ascontiguousarray(scene[:36, :52]))
+    for n in (2, 4):
+        cli, py = tmp_path / f"cli{n}.png", tmp_path / f"py{n}.png"
+        subprocess.run(
+            [str(hdrtm_bin), str(src), "-o", str(cli), "--supersample", str(n), "--quiet"],
+            check=True,
+        )
+        hdrtm.tonemap_file(src, py, supersample=n)
+        assert py.read_bytes() == cli.read_bytes(), n
+        w, h, _, _ = png.Reader(bytes=py.read_bytes()).read()
+        assert (w, h) == (52 // n, 36 // n)
+
+
+def test_tonemap_file_refuses_what_the_cli_refuses(
+    scene: np.ndarray, tmp_path: Path, hdrtm_bin: Path
+) -> None:
+    src = tmp_path / "s.pfm"
+    hdrtm.write(src, scene)  # 53 by 37: not a multiple of 2
+    dst = tmp_path / "out.png"
+    cases = [
+        (
+            ["--operator", "reinhard2002-local", "--supersample", "2"],
+            {"operator": "reinhard2002-local", "supersample": 2},
+        ),
+        (["--supersample", "2"], {"supersample": 2}),
+    ]
+    for flags, kwargs in cases:
+        cli = subprocess.run(
+            [str(hdrtm_bin), str(src), "-o", str(dst), *flags], capture_output=True, text=True
+        )
+        assert cli.returncode == 1, flags
+        with pytest.raises(ValueError, match="supersample") as e:
+            hdrtm.tonemap_file(src, dst, **kwargs)  # type: ignore[arg-type]
+        # The CLI prints "hdrtm: error: MESSAGE"; Python raises MESSAGE itself.
+        assert f"hdrtm: error: {e.value}\n" in cli.stderr, (flags, str(e.value), cli.stderr)
+        assert not dst.exists()
+    with pytest.raises(ValueError, match="supersample"):
+        hdrtm.tonemap_file(src, dst, supersample=0)

@@ -106,3 +106,28 @@ def test_sequence_skips_done_frames_and_names_outputs(tmp_path: Path) -> None:
     assert marker.read_bytes() != b"marker"
     with pytest.raises(FileNotFoundError):
         hdrtm.dask.expand_frames(str(tmp_path / "none_%04d.exr"))
+
+
+@pytest.mark.parametrize(
+    ("flags", "kwargs"),
+    [
+        (
+            ["--operator", "drago2003", "--op-param", "bias=0.7"],
+            {"operator": "drago2003", "operator_params": {"bias": 0.7}},
+        ),
+        (["--supersample", "2"], {"supersample": 2}),
+    ],
+)
+def test_sequence_operator_and_supersample_match_the_cli(
+    tmp_path: Path, hdrtm_bin: Path, flags: list[str], kwargs: dict
+) -> None:
+    pattern = _frames(tmp_path)
+    hdrtm.dask.tonemap_sequence(pattern, str(tmp_path / "py_%03d.png"), workers=1, **kwargs)
+    subprocess.run(
+        [str(hdrtm_bin), "sequence", pattern, "-o", str(tmp_path / "cli_%03d.png"), "-q", *flags],
+        check=True,
+    )
+    assert _outputs(tmp_path, "py_") == _outputs(tmp_path, "cli_")
+    plain = hdrtm.dask.tonemap_sequence(pattern, str(tmp_path / "plain_%03d.png"), workers=1)
+    assert len(plain) == N
+    assert _outputs(tmp_path, "plain_") != _outputs(tmp_path, "py_")

@@ -216,6 +216,9 @@ def tonemap_file(
     streaming: bool | None = None,
     luminance_scale: float | None = None,
     estimate: Estimate | None = None,
+    supersample: int = 1,
+    operator: str = "barladian2005",
+    operator_params: dict[str, float | tuple[float, float] | None] | None = None,
     **overrides: Unpack[_Overrides],
 ) -> Estimate: ...
 def estimate_file(

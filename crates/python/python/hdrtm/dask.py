@@ -145,14 +145,19 @@ def tonemap_sequence(
     workers: int | None = None,
     bit_depth: int = 8,
     quality: int = 92,
+    supersample: int = 1,
+    operator: str = "barladian2005",
+    operator_params: dict[str, float | tuple[float, float] | None] | None = None,
     **params: Any,
 ) -> list[Estimate]:
     """Tone maps a sequence: estimates every frame, filters the estimates over time
     (``filter_estimates`` with ``fps``, ``time_constant`` and ``filter``; ``temporal=False``
     maps every frame with its own estimate), maps every frame not yet written (all with
     ``force``). ``client`` is a ``distributed.Client`` (or None: a local process pool of
-    ``workers`` processes). ``**params`` are ``Params`` fields. Returns the estimates each
-    frame was mapped with."""
+    ``workers`` processes). ``**params`` are ``Params`` fields; ``supersample``, ``operator``
+    and ``operator_params`` are ``tonemap_file``'s (another operator makes its own estimate of
+    each frame, as ``hdrtm sequence --operator`` does). Returns the estimates each frame was
+    mapped with."""
     frames = expand_frames(inputs)
     outs = output_paths(frames, output_pattern)
     p = Params(**params)
@@ -163,7 +168,13 @@ def tonemap_sequence(
             own, fps=fps, time_constant=time_constant if temporal else 0.0, filter=filter
         )
         todo = [i for i in range(len(frames)) if force or not os.path.exists(outs[i])]
-        options = {"bit_depth": bit_depth, "quality": quality}
+        options = {
+            "bit_depth": bit_depth,
+            "quality": quality,
+            "supersample": supersample,
+            "operator": operator,
+            "operator_params": operator_params,
+        }
         run(
             _map_frame,
             [frames[i] for i in todo],

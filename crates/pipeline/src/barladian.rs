@@ -1,55 +1,15 @@
-//! One input to one output: open, estimate (pass 1), map and write (pass 2).
+//! The default operator (Barladian et al. 2005) from a file to a file: open, estimate
+//! (pass 1), map and write (pass 2, decoding, mapping and encoding overlapped).
 
-use anyhow::{Context, Result};
-use hdrtm_core::{Estimate, ImageView, Mapper, OutputBuf, Params, RowStats, Sampler};
-use hdrtm_io::{ImageInfo, OpenOptions, OutputOptions, Row, RowReader, RowWriter, SampleKind};
-use indicatif::ProgressBar;
+use crate::{Error, Job, Progress, Report, Result};
+use hdrtm_core::{ImageView, Mapper, OutputBuf, RowStats, Sampler};
+use hdrtm_io::{ImageInfo, Row, RowReader, RowWriter, SampleKind};
 use rayon::prelude::*;
-use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 use std::time::Instant;
 
 /// Target size of one block of rows mapped in parallel, in input values.
 const BLOCK_VALUES: usize = 1 << 20;
-
-/// What to do with one input.
-pub struct Job<'a> {
-    pub input: &'a Path,
-    pub output: Option<PathBuf>,
-    pub params: Params,
-    pub open: &'a OpenOptions,
-    pub out_options: &'a OutputOptions,
-    pub stream: Option<bool>,
-    pub keep_alpha: bool,
-    pub supersample: usize,
-    /// The operator: anything but the default goes through [`crate::reference`].
-    pub operator: hdrtm_core::operators::Operator,
-    /// A reference operator's own parameters (`--op-param`).
-    pub op_params: hdrtm_core::operators::OperatorParams,
-    /// A ready estimate (a sequence's temporally filtered one): pass 1 then only decodes.
-    pub estimate: Option<Estimate>,
-    pub progress: &'a ProgressBar,
-}
-
-/// What was done.
-pub struct Report {
-    pub info: ImageInfo,
-    pub operator: hdrtm_core::operators::Operator,
-    /// A reference operator's parameters (empty for the default operator).
-    pub operator_params: Vec<(&'static str, f64)>,
-    /// A reference operator's own settings (defaults unless `--op-param`).
-    pub op_settings: hdrtm_core::operators::OperatorParams,
-    pub output: Option<PathBuf>,
-    pub streamed: bool,
-    /// Passes over the file (1 in memory; 2 streamed, or 1 with a given estimate; more for
-    /// some reference operators).
-    pub passes: usize,
-    pub params: Params,
-    pub estimate: Estimate,
-    pub pixels: Option<RowStats>,
-    pub seconds_estimate: f64,
-    pub seconds_total: f64,
-}
 
 pub(crate) enum Block {
     U8(Vec<u8>),
@@ -80,7 +40,7 @@ fn map_block(
     width: usize,
     rows: usize,
     n: usize,
-) -> Result<RowStats> {
+) -> Result<RowStats, hdrtm_core::CoreError> {
     let row_in = width * sc;
     let row_out = width / n * dc;
     let src = &src[..rows * row_in];
@@ -126,13 +86,10 @@ pub(crate) fn write_block(
     Ok(())
 }
 
-/// Runs one job.
-pub fn run(job: Job<'_>) -> Result<Report> {
-    if job.operator != hdrtm_core::operators::Operator::Barladian2005 {
-        return crate::reference::run(job);
-    }
+/// Runs one job with the default operator.
+pub(crate) fn run(job: Job, progress: &dyn Fn(Progress)) -> Result<Report> {
     let start = Instant::now();
-    let mut reader = hdrtm_cli::input::open(job.input, job.open)?;
+    let mut reader = crate::input::open(&job.input, &job.open)?;
     let info = reader.info().clone();
     let (width, height, sc) = (info.width, info.height, info.channels);
     // Without an output only the sampled rows matter: always the streaming pass 1.
@@ -140,20 +97,20 @@ pub fn run(job: Job<'_>) -> Result<Report> {
         || job
             .stream
             .map_or(info.prefers_streaming(), |s| s && info.streaming);
-    let ctx = || job.input.display().to_string();
+    let ctx = |e| Error::core(&job.input, e);
     let n = job.supersample.max(1);
     if width % n != 0 || height % n != 0 {
-        anyhow::bail!(
-            "{}: {width}×{height} is not divisible by --supersample {n} (the input must hold whole {n}×{n} blocks of subpixels)",
-            job.input.display()
-        );
+        return Err(Error::usage(
+            &job.input,
+            format!("{width}×{height} is not divisible by --supersample {n} (the input must hold whole {n}×{n} blocks of subpixels)"),
+        ));
     }
     let mut sampler =
-        Sampler::new(width, height, &job.params, info.luminance_scale).with_context(ctx)?;
+        Sampler::new(width, height, &job.params, info.luminance_scale).map_err(ctx)?;
     let passes = u64::from(job.output.is_some()) + u64::from(!(streamed && job.estimate.is_some()));
-    let total_rows = height as u64 * passes;
-    job.progress.set_length(total_rows);
-    job.progress.set_position(0);
+    let total = height as u64 * passes;
+    let at = |done: u64| progress(Progress { done, total });
+    at(0);
 
     // Pass 1 (or the only read, in memory).
     let row_len = info.row_len();
@@ -172,16 +129,18 @@ pub fn run(job: Job<'_>) -> Result<Report> {
             }
             if sampler.wants_row(y) {
                 reader.read_row(&mut row)?;
-                sampler.push_row(y, &row, sc).with_context(ctx)?;
+                sampler.push_row(y, &row, sc).map_err(ctx)?;
             } else {
                 reader.skip_row()?;
             }
-            job.progress.inc(1);
+            if y % 64 == 0 {
+                at(y as u64);
+            }
         }
-        job.progress.set_position(height as u64);
+        at(height as u64);
     } else {
         job.open.limits.check_alloc(
-            job.input,
+            &job.input,
             (row_len as u64)
                 .saturating_mul(height as u64)
                 .saturating_mul(4),
@@ -190,13 +149,13 @@ pub fn run(job: Job<'_>) -> Result<Report> {
         for (y, row) in image.chunks_exact_mut(row_len).enumerate() {
             reader.read_row(row)?;
             if sampler.wants_row(y) {
-                sampler.push_row(y, row, sc).with_context(ctx)?;
+                sampler.push_row(y, row, sc).map_err(ctx)?;
             }
             if y % 64 == 0 {
-                job.progress.set_position(y as u64);
+                at(y as u64);
             }
         }
-        job.progress.set_position(height as u64);
+        at(height as u64);
     }
     drop(reader);
     let estimate = match job.estimate {
@@ -207,17 +166,19 @@ pub fn run(job: Job<'_>) -> Result<Report> {
 
     let mut stats = None;
     if let Some(out_path) = &job.output {
-        let mapper = Mapper::new(&estimate, &job.params).with_context(ctx)?;
+        let mapper = Mapper::new(&estimate, &job.params).map_err(ctx)?;
         let dc = if job.keep_alpha && sc == 4 { 4 } else { 3 };
-        let writer = hdrtm_io::create_writer(out_path, width / n, height / n, dc, job.out_options)?;
+        let writer =
+            hdrtm_io::create_writer(out_path, width / n, height / n, dc, &job.out_options)?;
         let source = if streamed {
-            let reader = hdrtm_cli::input::open(job.input, job.open)?;
+            let reader = crate::input::open(&job.input, &job.open)?;
             check_same(&info, reader.info())?;
             Source::Stream(reader)
         } else {
-            ImageView::new(&image, width, height, sc).with_context(ctx)?;
+            ImageView::new(&image, width, height, sc).map_err(ctx)?;
             Source::Memory(&image)
         };
+        let done = if streamed { total - height as u64 } else { 0 };
         stats = Some(map_and_write(
             &mapper,
             source,
@@ -225,7 +186,7 @@ pub fn run(job: Job<'_>) -> Result<Report> {
             &info,
             dc,
             n,
-            job.progress,
+            &|rows| at(done + rows),
         )?);
     }
     Ok(Report {
@@ -266,7 +227,7 @@ fn map_and_write(
     info: &ImageInfo,
     dc: usize,
     n: usize,
-    progress: &ProgressBar,
+    progress: &dyn Fn(u64),
 ) -> Result<RowStats> {
     let (width, height, sc) = (info.width, info.height, info.channels);
     let (row_in, row_out) = (width * sc, width / n * dc);
@@ -333,6 +294,7 @@ fn map_and_write(
         };
 
         let mut total = RowStats::default();
+        let mut done = 0;
         let mut result: Result<()> = Ok(());
         for &(y, rows) in &blocks {
             // A closed channel means the writer failed: its error is reported below.
@@ -349,19 +311,21 @@ fn map_and_write(
                     width,
                     rows,
                     n,
-                ),
+                )
+                .map_err(|e| Error::core(&info.path, e)),
                 None => match from_reader.recv() {
                     Ok(Ok((buf, got))) => {
                         debug_assert_eq!(got, rows);
-                        let m = map_block(mapper, &buf, sc, &mut out, dc, width, rows, n);
+                        let m = map_block(mapper, &buf, sc, &mut out, dc, width, rows, n)
+                            .map_err(|e| Error::core(&info.path, e));
                         let _ = free_in.send(buf);
                         m
                     }
                     Ok(Err(e)) => Err(e.into()),
-                    Err(_) => Err(anyhow::anyhow!(
-                        "{}: the reader stopped unexpectedly",
-                        info.path.display()
-                    )),
+                    Err(_) => Err(Error::Internal {
+                        path: info.path.clone(),
+                        message: "the reader stopped unexpectedly".into(),
+                    }),
                 },
             };
             match mapped {
@@ -374,7 +338,8 @@ fn map_and_write(
             if to_writer.send((out, rows)).is_err() {
                 break;
             }
-            progress.inc(rows as u64);
+            done += rows as u64;
+            progress(done);
         }
         drop(to_writer);
         drop(from_reader);
@@ -390,14 +355,12 @@ fn map_and_write(
 
 fn check_same(a: &ImageInfo, b: &ImageInfo) -> Result<()> {
     if (a.width, a.height, a.channels) != (b.width, b.height, b.channels) {
-        anyhow::bail!(
-            "{}: the file changed between the two passes ({}×{} became {}×{})",
-            a.path.display(),
-            a.width,
-            a.height,
-            b.width,
-            b.height
-        );
+        return Err(Error::Changed {
+            path: a.path.clone(),
+            passes: "the two",
+            was: (a.width, a.height),
+            now: (b.width, b.height),
+        });
     }
     Ok(())
 }

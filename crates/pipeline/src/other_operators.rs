@@ -1,4 +1,5 @@
-//! Reference operators through the CLI (`--operator NAME`). Those that stream
+//! The other papers' operators (`hdrtm_core::operators`, `--operator NAME`) from a file to a
+//! file. Those that stream
 //! (`hdrtm_core::operators::streaming`: tumblin1999, reinhard2002, drago2003, ward1997,
 //! reinhard2002-local, durand2002) do so when the image is large or `--streaming always` says
 //! so (as the default operator does): the file is read once per pass, and memory is what the
@@ -6,23 +7,23 @@
 //! memory, mapped by `hdrtm_core::operators` and encoded row by row. Both paths run the same
 //! passes, so their outputs are the same bytes.
 
-use crate::pipeline::{write_block, Block, Job, Report};
-use anyhow::{Context, Result};
+use crate::barladian::{write_block, Block};
+use crate::{Error, Job, Report, Result};
 use hdrtm_core::{operators, srgb, ImageView, Sampler};
 use hdrtm_io::SampleKind;
 use std::time::Instant;
 
-/// Runs `job` with its reference operator.
-pub fn run(job: Job<'_>) -> Result<Report> {
+/// Runs `job` with its operator (not the default one).
+pub fn run(job: Job) -> Result<Report> {
     let start = Instant::now();
     if job.supersample > 1 {
-        anyhow::bail!(
-            "{}: --supersample works with barladian2005 only",
-            job.input.display()
-        );
+        return Err(Error::usage(
+            &job.input,
+            "--supersample works with barladian2005 only",
+        ));
     }
     if job.output.is_some() {
-        let reader = hdrtm_cli::input::open(job.input, job.open)?;
+        let reader = crate::input::open(&job.input, &job.open)?;
         let info = reader.info().clone();
         let k = job
             .params
@@ -35,21 +36,21 @@ pub fn run(job: Job<'_>) -> Result<Report> {
         if stream {
             let (w, h, c) = (info.width, info.height, info.channels);
             let first = operators::streaming(job.operator, w, h, c, k, &job.params, &job.op_params)
-                .with_context(|| job.input.display().to_string())?;
+                .map_err(|e| Error::core(&job.input, e))?;
             if let Some(first) = first {
                 return run_streaming(job, reader, first, start);
             }
         }
     }
-    let (info, data) = hdrtm_cli::input::read_image(job.input, job.open)?;
+    let (info, data) = crate::input::read_image(&job.input, &job.open)?;
     let (w, h, c) = (info.width, info.height, info.channels);
-    let ctx = || job.input.display().to_string();
-    let view = ImageView::new(&data, w, h, c).with_context(ctx)?;
+    let ctx = |e| Error::core(&job.input, e);
+    let view = ImageView::new(&data, w, h, c).map_err(ctx)?;
     // Our own estimate too, for reports (and `hdrtm compare`'s histogram marks).
-    let mut sampler = Sampler::new(w, h, &job.params, info.luminance_scale).with_context(ctx)?;
+    let mut sampler = Sampler::new(w, h, &job.params, info.luminance_scale).map_err(ctx)?;
     for y in 0..h {
         if sampler.wants_row(y) {
-            sampler.push_row(y, view.row(y), c).with_context(ctx)?;
+            sampler.push_row(y, view.row(y), c).map_err(ctx)?;
         }
     }
     let estimate = sampler.finish();
@@ -61,11 +62,11 @@ pub fn run(job: Job<'_>) -> Result<Report> {
         &job.params,
         &job.op_params,
     )
-    .with_context(ctx)?;
+    .map_err(ctx)?;
     drop(data);
     let mut stats = None;
     if let Some(path) = &job.output {
-        let mut writer = hdrtm_io::create_writer(path, w, h, 3, job.out_options)?;
+        let mut writer = hdrtm_io::create_writer(path, w, h, 3, &job.out_options)?;
         let row = w * 3;
         let mut block = Block::new(writer.sample_kind(), row);
         for lin in out.linear.chunks_exact(row) {
@@ -95,15 +96,15 @@ pub fn run(job: Job<'_>) -> Result<Report> {
 /// (the first also feeds the sampler, for the report's estimate), then the mapping pass,
 /// which writes output rows as the operator releases them.
 fn run_streaming(
-    job: Job<'_>,
+    job: Job,
     mut reader: Box<dyn hdrtm_io::RowReader>,
     first: Box<dyn operators::Gather>,
     start: Instant,
 ) -> Result<Report> {
     let info = reader.info().clone();
     let (w, h, c) = (info.width, info.height, info.channels);
-    let ctx = || job.input.display().to_string();
-    let mut sampler = Sampler::new(w, h, &job.params, info.luminance_scale).with_context(ctx)?;
+    let ctx = |e| Error::core(&job.input, e);
+    let mut sampler = Sampler::new(w, h, &job.params, info.luminance_scale).map_err(ctx)?;
     let mut row = vec![0f32; info.row_len()];
     let mut gather = first;
     let mut pass = 0;
@@ -115,7 +116,7 @@ fn run_streaming(
             reader.read_row(&mut row)?;
             gather.push_row(&row);
             if pass == 0 && sampler.wants_row(y) {
-                sampler.push_row(y, &row, c).with_context(ctx)?;
+                sampler.push_row(y, &row, c).map_err(ctx)?;
             }
         }
         pass += 1;
@@ -127,8 +128,10 @@ fn run_streaming(
     drop(reader);
     let estimate = sampler.finish();
     let seconds_estimate = start.elapsed().as_secs_f64();
-    let path = job.output.as_ref().expect("streaming needs an output");
-    let mut writer = hdrtm_io::create_writer(path, w, h, 3, job.out_options)?;
+    let Some(path) = job.output.as_ref() else {
+        unreachable!("run streams only with an output")
+    };
+    let mut writer = hdrtm_io::create_writer(path, w, h, 3, &job.out_options)?;
     let mut reader = reopen(&job, &info)?;
     let mut lin = vec![0f32; w * 3];
     let mut block = Block::new(writer.sample_kind(), w * 3);
@@ -142,11 +145,12 @@ fn run_streaming(
             written += 1;
         }
     }
-    anyhow::ensure!(
-        written == h || w == 0,
-        "{}: the operator emitted {written} of {h} rows",
-        ctx()
-    );
+    if written != h && w != 0 {
+        return Err(Error::Internal {
+            path: job.input.clone(),
+            message: format!("the operator emitted {written} of {h} rows"),
+        });
+    }
     writer.finish()?;
     Ok(Report {
         info,
@@ -165,18 +169,16 @@ fn run_streaming(
 }
 
 /// The input opened again for the next pass, checked to be the same image.
-fn reopen(job: &Job<'_>, info: &hdrtm_io::ImageInfo) -> Result<Box<dyn hdrtm_io::RowReader>> {
-    let reader = hdrtm_cli::input::open(job.input, job.open)?;
+fn reopen(job: &Job, info: &hdrtm_io::ImageInfo) -> Result<Box<dyn hdrtm_io::RowReader>> {
+    let reader = crate::input::open(&job.input, &job.open)?;
     let b = reader.info();
     if (info.width, info.height, info.channels) != (b.width, b.height, b.channels) {
-        anyhow::bail!(
-            "{}: the file changed between two passes ({}×{} became {}×{})",
-            job.input.display(),
-            info.width,
-            info.height,
-            b.width,
-            b.height
-        );
+        return Err(Error::Changed {
+            path: job.input.clone(),
+            passes: "two",
+            was: (info.width, info.height),
+            now: (b.width, b.height),
+        });
     }
     Ok(reader)
 }

@@ -1,0 +1,125 @@
+//! hdrtm's run from a file to a file, shared by the command line, the Python package and the
+//! fuzz targets: a [`Job`] in, a [`Report`] out. The input is decoded into memory or
+//! streamed in two passes (pass 1 estimates from the sampled rows, pass 2 maps and writes
+//! with decoding, mapping and encoding overlapped), with the default operator (plain or
+//! supersampled) or any other paper's ([`other_operators`]), to every output format of
+//! [`hdrtm_io`]. Also: estimating a file (pass 1 only), re-applying an estimate
+//! ([`Job::estimate`]) and reading a parameter file ([`read_params_file`]).
+//!
+//! No terminal code: progress goes to a callback ([`run_with_progress`]).
+#![forbid(unsafe_code)]
+
+mod barladian;
+mod error;
+pub mod input;
+pub mod other_operators;
+mod params_file;
+
+pub use error::{Error, Result};
+pub use params_file::{parse_params, read_bounded, read_params_file, MAX_PARAMS_FILE};
+
+use hdrtm_core::operators::{Operator, OperatorParams};
+use hdrtm_core::{Estimate, Params, RowStats};
+use hdrtm_io::{ImageInfo, OpenOptions, OutputOptions};
+use std::path::{Path, PathBuf};
+
+/// What to do with one input.
+#[derive(Debug, Clone)]
+#[non_exhaustive]
+pub struct Job {
+    /// The input (`-`: standard input, see [`input`]).
+    pub input: PathBuf,
+    /// The output, its format by [`OutputOptions::format`] or its extension; `None` only
+    /// estimates (pass 1, reading the sampled rows).
+    pub output: Option<PathBuf>,
+    pub params: Params,
+    pub open: OpenOptions,
+    pub out_options: OutputOptions,
+    /// `Some(true)`: stream if the format can; `Some(false)`: decode into memory; `None`:
+    /// as [`ImageInfo::prefers_streaming`] says. The output bytes are the same either way.
+    pub stream: Option<bool>,
+    /// Keep an input alpha channel (default operator only).
+    pub keep_alpha: bool,
+    /// Subpixels per output pixel along each axis (1: none; default operator only).
+    pub supersample: usize,
+    /// The operator: anything but the default goes through [`other_operators`].
+    pub operator: Operator,
+    /// Another operator's own parameters.
+    pub op_params: OperatorParams,
+    /// A ready estimate (e.g. a sequence's temporally filtered one): pass 1 then only
+    /// decodes, and a streamed run reads the file once.
+    pub estimate: Option<Estimate>,
+}
+
+impl Job {
+    /// A job with the default parameters, options and operator.
+    pub fn new(input: impl Into<PathBuf>, output: Option<PathBuf>) -> Self {
+        Job {
+            input: input.into(),
+            output,
+            params: Params::default(),
+            open: OpenOptions::default(),
+            out_options: OutputOptions::default(),
+            stream: None,
+            keep_alpha: false,
+            supersample: 1,
+            operator: Operator::Barladian2005,
+            op_params: OperatorParams::default(),
+            estimate: None,
+        }
+    }
+}
+
+/// What was done.
+#[derive(Debug, Clone)]
+#[non_exhaustive]
+pub struct Report {
+    pub info: ImageInfo,
+    pub operator: Operator,
+    /// Another operator's parameters as it used them (empty for the default operator).
+    pub operator_params: Vec<(&'static str, f64)>,
+    /// Another operator's own settings (its defaults unless the job set some).
+    pub op_settings: OperatorParams,
+    pub output: Option<PathBuf>,
+    pub streamed: bool,
+    /// Passes over the file (1 in memory; 2 streamed, or 1 with a given estimate; more for
+    /// some other operators).
+    pub passes: usize,
+    pub params: Params,
+    /// The default operator's estimate (made for reports with the other operators too).
+    pub estimate: Estimate,
+    /// What the mapping saw (NaN and negative components); `None` without an output.
+    pub pixels: Option<RowStats>,
+    pub seconds_estimate: f64,
+    pub seconds_total: f64,
+}
+
+/// Where a run is: `done` of `total` rows (a streamed run counts every pass's rows).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Progress {
+    pub done: u64,
+    pub total: u64,
+}
+
+/// Runs one job.
+pub fn run(job: Job) -> Result<Report> {
+    run_with_progress(job, &|_| {})
+}
+
+/// Runs one job, calling `progress` (on the calling thread) as rows are done.
+pub fn run_with_progress(job: Job, progress: &dyn Fn(Progress)) -> Result<Report> {
+    if job.operator == Operator::Barladian2005 {
+        barladian::run(job, progress)
+    } else {
+        other_operators::run(job)
+    }
+}
+
+/// Estimates the default operator's parameters for the file `path` (pass 1 only: reads the
+/// rows the sparse grid samples, and stops after the last).
+pub fn estimate_file(path: &Path, params: &Params, open: &OpenOptions) -> Result<Estimate> {
+    let mut job = Job::new(path, None);
+    job.params = params.clone();
+    job.open = open.clone();
+    Ok(run(job)?.estimate)
+}

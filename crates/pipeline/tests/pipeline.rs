@@ -1,0 +1,178 @@
+//! The file-to-file run on synthetic files: every way of reading gives the same bytes, an
+//! estimate re-applied gives the same bytes as estimating, progress reaches its total, and
+//! errors name the file.
+
+use hdrtm_core::operators::{Operator, ParamValue};
+use hdrtm_io::{OutputOptions, Row};
+use hdrtm_pipeline::{Error, Job, Progress};
+use std::cell::RefCell;
+use std::path::{Path, PathBuf};
+
+/// Writes a `w × h` PFM scene over about five decades of luminance.
+fn scene(dir: &Path, w: usize, h: usize) -> PathBuf {
+    let path = dir.join(format!("scene-{w}x{h}.pfm"));
+    let mut out = hdrtm_io::create_writer(&path, w, h, 3, &OutputOptions::default()).unwrap();
+    let mut row = vec![0f32; w * 3];
+    for y in 0..h {
+        for x in 0..w {
+            let l = ((x as f32 / w as f32) * 11.0 - 5.0).exp();
+            row[x * 3] = l * (1.0 + 0.1 * (y as f32).sin());
+            row[x * 3 + 1] = l * 0.7;
+            row[x * 3 + 2] = l * (0.3 + 0.5 * ((x + y) % 7) as f32 / 7.0);
+        }
+        out.write_row(Row::F32(&row)).unwrap();
+    }
+    out.finish().unwrap();
+    path
+}
+
+fn job(input: &Path, output: &Path) -> Job {
+    Job::new(input, Some(output.to_path_buf()))
+}
+
+#[test]
+fn memory_and_streaming_write_the_same_bytes_for_every_operator() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = scene(dir.path(), 61, 43);
+    for &op in Operator::ALL {
+        let mut outs = Vec::new();
+        for stream in [false, true] {
+            let dst = dir.path().join(format!("{}-{stream}.png", op.name()));
+            let mut j = job(&src, &dst);
+            j.operator = op;
+            j.stream = Some(stream);
+            let r = hdrtm_pipeline::run(j).unwrap();
+            assert_eq!(r.operator, op);
+            assert_eq!(r.output.as_deref(), Some(dst.as_path()));
+            outs.push(std::fs::read(&dst).unwrap());
+        }
+        assert_eq!(outs[0], outs[1], "{}", op.name());
+    }
+}
+
+#[test]
+fn a_reapplied_estimate_gives_the_same_bytes_in_one_streamed_pass() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = scene(dir.path(), 64, 40);
+    let (a, b) = (dir.path().join("a.png"), dir.path().join("b.png"));
+    let plain = hdrtm_pipeline::run(job(&src, &a)).unwrap();
+    let est = hdrtm_pipeline::estimate_file(&src, &plain.params, &Default::default()).unwrap();
+    assert_eq!(est, plain.estimate);
+    let mut j = job(&src, &b);
+    j.estimate = Some(est);
+    j.stream = Some(true);
+    let again = hdrtm_pipeline::run(j).unwrap();
+    assert!(again.streamed);
+    assert_eq!(again.passes, 1);
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+}
+
+#[test]
+fn progress_rises_to_its_total_over_both_passes() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = scene(dir.path(), 40, 300);
+    let seen = RefCell::new(Vec::<Progress>::new());
+    let mut j = job(&src, &dir.path().join("p.png"));
+    j.stream = Some(true);
+    hdrtm_pipeline::run_with_progress(j, &|p| seen.borrow_mut().push(p)).unwrap();
+    let seen = seen.into_inner();
+    assert!(seen.iter().all(|p| p.total == 600 && p.done <= p.total));
+    assert!(seen.windows(2).all(|w| w[0].done <= w[1].done));
+    assert_eq!(seen.last().map(|p| p.done), Some(600));
+}
+
+#[test]
+fn supersampling_averages_blocks_and_refuses_what_it_cannot_do() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = scene(dir.path(), 64, 40);
+    let dst = dir.path().join("s.pfm");
+    let mut j = job(&src, &dst);
+    j.supersample = 4;
+    hdrtm_pipeline::run(j).unwrap();
+    let (info, _) = hdrtm_io::read_image(&dst, &Default::default()).unwrap();
+    assert_eq!((info.width, info.height), (16, 10));
+
+    let out = dir.path().join("never.png");
+    let mut j = job(&src, &out);
+    j.supersample = 3;
+    let e = hdrtm_pipeline::run(j).unwrap_err();
+    assert!(matches!(e, Error::Usage { .. }), "{e:?}");
+    assert!(e.to_string().starts_with(&src.display().to_string()), "{e}");
+    assert!(e
+        .to_string()
+        .contains("64×40 is not divisible by --supersample 3"));
+
+    let mut j = job(&src, &out);
+    j.supersample = 2;
+    j.operator = Operator::Drago2003;
+    let e = hdrtm_pipeline::run(j).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        format!(
+            "{}: --supersample works with barladian2005 only",
+            src.display()
+        )
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn operator_params_reach_the_operator() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = scene(dir.path(), 32, 24);
+    let mut outs = Vec::new();
+    for key in [0.09, 0.36] {
+        let dst = dir.path().join(format!("{key}.png"));
+        let mut j = job(&src, &dst);
+        j.operator = Operator::Reinhard2002;
+        j.op_params
+            .set(Operator::Reinhard2002, "key", ParamValue::Number(key))
+            .unwrap();
+        let r = hdrtm_pipeline::run(j).unwrap();
+        assert_eq!(
+            r.op_settings.get(Operator::Reinhard2002, "key"),
+            Some(ParamValue::Number(key))
+        );
+        outs.push(std::fs::read(&dst).unwrap());
+    }
+    assert_ne!(outs[0], outs[1]);
+}
+
+#[test]
+fn errors_name_the_file_and_keep_the_os_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("missing.hdr");
+    let e = hdrtm_pipeline::run(job(&missing, &dir.path().join("o.png"))).unwrap_err();
+    assert_eq!(
+        e.io_error().map(std::io::Error::kind),
+        Some(std::io::ErrorKind::NotFound)
+    );
+    assert!(
+        e.to_string().contains(&missing.display().to_string()),
+        "{e}"
+    );
+
+    let bad = dir.path().join("bad.json");
+    std::fs::write(&bad, "{\"params\": 3}").unwrap();
+    let e = hdrtm_pipeline::read_params_file(&bad).unwrap_err();
+    assert!(matches!(e, Error::ParamsFile { .. }));
+    assert!(
+        e.to_string()
+            .starts_with(&format!("{}: in \"params\"", bad.display())),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_params_file_of_a_report_fixes_its_estimate() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = scene(dir.path(), 32, 24);
+    let r = hdrtm_pipeline::run(Job::new(&src, None)).unwrap();
+    assert!(r.output.is_none() && r.pixels.is_none());
+    let file = dir.path().join("p.json");
+    let text = serde_json::json!({"params": r.params, "estimate": r.estimate}).to_string();
+    std::fs::write(&file, text).unwrap();
+    let p = hdrtm_pipeline::read_params_file(&file).unwrap();
+    assert_eq!(p, r.estimate.fixed_params(&r.params));
+    assert_eq!(p.adaptation, Some(r.estimate.adaptation));
+}
