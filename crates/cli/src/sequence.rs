@@ -4,7 +4,7 @@
 //! image, so memory is bounded by the threads in use).
 
 use crate::args::{Filter, SequenceArgs};
-use crate::Setup;
+use crate::setup::{finish, Setup};
 use anyhow::{Context, Result};
 use hdrtm_cli::frames::{expand_inputs, outputs, Frame};
 use hdrtm_cli::say;
@@ -148,7 +148,7 @@ pub fn run(args: &SequenceArgs, setup: &Setup) -> ExitCode {
             }
         }
     }
-    crate::finish(&failed, frames.len(), "frames", setup.quiet)
+    finish(&failed, frames.len(), "frames", setup.quiet)
 }
 
 /// `--params-out`: per-frame estimates before and after filtering, as CSV or JSON.
