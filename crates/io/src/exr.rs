@@ -19,7 +19,7 @@
 //! them.
 
 mod chunk;
-mod color;
+use crate::color;
 mod fast;
 mod reader;
 mod select;

@@ -10,6 +10,7 @@
 #![forbid(unsafe_code)]
 
 pub mod atomic;
+pub mod color;
 mod error;
 pub mod exr;
 mod format;

@@ -55,27 +55,6 @@ pub(super) fn exponent_table() -> [f32; 256] {
     t
 }
 
-type Mat3 = [[f64; 3]; 3];
-
-pub(super) fn invert3(m: &Mat3) -> Option<Mat3> {
-    let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
-    if !det.is_finite() || det.abs() < 1e-12 {
-        return None;
-    }
-    let mut inv = [[0.0; 3]; 3];
-    for (i, row) in inv.iter_mut().enumerate() {
-        for (j, v) in row.iter_mut().enumerate() {
-            // Cofactor of m[j][i] (the adjugate is the transposed cofactor matrix).
-            let (r0, r1) = ((j + 1) % 3, (j + 2) % 3);
-            let (c0, c1) = ((i + 1) % 3, (i + 2) % 3);
-            *v = (m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0]) / det;
-        }
-    }
-    Some(inv)
-}
-
 /// Radiance's standard primaries and equal-energy white, CIE (x, y): R, G, B, white.
 pub const RADIANCE_PRIMARIES: [f64; 8] = [
     0.640,
@@ -89,30 +68,16 @@ pub const RADIANCE_PRIMARIES: [f64; 8] = [
 ];
 
 /// The matrix taking linear RGB in `primaries` (CIE x, y of R, G, B, white) to XYZ, with
-/// RGB (1, 1, 1) mapped to the white point at Y = 1 (Radiance's `comprgb2xyzmat`).
+/// RGB (1, 1, 1) mapped to the white point at Y = 1 (Radiance's `comprgb2xyzmat`; computed by
+/// [`crate::color::rgb_to_xyz`], the one colour module).
 pub fn rgb_to_xyz_matrix(primaries: &[f64; 8]) -> Option<[[f64; 3]; 3]> {
-    let xyz = |x: f64, y: f64| -> Option<[f64; 3]> {
-        (y.abs() > 1e-9).then(|| [x / y, 1.0, (1.0 - x - y) / y])
-    };
     let p = primaries;
-    let (r, g, b, w) = (
-        xyz(p[0], p[1])?,
-        xyz(p[2], p[3])?,
-        xyz(p[4], p[5])?,
-        xyz(p[6], p[7])?,
-    );
-    let m = [[r[0], g[0], b[0]], [r[1], g[1], b[1]], [r[2], g[2], b[2]]];
-    let inv = invert3(&m)?;
-    let s: Vec<f64> = (0..3)
-        .map(|i| inv[i][0] * w[0] + inv[i][1] * w[1] + inv[i][2] * w[2])
-        .collect();
-    let mut out = m;
-    for row in &mut out {
-        for (v, s) in row.iter_mut().zip(&s) {
-            *v *= s;
-        }
-    }
-    Some(out)
+    crate::color::rgb_to_xyz(&crate::color::Primaries {
+        red: [p[0], p[1]],
+        green: [p[2], p[3]],
+        blue: [p[4], p[5]],
+        white: [p[6], p[7]],
+    })
 }
 
 #[inline]

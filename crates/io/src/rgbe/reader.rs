@@ -1,8 +1,6 @@
 //! [`RgbeReader`]: header, orientation and colour conversion around the scanline decoder.
 
-use super::color::{
-    apply_matrix, exponent_table, invert3, pixel, rgb_to_xyz_matrix, RADIANCE_PRIMARIES,
-};
+use super::color::{apply_matrix, exponent_table, pixel, rgb_to_xyz_matrix, RADIANCE_PRIMARIES};
 use super::header::{parse_header, Orientation, PixelFormat};
 use super::scanline::ScanDecoder;
 use super::Src;
@@ -70,7 +68,7 @@ impl<R: Read + Send> RgbeReader<R> {
             PixelFormat::Xyze => {
                 let prims = header.primaries.unwrap_or(RADIANCE_PRIMARIES);
                 let m = rgb_to_xyz_matrix(&prims)
-                    .and_then(|m| invert3(&m))
+                    .and_then(|m| crate::color::invert(&m))
                     .ok_or_else(|| {
                         Error::format(&path, "PRIMARIES= are degenerate (no XYZ→RGB matrix)", None)
                     })?;
@@ -280,7 +278,7 @@ mod tests {
         v.extend(px);
         let (info, data) = decode(&v).unwrap();
         let exact = rgbe_to_rgb(px);
-        let inv = invert3(&m).unwrap();
+        let inv = crate::color::invert(&m).unwrap();
         for c in 0..3 {
             let want: f64 = (0..3).map(|k| inv[c][k] * f64::from(exact[k])).sum();
             assert!((f64::from(data[c]) - want).abs() < 1e-5, "{data:?}");

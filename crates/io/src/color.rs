@@ -1,5 +1,9 @@
-//! Chromaticity math: OpenEXR's `RGBtoXYZ`, `computeYw` and the luminance/chroma inverse
-//! (`ImfRgbaYca::YCAtoRGB`).
+//! Colour math, once for every format: RGB↔XYZ from chromaticities (OpenEXR's
+//! `RGBtoXYZ`, the same matrix as Radiance's `comprgb2xyzmat`), luminance weights
+//! (`computeYw`), OpenEXR's luminance/chroma inverse (`ImfRgbaYca::YCAtoRGB`) and Bradford
+//! chromatic adaptation between white points. Written by hand: a dozen lines of 3×3 algebra
+//! each, where a colour-management library would bring ICC machinery the readers do not
+//! need.
 
 /// A 3×3 matrix, row-major: `out[i] = Σ m[i][j] · in[j]`.
 pub type Mat3 = [[f64; 3]; 3];
@@ -91,6 +95,33 @@ pub fn yca_to_rgb(y: f32, ry: f32, by: f32, yw: [f32; 3]) -> [f32; 3] {
     [r, g, b]
 }
 
+/// The Bradford cone-response matrix (Lam 1985, as used by ICC v4 and Lindbloom).
+const BRADFORD: Mat3 = [
+    [0.8951, 0.2664, -0.1614],
+    [-0.7502, 1.7135, 0.0367],
+    [0.0389, -0.0685, 1.0296],
+];
+
+/// The XYZ → XYZ matrix that adapts colours seen under the white `from` (CIE xy) to the
+/// white `to`, by the Bradford transform: `M⁻¹ · diag(ρ_to / ρ_from) · M`. `None` for a
+/// degenerate white.
+pub fn bradford(from: [f64; 2], to: [f64; 2]) -> Option<Mat3> {
+    let xyz = |w: [f64; 2]| {
+        (w[1].is_finite() && w[1].abs() > 1e-12)
+            .then(|| [w[0] / w[1], 1.0, (1.0 - w[0] - w[1]) / w[1]])
+    };
+    let (src, dst) = (mul_vec(&BRADFORD, xyz(from)?), mul_vec(&BRADFORD, xyz(to)?));
+    if src.iter().any(|v| v.abs() < 1e-12) {
+        return None;
+    }
+    let scale = [0, 1, 2].map(|i| {
+        let mut row = [0.0; 3];
+        row[i] = dst[i] / src[i];
+        row
+    });
+    Some(mul(&invert(&BRADFORD)?, &mul(&scale, &BRADFORD)))
+}
+
 /// `a · b`.
 pub fn mul(a: &Mat3, b: &Mat3) -> Mat3 {
     let mut out = [[0.0; 3]; 3];
@@ -127,6 +158,48 @@ pub fn invert(m: &Mat3) -> Option<Mat3> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn bradford_d65_to_d50_matches_the_published_matrix() {
+        // Lindbloom's Bradford D65 → D50 matrix, from the whites' XYZ (0.95047, 1, 1.08883)
+        // and (0.96422, 1, 0.82521); xy from those.
+        let xy = |x: f64, z: f64| [x / (x + 1.0 + z), 1.0 / (x + 1.0 + z)];
+        let m = bradford(xy(0.95047, 1.08883), xy(0.96422, 0.82521)).unwrap();
+        let want = [
+            [1.0478112, 0.0228866, -0.0501270],
+            [0.0295424, 0.9904844, -0.0170491],
+            [-0.0092345, 0.0150436, 0.7521316],
+        ];
+        for (r, w) in m.iter().zip(&want) {
+            for (a, b) in r.iter().zip(w) {
+                assert!((a - b).abs() < 2e-6, "{m:?}");
+            }
+        }
+        // The same white is the identity; a degenerate one is refused.
+        let id = bradford(REC709.white, REC709.white).unwrap();
+        for (i, r) in id.iter().enumerate() {
+            for (j, v) in r.iter().enumerate() {
+                assert!((v - f64::from(u8::from(i == j))).abs() < 1e-12);
+            }
+        }
+        assert!(bradford([0.3, 0.0], REC709.white).is_none());
+    }
+
+    #[test]
+    fn the_radiance_form_gives_the_same_matrix() {
+        // Radiance's comprgb2xyzmat scales each primary by 1/y first: the same matrix.
+        let p = Primaries {
+            red: [0.640, 0.330],
+            green: [0.290, 0.600],
+            blue: [0.150, 0.060],
+            white: [1.0 / 3.0, 1.0 / 3.0],
+        };
+        let m = rgb_to_xyz(&p).unwrap();
+        // Equal-energy white: RGB (1, 1, 1) is XYZ (1, 1, 1).
+        for row in m {
+            assert!((row.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{m:?}");
+        }
+    }
 
     fn close(a: f64, b: f64, tol: f64) -> bool {
         (a - b).abs() <= tol
