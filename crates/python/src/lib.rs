@@ -147,7 +147,7 @@ fn encode_linear(linear: &[f32], src: &[f32], c: usize, output: Output) -> Mappe
 /// The operator named `name` (`hdrtm.operators`); `ValueError` lists the names.
 fn operator_arg(name: &str) -> PyResult<hdrtm_core::operators::Operator> {
     use hdrtm_core::operators::Operator;
-    Operator::from_name(name).ok_or_else(|| {
+    name.parse::<Operator>().map_err(|_| {
         let names: Vec<&str> = Operator::ALL.iter().map(|o| o.name()).collect();
         PyValueError::new_err(format!(
             "operator = {name:?}: expected one of {}",
