@@ -33,6 +33,24 @@ pub fn encode_u16(v: f64) -> u16 {
     (encode(v) * 65535.0).round() as u16
 }
 
+/// A linear display value as [`encode_u8`] and [`encode_u16`] take it: clamped to [0, 1],
+/// NaN and infinities as 0 (an operator's output holds none; this keeps garbage black).
+pub fn clean(v: f32) -> f64 {
+    if v.is_finite() {
+        f64::from(v).clamp(0.0, 1.0)
+    } else {
+        0.0
+    }
+}
+
+/// Exact 8-bit encode of a row of linear display values: `out[i] = encode_u8(clean(linear[i]))`
+/// ([`clean`]), over the shorter of the two.
+pub fn encode_row_u8(linear: &[f32], out: &mut [u8]) {
+    for (o, &v) in out.iter_mut().zip(linear) {
+        *o = encode_u8(clean(v));
+    }
+}
+
 /// Entries of the 8-bit lookup table, indexed by `round(v · (LUT_SIZE − 1))`.
 pub(crate) const LUT_SIZE: usize = 1 << 14;
 
@@ -97,6 +115,24 @@ mod tests {
         for e in [0.0, 0.02, 0.3, 0.7, 1.0] {
             assert!((encode(decode(e)) - e).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn row_encoder_is_the_exact_encode() {
+        let lin = [
+            0.5,
+            0.18,
+            0.0,
+            1.0,
+            0.001,
+            -1.0,
+            7.0,
+            f32::NAN,
+            f32::INFINITY,
+        ];
+        let mut out = [9u8; 9];
+        encode_row_u8(&lin, &mut out);
+        assert_eq!(out, [188, 118, 0, 255, 3, 0, 255, 0, 0]);
     }
 
     #[test]

@@ -186,27 +186,15 @@ fn reopen(job: &Job, info: &hdrtm_io::ImageInfo) -> Result<Box<dyn hdrtm_io::Row
 /// Encodes one row of linear display values into `block` for the writer's sample kind.
 fn encode_row(lin: &[f32], block: &mut Block, kind: SampleKind) {
     match (block, kind) {
-        (Block::U8(b), SampleKind::U8) => b
-            .iter_mut()
-            .zip(lin)
-            .for_each(|(d, &v)| *d = srgb::encode_u8(clean(v))),
+        (Block::U8(b), SampleKind::U8) => srgb::encode_row_u8(lin, b),
         (Block::U16(b), SampleKind::U16) => b
             .iter_mut()
             .zip(lin)
-            .for_each(|(d, &v)| *d = srgb::encode_u16(clean(v))),
+            .for_each(|(d, &v)| *d = srgb::encode_u16(srgb::clean(v))),
         (Block::F32(b), SampleKind::F32) => b
             .iter_mut()
             .zip(lin)
-            .for_each(|(d, &v)| *d = clean(v) as f32),
+            .for_each(|(d, &v)| *d = srgb::clean(v) as f32),
         _ => unreachable!("the block was made for the writer's sample kind"),
-    }
-}
-
-/// A display value in [0, 1] (NaN as 0).
-fn clean(v: f32) -> f64 {
-    if v.is_finite() {
-        f64::from(v).clamp(0.0, 1.0)
-    } else {
-        0.0
     }
 }

@@ -99,14 +99,7 @@ fn map_each(
 /// Linear display RGB (`n × 3`) into the output type, with the input's alpha (clamped, not
 /// encoded) when it has four channels.
 fn encode_linear(linear: &[f32], src: &[f32], c: usize, output: Output) -> Mapped {
-    use hdrtm_core::srgb;
-    let clean = |v: f32| {
-        if v.is_finite() {
-            f64::from(v).clamp(0.0, 1.0)
-        } else {
-            0.0
-        }
-    };
+    use hdrtm_core::srgb::{self, clean};
     let n = linear.len() / 3;
     let pixel = |i: usize, k: usize| {
         if k < 3 {
@@ -116,18 +109,25 @@ fn encode_linear(linear: &[f32], src: &[f32], c: usize, output: Output) -> Mappe
         }
     };
     match output {
-        Output::U8 => Mapped::U8(
-            (0..n * c)
-                .map(|j| {
-                    let (i, k) = (j / c, j % c);
-                    if k < 3 {
-                        srgb::encode_u8(pixel(i, k))
-                    } else {
-                        (pixel(i, k) * 255.0).round() as u8
-                    }
-                })
-                .collect(),
-        ),
+        Output::U8 => {
+            let mut rgb = vec![0u8; n * 3];
+            srgb::encode_row_u8(linear, &mut rgb);
+            if c == 3 {
+                return Mapped::U8(rgb);
+            }
+            Mapped::U8(
+                (0..n * c)
+                    .map(|j| {
+                        let (i, k) = (j / c, j % c);
+                        if k < 3 {
+                            rgb[i * 3 + k]
+                        } else {
+                            (pixel(i, k) * 255.0).round() as u8
+                        }
+                    })
+                    .collect(),
+            )
+        }
         Output::U16 => Mapped::U16(
             (0..n * c)
                 .map(|j| {

@@ -112,14 +112,11 @@ fn map(state: &State, s: &Settings, est: &Estimate, src: &Image) -> Result<Rgb8,
     })
 }
 
+/// [`srgb::encode_row_u8`] in parallel.
 fn encode_linear(linear: &[f32], out: &mut [u8]) {
     out.par_chunks_mut(4096)
         .zip(linear.par_chunks(4096))
-        .for_each(|(o, l)| {
-            for (o, &v) in o.iter_mut().zip(l) {
-                *o = srgb::encode_u8(f64::from(v).clamp(0.0, 1.0));
-            }
-        });
+        .for_each(|(o, l)| srgb::encode_row_u8(l, o));
 }
 
 /// The false-colour map of `src`'s world luminance.
