@@ -171,8 +171,8 @@ pub struct Common {
     pub keep_alpha: bool,
 
     /// The input holds N×N subpixels per output pixel (an anti-aliased render): every
-    /// subpixel is tone mapped, then each N×N block is averaged in linear display values
-    /// (paper section 1). Width and height must be multiples of N.
+    /// subpixel is tone mapped (by any --operator), then each N×N block is averaged in
+    /// linear display values (paper section 1). Width and height must be multiples of N.
     #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=64))]
     pub supersample: u32,
 

@@ -29,6 +29,7 @@ pub mod operators;
 mod params;
 mod simd;
 pub mod srgb;
+mod supersample;
 pub mod temporal;
 pub mod tmqi;
 
@@ -37,3 +38,4 @@ pub use estimate::{estimate, Estimate, SampleGrid, Sampler};
 pub use image::ImageView;
 pub use map::{tonemap, Mapped, Mapper, Output, OutputBuf, RowStats};
 pub use params::{ParamField, Params, DEFAULT_LUMINANCE_SCALE, PARAM_FIELDS};
+pub use supersample::BlockMean;

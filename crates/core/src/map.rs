@@ -459,25 +459,19 @@ impl Mapper {
             )));
         }
         let mut mapped = vec![0f32; width * n * dc];
-        let mut sums = vec![0f64; width * dc];
+        let mut mean = crate::BlockMean::new(width, n, dc);
         let mut stats = RowStats::default();
         for sub in src.chunks_exact(sub_row) {
             stats += self.map_row_fast(sub, sc, &mut mapped, dc)?;
-            for (x, s) in sums.chunks_exact_mut(dc).enumerate() {
-                for px in mapped[x * n * dc..(x + 1) * n * dc].chunks_exact(dc) {
-                    for k in 0..dc {
-                        s[k] += f64::from(px[k]);
-                    }
-                }
-            }
+            mean.push_row(&mapped);
         }
-        let inv = 1.0 / (n * n) as f64;
         let mut planes: Planes = [[0f32; CHUNK]; 3];
-        for (s, d) in sums.chunks(CHUNK * dc).zip(dst.chunks_mut(CHUNK * dc)) {
-            let m = s.len() / dc;
-            for i in 0..m {
-                for k in 0..3 {
-                    planes[k][i] = (s[i * dc + k] * inv) as f32;
+        for (j, d) in dst.chunks_mut(CHUNK * dc).enumerate() {
+            let base = j * CHUNK * dc;
+            let m = d.len() / dc;
+            for (k, plane) in planes.iter_mut().enumerate() {
+                for (i, v) in plane.iter_mut().take(m).enumerate() {
+                    *v = mean.mean(base + i * dc + k);
                 }
             }
             match dc {
@@ -486,7 +480,7 @@ impl Mapper {
             }
             if dc == 4 {
                 for i in 0..m {
-                    d[i * 4 + 3] = T::alpha((s[i * 4 + 3] * inv) as f32);
+                    d[i * 4 + 3] = T::alpha(mean.mean(base + i * 4 + 3));
                 }
             }
         }

@@ -98,13 +98,7 @@ pub(crate) fn run(job: Job, progress: &dyn Fn(Progress)) -> Result<Report> {
             .stream
             .map_or(info.prefers_streaming(), |s| s && info.streaming);
     let ctx = |e| Error::core(&job.input, e);
-    let n = job.supersample.max(1);
-    if width % n != 0 || height % n != 0 {
-        return Err(Error::usage(
-            &job.input,
-            format!("{width}×{height} is not divisible by --supersample {n} (the input must hold whole {n}×{n} blocks of subpixels)"),
-        ));
-    }
+    let n = check_blocks(&job, width, height)?;
     let mut sampler =
         Sampler::new(width, height, &job.params, info.luminance_scale).map_err(ctx)?;
     let passes = u64::from(job.output.is_some()) + u64::from(!(streamed && job.estimate.is_some()));
@@ -363,4 +357,17 @@ fn check_same(a: &ImageInfo, b: &ImageInfo) -> Result<()> {
         });
     }
     Ok(())
+}
+
+/// `--supersample N` (at least 1) when the input holds whole N×N blocks, else the error
+/// every operator gives.
+pub(crate) fn check_blocks(job: &Job, width: usize, height: usize) -> Result<usize> {
+    let n = job.supersample.max(1);
+    if !width.is_multiple_of(n) || !height.is_multiple_of(n) {
+        return Err(Error::usage(
+            &job.input,
+            format!("{width}×{height} is not divisible by --supersample {n} (the input must hold whole {n}×{n} blocks of subpixels)"),
+        ));
+    }
+    Ok(n)
 }

@@ -20,8 +20,8 @@ pub enum Error {
         /// The core's error.
         error: hdrtm_core::CoreError,
     },
-    /// The job asks for something this input or operator cannot do (`--supersample` with
-    /// a size that is not a multiple of it, or with another operator).
+    /// The job asks for something this input cannot do (`--supersample` with a size that
+    /// is not a multiple of it).
     #[error("{}: {message}", path.display())]
     Usage {
         /// The input.

@@ -5,26 +5,23 @@
 //! so (as the default operator does): the file is read once per pass, and memory is what the
 //! operator keeps between rows. fattal2002 (and any file that cannot stream) is decoded into
 //! memory, mapped by `hdrtm_core::operators` and encoded row by row. Both paths run the same
-//! passes, so their outputs are the same bytes.
+//! passes, so their outputs are the same bytes. `--supersample N` maps every subpixel so,
+//! then averages each N×N block in linear display values as the default operator does
+//! ([`hdrtm_core::BlockMean`]), a block row as soon as its N rows are out, and encodes.
 
-use crate::barladian::{write_block, Block};
+use crate::barladian::{check_blocks, write_block, Block};
 use crate::{Error, Job, Report, Result};
-use hdrtm_core::{operators, srgb, ImageView, Sampler};
+use hdrtm_core::{operators, srgb, BlockMean, ImageView, Sampler};
 use hdrtm_io::SampleKind;
 use std::time::Instant;
 
 /// Runs `job` with its operator (not the default one).
 pub fn run(job: Job) -> Result<Report> {
     let start = Instant::now();
-    if job.supersample > 1 {
-        return Err(Error::usage(
-            &job.input,
-            "--supersample works with barladian2005 only",
-        ));
-    }
     if job.output.is_some() {
         let reader = crate::input::open(&job.input, &job.open)?;
         let info = reader.info().clone();
+        check_blocks(&job, info.width, info.height)?;
         let k = job
             .params
             .luminance_scale
@@ -44,6 +41,7 @@ pub fn run(job: Job) -> Result<Report> {
     }
     let (info, data) = crate::input::read_image(&job.input, &job.open)?;
     let (w, h, c) = (info.width, info.height, info.channels);
+    let n = check_blocks(&job, w, h)?;
     let ctx = |e| Error::core(&job.input, e);
     let view = ImageView::new(&data, w, h, c).map_err(ctx)?;
     // Our own estimate too, for reports (and `hdrtm compare`'s histogram marks).
@@ -66,12 +64,10 @@ pub fn run(job: Job) -> Result<Report> {
     drop(data);
     let mut stats = None;
     if let Some(path) = &job.output {
-        let mut writer = hdrtm_io::create_writer(path, w, h, 3, &job.out_options)?;
-        let row = w * 3;
-        let mut block = Block::new(writer.sample_kind(), row);
-        for lin in out.linear.chunks_exact(row) {
-            encode_row(lin, &mut block, writer.sample_kind());
-            write_block(writer.as_mut(), &block, row, 1)?;
+        let mut writer = hdrtm_io::create_writer(path, w / n, h / n, 3, &job.out_options)?;
+        let mut rows = OutRows::new(writer.sample_kind(), w / n, n);
+        for lin in out.linear.chunks_exact(w * 3) {
+            rows.push(lin, writer.as_mut())?;
         }
         writer.finish()?;
         stats = Some(hdrtm_core::RowStats::default());
@@ -131,17 +127,17 @@ fn run_streaming(
     let Some(path) = job.output.as_ref() else {
         unreachable!("run streams only with an output")
     };
-    let mut writer = hdrtm_io::create_writer(path, w, h, 3, &job.out_options)?;
+    let n = job.supersample.max(1);
+    let mut writer = hdrtm_io::create_writer(path, w / n, h / n, 3, &job.out_options)?;
     let mut reader = reopen(&job, &info)?;
     let mut lin = vec![0f32; w * 3];
-    let mut block = Block::new(writer.sample_kind(), w * 3);
+    let mut rows = OutRows::new(writer.sample_kind(), w / n, n);
     let mut written = 0;
     for _ in 0..h {
         reader.read_row(&mut row)?;
         emit.push_row(&row);
         while emit.pop_row(&mut lin) {
-            encode_row(&lin, &mut block, writer.sample_kind());
-            write_block(writer.as_mut(), &block, w * 3, 1)?;
+            rows.push(&lin, writer.as_mut())?;
             written += 1;
         }
     }
@@ -181,6 +177,45 @@ fn reopen(job: &Job, info: &hdrtm_io::ImageInfo) -> Result<Box<dyn hdrtm_io::Row
         });
     }
     Ok(reader)
+}
+
+/// The output rows from the operator's rows of linear display RGB: each row as it comes, or
+/// with `n` > 1 each `n × n` block row's means once its `n` rows are in.
+struct OutRows {
+    kind: SampleKind,
+    block: Block,
+    mean: BlockMean,
+    avg: Vec<f32>,
+    n: usize,
+}
+
+impl OutRows {
+    /// For `width` output pixels of `n × n` subpixels.
+    fn new(kind: SampleKind, width: usize, n: usize) -> Self {
+        OutRows {
+            kind,
+            block: Block::new(kind, width * 3),
+            mean: BlockMean::new(width, n, 3),
+            avg: vec![0.0; width * 3],
+            n,
+        }
+    }
+
+    /// Takes one operator row (`width · n` pixels) and writes what is complete.
+    fn push(&mut self, lin: &[f32], writer: &mut dyn hdrtm_io::RowWriter) -> Result<()> {
+        if self.n == 1 {
+            encode_row(lin, &mut self.block, self.kind);
+        } else {
+            self.mean.push_row(lin);
+            if !self.mean.is_full() {
+                return Ok(());
+            }
+            self.mean.take(&mut self.avg);
+            encode_row(&self.avg, &mut self.block, self.kind);
+        }
+        write_block(writer, &self.block, self.avg.len(), 1)?;
+        Ok(())
+    }
 }
 
 /// Encodes one row of linear display values into `block` for the writer's sample kind.

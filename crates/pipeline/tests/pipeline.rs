@@ -102,18 +102,78 @@ fn supersampling_averages_blocks_and_refuses_what_it_cannot_do() {
         .to_string()
         .contains("64×40 is not divisible by --supersample 3"));
 
-    let mut j = job(&src, &out);
-    j.supersample = 2;
-    j.operator = Operator::Drago2003;
-    let e = hdrtm_pipeline::run(j).unwrap_err();
-    assert_eq!(
-        e.to_string(),
-        format!(
-            "{}: --supersample works with barladian2005 only",
-            src.display()
-        )
-    );
+    for stream in [false, true] {
+        let mut j = job(&src, &out);
+        j.supersample = 3;
+        j.operator = Operator::Drago2003;
+        j.stream = Some(stream);
+        let e = hdrtm_pipeline::run(j).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "{}: 64×40 is not divisible by --supersample 3 (the input must hold whole 3×3 blocks of subpixels)",
+                src.display()
+            )
+        );
+    }
     assert!(!out.exists());
+}
+
+/// The `w × h × 3` float samples of `path`.
+fn floats(path: &Path) -> (usize, usize, Vec<f32>) {
+    let (info, data) = hdrtm_io::read_image(path, &Default::default()).unwrap();
+    assert_eq!(info.channels, 3);
+    (info.width, info.height, data)
+}
+
+#[test]
+fn every_operator_supersamples_by_averaging_its_full_resolution_map() {
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (60, 42);
+    let src = scene(dir.path(), w, h);
+    for &op in Operator::ALL {
+        let full = dir.path().join(format!("{}-1.pfm", op.name()));
+        let mut j = job(&src, &full);
+        j.operator = op;
+        hdrtm_pipeline::run(j).unwrap();
+        let (_, _, one) = floats(&full);
+        for n in [2, 3] {
+            let mut outs = Vec::new();
+            for stream in [false, true] {
+                let dst = dir.path().join(format!("{}-{n}-{stream}.png", op.name()));
+                let mut j = job(&src, &dst);
+                j.operator = op;
+                j.supersample = n;
+                j.stream = Some(stream);
+                hdrtm_pipeline::run(j).unwrap();
+                outs.push(std::fs::read(&dst).unwrap());
+            }
+            assert_eq!(outs[0], outs[1], "{} n={n}", op.name());
+
+            let dst = dir.path().join(format!("{}-{n}.pfm", op.name()));
+            let mut j = job(&src, &dst);
+            j.operator = op;
+            j.supersample = n;
+            hdrtm_pipeline::run(j).unwrap();
+            let (ow, oh, ss) = floats(&dst);
+            assert_eq!((ow, oh), (w / n, h / n), "{}", op.name());
+            for (i, &got) in ss.iter().enumerate() {
+                let (x, y, k) = (i / 3 % ow, i / 3 / ow, i % 3);
+                let mut sum = 0f64;
+                for dy in 0..n {
+                    for dx in 0..n {
+                        sum += f64::from(one[((y * n + dy) * w + x * n + dx) * 3 + k]);
+                    }
+                }
+                let want = sum / (n * n) as f64;
+                assert!(
+                    (f64::from(got) - want).abs() < 1e-6,
+                    "{} n={n} ({x}, {y}, {k}): {got} vs {want}",
+                    op.name()
+                );
+            }
+        }
+    }
 }
 
 #[test]

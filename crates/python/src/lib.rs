@@ -479,7 +479,7 @@ fn write(
 /// passes. `estimate` maps with exactly that estimate (e.g. from `filter_estimates`).
 ///
 /// `supersample=N` reads `src` as N×N subpixels per output pixel, as `tonemap` does (the
-/// CLI's `--supersample N`; the default operator only). `operator` and `operator_params`
+/// CLI's `--supersample N`, with any operator). `operator` and `operator_params`
 /// are as for `tonemap` (the CLI's `--operator` and `--op-param`); the returned estimate is
 /// then the default operator's, for reference. Errors the CLI reports are `ValueError`s
 /// with its message (or the `OSError`, `FormatError` or `LimitError` of the file).

@@ -169,6 +169,20 @@ def test_tonemap_file_supersample_matches_the_cli(
         assert (w, h) == (52 // n, 36 // n)
 
 
+def test_tonemap_file_supersamples_another_operator_as_the_cli(
+    scene: np.ndarray, tmp_path: Path, hdrtm_bin: Path
+) -> None:
+    src = tmp_path / "s.pfm"
+    hdrtm.write(src, np.ascontiguousarray(scene[:36, :52]))
+    cli, py = tmp_path / "cli.png", tmp_path / "py.png"
+    flags = ["--operator", "reinhard2002-local", "--supersample", "2", "--quiet"]
+    subprocess.run([str(hdrtm_bin), str(src), "-o", str(cli), *flags], check=True)
+    hdrtm.tonemap_file(src, py, operator="reinhard2002-local", supersample=2)
+    assert py.read_bytes() == cli.read_bytes()
+    w, h, _, _ = png.Reader(bytes=py.read_bytes()).read()
+    assert (w, h) == (26, 18)
+
+
 def test_tonemap_file_refuses_what_the_cli_refuses(
     scene: np.ndarray, tmp_path: Path, hdrtm_bin: Path
 ) -> None:
