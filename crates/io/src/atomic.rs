@@ -105,9 +105,13 @@ impl AtomicFile {
         };
         let short = temp_stem(target);
         remove_stale(dir, &short);
+        // Created and registered under the registry's lock: a signal handled in between
+        // would otherwise leave a temporary that no one knows to remove.
+        let mut reg = live();
         let (file, tmp) = create_temp(dir, &short).map_err(|e| Error::io(target, e))?;
         let id = NEXT_ID.fetch_add(1, Ordering::Relaxed);
-        live().push((id, tmp.to_path_buf()));
+        reg.push((id, tmp.to_path_buf()));
+        drop(reg);
         let me = Self::with(file, Dest::Path { tmp, id }, target.to_path_buf());
         // Replacing a file keeps its permission bits (as editors and `sed -i` do).
         if let Ok(meta) = std::fs::metadata(target) {
