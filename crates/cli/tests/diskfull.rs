@@ -91,6 +91,23 @@ fn map(i: &Path, _: &Path, o: &Path) -> Vec<String> {
     vec![s(i), "-o".into(), s(o)]
 }
 
+/// `hdrtm sequence IN IN -o FRAMES/{index}.png --force FLAG OUT`: a side output of a
+/// sequence (the frames themselves go elsewhere).
+fn sequence(i: &Path, frames: &Path, flag: &str, o: &Path) -> Vec<String> {
+    let pattern = s(&frames.join("{index}.png"));
+    let args = [
+        "sequence",
+        &s(i),
+        &s(i),
+        "-o",
+        &pattern,
+        "--force",
+        flag,
+        &s(o),
+    ];
+    args.iter().map(|x| x.to_string()).collect()
+}
+
 const CASES: &[Case] = &[
     Case {
         name: "out.png",
@@ -132,39 +149,11 @@ const CASES: &[Case] = &[
     },
     Case {
         name: "est.csv",
-        args: |i, frames, o| {
-            let pattern = s(&frames.join("{index}.png"));
-            let (a, b) = (s(i), s(i));
-            let args = [
-                "sequence",
-                &a,
-                &b,
-                "-o",
-                &pattern,
-                "--force",
-                "--params-out",
-                &s(o),
-            ];
-            args.iter().map(|x| x.to_string()).collect()
-        },
+        args: |i, frames, o| sequence(i, frames, "--params-out", o),
     },
     Case {
         name: "plot.png",
-        args: |i, frames, o| {
-            let pattern = s(&frames.join("{index}.png"));
-            let (a, b) = (s(i), s(i));
-            let args = [
-                "sequence",
-                &a,
-                &b,
-                "-o",
-                &pattern,
-                "--force",
-                "--plot",
-                &s(o),
-            ];
-            args.iter().map(|x| x.to_string()).collect()
-        },
+        args: |i, frames, o| sequence(i, frames, "--plot", o),
     },
 ];
 

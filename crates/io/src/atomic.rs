@@ -62,11 +62,6 @@ pub fn remove_temporaries_and_exit(code: i32) -> ! {
     std::process::exit(code)
 }
 
-/// How many temporaries of this process exist now (for tests).
-pub fn live_temporaries() -> usize {
-    live().len()
-}
-
 /// Where a committed file goes.
 #[derive(Debug)]
 enum Dest {
