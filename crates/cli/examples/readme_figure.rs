@@ -3,7 +3,7 @@
 //!
 //! `cargo run --release -p hdrtm-cli --example readme_figure -- data/sample.exr docs/before-after.png`
 
-use hdrtm_core::{srgb, tonemap, ImageView, Mapped, Output, Params};
+use hdrtm_core::{srgb, tonemap, ImageView, Mapped, Params, SampleKind};
 use std::path::PathBuf;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -18,7 +18,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         &view,
         &Params::default(),
         info.luminance_scale,
-        Output::U8,
+        SampleKind::U8,
         3,
     )?;
     let Mapped::U8(after) = mapped else {

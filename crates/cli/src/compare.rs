@@ -15,9 +15,9 @@ pub(crate) use sheet::write_png;
 use anyhow::Context;
 use clap::Args;
 use hdrtm_cli::say;
-use hdrtm_core::operators::{self, Operator};
+use hdrtm_core::operators::{Operator, OperatorParams};
 use hdrtm_core::tmqi::{self, Tmqi};
-use hdrtm_core::{Estimate, ImageView, Params};
+use hdrtm_core::{Estimate, ImageView, Mapped, Params, SampleKind};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -133,7 +133,7 @@ struct Prepared {
 }
 
 fn prepare(path: &Path, max_size: usize, params: &Params) -> anyhow::Result<Prepared> {
-    let (info, data) = hdrtm_io::read_image(path, &hdrtm_io::OpenOptions::default())
+    let (info, data) = hdrtm_pipeline::input::read_image(path, &hdrtm_io::OpenOptions::default())
         .with_context(|| format!("cannot read {}", path.display()))?;
     let (w0, h0) = (info.width, info.height);
     let scale = if max_size > 0 {
@@ -147,7 +147,7 @@ fn prepare(path: &Path, max_size: usize, params: &Params) -> anyhow::Result<Prep
         ((w0 as f64 * scale).round() as usize).max(1),
         ((h0 as f64 * scale).round() as usize).max(1),
     );
-    let rgb = resample_area(&data, w0, h0, info.channels, w, h);
+    let rgb = hdrtm_core::resample::area(&data, w0, h0, info.channels, w, h);
     let view = ImageView::new(&rgb, w, h, 3)?;
     let estimate = hdrtm_core::estimate(&view, params, info.luminance_scale)?;
     let hdr_y = tmqi::hdr_luminance(&view);
@@ -175,21 +175,27 @@ struct Panel {
 fn run_operator(op: Operator, p: &Prepared, params: &Params) -> Panel {
     let view = ImageView::new(&p.rgb, p.width, p.height, 3).expect("checked in prepare");
     let t0 = Instant::now();
-    let out = operators::run(op, &view, p.estimate.luminance_scale, params);
+    let op_params = OperatorParams::default();
+    let mut m = hdrtm_pipeline::Mapping::new(op, params, &op_params);
+    m.estimate = Some(&p.estimate);
+    m.kind = SampleKind::F32;
+    let out = hdrtm_pipeline::map_image(&view, &m);
     let seconds = t0.elapsed().as_secs_f64();
     match out {
         Ok(o) => {
-            let srgb: Vec<u8> = o
-                .linear
-                .iter()
-                .map(|&v| hdrtm_core::srgb::encode_u8(f64::from(v)))
-                .collect();
+            let Mapped::F32(linear) = &o.data else {
+                unreachable!("asked for floats")
+            };
+            // The exact encode (the file runs' 8-bit path may use the table, 1 level at most
+            // from it): the sheet's pixels are the specification's.
+            let mut srgb = vec![0u8; linear.len()];
+            hdrtm_core::srgb::encode_row_u8(linear, &mut srgb);
             let ldr_y = tmqi::ldr_luminance(&srgb, 3).expect("RGB buffer");
             let score = tmqi::tmqi(&p.hdr_y, &ldr_y, p.width, p.height).map_err(|e| e.to_string());
             Panel {
                 op,
                 srgb: Some(srgb),
-                params: o.params,
+                params: o.operator_params,
                 seconds,
                 tmqi: score,
                 error: None,
@@ -204,56 +210,4 @@ fn run_operator(op: Operator, p: &Prepared, params: &Params) -> Panel {
             error: Some(e.to_string()),
         },
     }
-}
-
-/// Area-average resampling of linear RGB(A) to `w × h` RGB (alpha dropped): every output
-/// pixel is the mean of the input area it covers, with fractional edge weights.
-fn resample_area(src: &[f32], w0: usize, h0: usize, ch: usize, w: usize, h: usize) -> Vec<f32> {
-    let clean = |v: f32| if v.is_finite() && v > 0.0 { v } else { 0.0 };
-    if (w, h) == (w0, h0) {
-        return src
-            .chunks_exact(ch)
-            .flat_map(|p| [clean(p[0]), clean(p[1]), clean(p[2])])
-            .collect();
-    }
-    // Weights of source indices for each output index along one axis.
-    let taps = |n0: usize, n: usize| -> Vec<Vec<(usize, f64)>> {
-        let s = n0 as f64 / n as f64;
-        (0..n)
-            .map(|o| {
-                let (a, b) = (o as f64 * s, (o + 1) as f64 * s);
-                let mut t = Vec::new();
-                let mut i = a.floor() as usize;
-                while (i as f64) < b && i < n0 {
-                    let wgt = (b.min(i as f64 + 1.0) - a.max(i as f64)) / s;
-                    if wgt > 0.0 {
-                        t.push((i, wgt));
-                    }
-                    i += 1;
-                }
-                t
-            })
-            .collect()
-    };
-    let (tx, ty) = (taps(w0, w), taps(h0, h));
-    // Horizontal pass into f64 rows, then vertical.
-    let mut rows = vec![0f64; h0 * w * 3];
-    for y in 0..h0 {
-        for (x, t) in tx.iter().enumerate() {
-            for &(i, wgt) in t {
-                let p = &src[(y * w0 + i) * ch..];
-                for k in 0..3 {
-                    rows[(y * w + x) * 3 + k] += wgt * f64::from(clean(p[k]));
-                }
-            }
-        }
-    }
-    let mut out = vec![0f32; w * h * 3];
-    for (y, t) in ty.iter().enumerate() {
-        for x in 0..w * 3 {
-            let v: f64 = t.iter().map(|&(i, wgt)| wgt * rows[i * w * 3 + x]).sum();
-            out[y * w * 3 + x] = v as f32;
-        }
-    }
-    out
 }

@@ -83,4 +83,14 @@ impl<'a> ImageView<'a> {
         let start = y * self.stride;
         &self.data[start..start + self.width * self.channels]
     }
+
+    /// Rows `y0..y1` as one slice when they lie back to back (a packed image), `None` for a
+    /// strided view.
+    pub fn packed_rows(&self, y0: usize, y1: usize) -> Option<&'a [f32]> {
+        let row = self.width * self.channels;
+        if self.stride != row || y1 < y0 || y1 > self.height {
+            return None;
+        }
+        Some(&self.data[y0 * row..y1 * row])
+    }
 }

@@ -4,9 +4,10 @@ use crate::srgb::{self, LUT_SIZE};
 use crate::{estimate, fastmath, CoreError, Estimate, ImageView, Params};
 use rayon::prelude::*;
 
-/// The sample type of a mapped row.
+/// The sample type of a mapped row, and of the rows an output format takes
+/// (`hdrtm_io::RowWriter::sample_kind`): one enum for both crates.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Output {
+pub enum SampleKind {
     /// 8-bit sRGB.
     U8,
     /// 16-bit sRGB.
@@ -15,7 +16,7 @@ pub enum Output {
     F32,
 }
 
-/// A destination row (or image) of one of the [`Output`] types.
+/// A destination row (or image) of one of the [`SampleKind`] types.
 #[derive(Debug)]
 pub enum OutputBuf<'a> {
     /// 8-bit sRGB samples.
@@ -539,34 +540,77 @@ pub enum Mapped {
     F32(Vec<f32>),
 }
 
+impl Mapped {
+    /// `len` zero samples of `kind` (a buffer to map or encode into).
+    pub fn zeroed(kind: SampleKind, len: usize) -> Self {
+        match kind {
+            SampleKind::U8 => Mapped::U8(vec![0; len]),
+            SampleKind::U16 => Mapped::U16(vec![0; len]),
+            SampleKind::F32 => Mapped::F32(vec![0.0; len]),
+        }
+    }
+
+    /// The sample type.
+    pub fn kind(&self) -> SampleKind {
+        match self {
+            Mapped::U8(_) => SampleKind::U8,
+            Mapped::U16(_) => SampleKind::U16,
+            Mapped::F32(_) => SampleKind::F32,
+        }
+    }
+
+    /// Samples held.
+    pub fn len(&self) -> usize {
+        match self {
+            Mapped::U8(v) => v.len(),
+            Mapped::U16(v) => v.len(),
+            Mapped::F32(v) => v.len(),
+        }
+    }
+
+    /// Whether no samples are held.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The samples in `range` as a destination to map or encode into.
+    pub fn buf_mut(&mut self, range: std::ops::Range<usize>) -> OutputBuf<'_> {
+        match self {
+            Mapped::U8(v) => OutputBuf::U8(&mut v[range]),
+            Mapped::U16(v) => OutputBuf::U16(&mut v[range]),
+            Mapped::F32(v) => OutputBuf::F32(&mut v[range]),
+        }
+    }
+}
+
 /// Estimates and maps an image held in memory in one call: returns the estimate, the
 /// repaired-pixel counts and `height × width × dst_channels` samples.
 pub fn tonemap(
     image: &ImageView<'_>,
     params: &Params,
     file_scale: Option<f64>,
-    output: Output,
+    output: SampleKind,
     dst_channels: usize,
 ) -> Result<(Estimate, RowStats, Mapped), CoreError> {
     let est = estimate(image, params, file_scale)?;
     let mapper = Mapper::new(&est, params)?;
     let n = image.width() * image.height() * dst_channels;
     let (stats, out) = match output {
-        Output::U8 => {
+        SampleKind::U8 => {
             let mut v = vec![0u8; n];
             (
                 mapper.map_image(image, OutputBuf::U8(&mut v), dst_channels)?,
                 Mapped::U8(v),
             )
         }
-        Output::U16 => {
+        SampleKind::U16 => {
             let mut v = vec![0u16; n];
             (
                 mapper.map_image(image, OutputBuf::U16(&mut v), dst_channels)?,
                 Mapped::U16(v),
             )
         }
-        Output::F32 => {
+        SampleKind::F32 => {
             let mut v = vec![0f32; n];
             (
                 mapper.map_image(image, OutputBuf::F32(&mut v), dst_channels)?,

@@ -51,6 +51,22 @@ pub fn encode_row_u8(linear: &[f32], out: &mut [u8]) {
     }
 }
 
+/// Encodes a row of linear display values into `out`'s sample type: 8- or 16-bit sRGB, or
+/// the [`clean`]ed linear values for float outputs; over the shorter of the two.
+pub fn encode_row(linear: &[f32], out: crate::OutputBuf<'_>) {
+    match out {
+        crate::OutputBuf::U8(o) => encode_row_u8(linear, o),
+        crate::OutputBuf::U16(o) => o
+            .iter_mut()
+            .zip(linear)
+            .for_each(|(d, &v)| *d = encode_u16(clean(v))),
+        crate::OutputBuf::F32(o) => o
+            .iter_mut()
+            .zip(linear)
+            .for_each(|(d, &v)| *d = clean(v) as f32),
+    }
+}
+
 /// Entries of the 8-bit lookup table, indexed by `round(v · (LUT_SIZE − 1))`.
 pub(crate) const LUT_SIZE: usize = 1 << 14;
 

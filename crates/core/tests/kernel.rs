@@ -1,6 +1,6 @@
 //! The fast row kernel against the `f64` specification, and the operator's invariants.
 
-use hdrtm_core::{estimate, tonemap, ImageView, Mapped, Mapper, Output, OutputBuf, Params};
+use hdrtm_core::{estimate, tonemap, ImageView, Mapped, Mapper, OutputBuf, Params, SampleKind};
 use proptest::prelude::*;
 
 /// A deterministic pseudo-random HDR image: log-uniform luminances over `decades`, random
@@ -144,7 +144,7 @@ fn identical_results_for_any_thread_count() {
             .num_threads(threads)
             .build()
             .unwrap();
-        pool.install(|| tonemap(&view, &Params::default(), None, Output::U8, 3).unwrap())
+        pool.install(|| tonemap(&view, &Params::default(), None, SampleKind::U8, 3).unwrap())
     };
     let one = run(1);
     for t in [2, 3, 8] {
@@ -157,7 +157,7 @@ fn tonemap_matches_row_by_row_mapping() {
     let (w, h) = (70, 33);
     let data = scene(w, h, 5, 7.0);
     let view = ImageView::new(&data, w, h, 3).unwrap();
-    let (est, _, out) = tonemap(&view, &Params::default(), None, Output::U8, 3).unwrap();
+    let (est, _, out) = tonemap(&view, &Params::default(), None, SampleKind::U8, 3).unwrap();
     let m = Mapper::new(&est, &Params::default()).unwrap();
     let Mapped::U8(out) = out else { panic!() };
     for y in 0..h {
@@ -181,7 +181,7 @@ fn strided_view_maps_like_packed() {
         &ImageView::new(&data, w, h, 3).unwrap(),
         &Params::default(),
         None,
-        Output::U8,
+        SampleKind::U8,
         3,
     )
     .unwrap();
@@ -189,7 +189,7 @@ fn strided_view_maps_like_packed() {
         &ImageView::with_stride(&padded, w, h, 3, w * 3 + 5).unwrap(),
         &Params::default(),
         None,
-        Output::U8,
+        SampleKind::U8,
         3,
     )
     .unwrap();
@@ -218,7 +218,7 @@ proptest! {
         let px = &px[..n * 3];
         let p = Params { saturation: sat, display_adaptation: lda, max_contrast: cmax, ..Params::default() };
         let view = ImageView::new(px, n, 1, 3).unwrap();
-        let (est, stats, out) = tonemap(&view, &p, None, Output::F32, 3).unwrap();
+        let (est, stats, out) = tonemap(&view, &p, None, SampleKind::F32, 3).unwrap();
         prop_assert!(est.adaptation.is_finite() && est.adaptation > 0.0);
         let Mapped::F32(out) = out else { unreachable!() };
         for v in out {

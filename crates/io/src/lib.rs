@@ -100,16 +100,9 @@ pub trait RowReader: Send {
     }
 }
 
-/// The sample type a writer wants its rows in.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SampleKind {
-    /// 8-bit sRGB-encoded.
-    U8,
-    /// 16-bit sRGB-encoded.
-    U16,
-    /// Linear `f32` display values.
-    F32,
-}
+/// The sample type a writer wants its rows in: core's, so that a mapped row and a written
+/// row are one vocabulary.
+pub use hdrtm_core::SampleKind;
 
 /// One row of output samples, interleaved, `width * channels` long.
 #[derive(Debug, Clone, Copy)]
@@ -120,6 +113,50 @@ pub enum Row<'a> {
     U16(&'a [u16]),
     /// Linear float samples.
     F32(&'a [f32]),
+}
+
+impl<'a> Row<'a> {
+    /// The samples of `m` in `range` (a row or rows of a mapped buffer).
+    pub fn of(m: &'a hdrtm_core::Mapped, range: std::ops::Range<usize>) -> Row<'a> {
+        use hdrtm_core::Mapped;
+        match m {
+            Mapped::U8(v) => Row::U8(&v[range]),
+            Mapped::U16(v) => Row::U16(&v[range]),
+            Mapped::F32(v) => Row::F32(&v[range]),
+        }
+    }
+
+    /// The sample type.
+    pub fn kind(&self) -> SampleKind {
+        match self {
+            Row::U8(_) => SampleKind::U8,
+            Row::U16(_) => SampleKind::U16,
+            Row::F32(_) => SampleKind::F32,
+        }
+    }
+
+    /// Samples held.
+    pub fn len(&self) -> usize {
+        match self {
+            Row::U8(v) => v.len(),
+            Row::U16(v) => v.len(),
+            Row::F32(v) => v.len(),
+        }
+    }
+
+    /// Whether no samples are held.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The samples in `range`.
+    pub fn slice(&self, range: std::ops::Range<usize>) -> Row<'a> {
+        match *self {
+            Row::U8(v) => Row::U8(&v[range]),
+            Row::U16(v) => Row::U16(&v[range]),
+            Row::F32(v) => Row::F32(&v[range]),
+        }
+    }
 }
 
 /// A sink of rows, top row first, that becomes a file only when [`RowWriter::finish`]

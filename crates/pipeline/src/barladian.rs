@@ -2,30 +2,14 @@
 //! (pass 1), map and write (pass 2, decoding, mapping and encoding overlapped).
 
 use crate::{Error, Job, Progress, Report, Result};
-use hdrtm_core::{ImageView, Mapper, OutputBuf, RowStats, Sampler};
-use hdrtm_io::{ImageInfo, Row, RowReader, RowWriter, SampleKind};
+use hdrtm_core::{ImageView, Mapped, Mapper, OutputBuf, RowStats, Sampler};
+use hdrtm_io::{ImageInfo, Row, RowReader, RowWriter};
 use rayon::prelude::*;
 use std::sync::mpsc;
 use std::time::Instant;
 
 /// Target size of one block of rows mapped in parallel, in input values.
 const BLOCK_VALUES: usize = 1 << 20;
-
-pub(crate) enum Block {
-    U8(Vec<u8>),
-    U16(Vec<u16>),
-    F32(Vec<f32>),
-}
-
-impl Block {
-    pub(crate) fn new(kind: SampleKind, len: usize) -> Self {
-        match kind {
-            SampleKind::U8 => Block::U8(vec![0; len]),
-            SampleKind::U16 => Block::U16(vec![0; len]),
-            SampleKind::F32 => Block::F32(vec![0.0; len]),
-        }
-    }
-}
 
 /// Maps `rows` input rows of `src` into `out`, output rows in parallel. `width` and `rows`
 /// count input (sub)pixels; with supersampling by `n` each output row takes `n` input rows and
@@ -35,7 +19,7 @@ fn map_block(
     mapper: &Mapper,
     src: &[f32],
     sc: usize,
-    out: &mut Block,
+    out: &mut Mapped,
     dc: usize,
     width: usize,
     rows: usize,
@@ -63,25 +47,21 @@ fn map_block(
         };
     }
     Ok(match out {
-        Block::U8(v) => go!(v, U8),
-        Block::U16(v) => go!(v, U16),
-        Block::F32(v) => go!(v, F32),
+        Mapped::U8(v) => go!(v, U8),
+        Mapped::U16(v) => go!(v, U16),
+        Mapped::F32(v) => go!(v, F32),
     })
 }
 
 pub(crate) fn write_block(
     writer: &mut dyn RowWriter,
-    out: &Block,
+    out: &Mapped,
     row_out: usize,
     rows: usize,
 ) -> hdrtm_io::Result<()> {
     for r in 0..rows {
         let range = r * row_out..(r + 1) * row_out;
-        match out {
-            Block::U8(v) => writer.write_row(Row::U8(&v[range]))?,
-            Block::U16(v) => writer.write_row(Row::U16(&v[range]))?,
-            Block::F32(v) => writer.write_row(Row::F32(&v[range]))?,
-        }
+        writer.write_row(Row::of(out, range))?;
     }
     Ok(())
 }
@@ -114,7 +94,7 @@ pub(crate) fn run(job: Job, progress: &dyn Fn(Progress)) -> Result<Report> {
     } else if streamed {
         let mut row = vec![0f32; row_len];
         let last = sampler.grid().row_indices().last().unwrap_or(0);
-        // Block decoders (OpenEXR) then convert the sampled rows only.
+        // Mapped decoders (OpenEXR) then convert the sampled rows only.
         reader.announce_rows(std::sync::Arc::new(sampler.row_filter()));
         for y in 0..height {
             // Rows below the last sampled one need not be read at all.
@@ -234,10 +214,10 @@ fn map_and_write(
         .collect();
 
     std::thread::scope(|scope| {
-        let (to_writer, from_mapper) = mpsc::sync_channel::<(Block, usize)>(IN_FLIGHT);
-        let (free_out, free_out_rx) = mpsc::channel::<Block>();
+        let (to_writer, from_mapper) = mpsc::sync_channel::<(Mapped, usize)>(IN_FLIGHT);
+        let (free_out, free_out_rx) = mpsc::channel::<Mapped>();
         for _ in 0..IN_FLIGHT {
-            let _ = free_out.send(Block::new(kind, block_rows / n * row_out));
+            let _ = free_out.send(Mapped::zeroed(kind, block_rows / n * row_out));
         }
         let writer_thread = scope.spawn(move || -> hdrtm_io::Result<()> {
             let mut writer = writer;

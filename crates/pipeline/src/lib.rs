@@ -12,10 +12,12 @@
 mod barladian;
 mod error;
 pub mod input;
+pub mod memory;
 pub mod other_operators;
 mod params_file;
 
 pub use error::{Error, Result};
+pub use memory::{map_image, write_image, MappedImage, Mapping};
 pub use params_file::{parse_params, read_bounded, read_params_file, MAX_PARAMS_FILE};
 
 use hdrtm_core::operators::{Operator, OperatorParams};

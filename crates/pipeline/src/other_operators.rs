@@ -9,9 +9,9 @@
 //! then averages each N×N block in linear display values as the default operator does
 //! ([`hdrtm_core::BlockMean`]), a block row as soon as its N rows are out, and encodes.
 
-use crate::barladian::{check_blocks, write_block, Block};
+use crate::barladian::{check_blocks, write_block};
 use crate::{Error, Job, Report, Result};
-use hdrtm_core::{operators, srgb, BlockMean, ImageView, Sampler};
+use hdrtm_core::{operators, srgb, BlockMean, ImageView, Mapped, Sampler};
 use hdrtm_io::SampleKind;
 use std::time::Instant;
 
@@ -182,8 +182,7 @@ fn reopen(job: &Job, info: &hdrtm_io::ImageInfo) -> Result<Box<dyn hdrtm_io::Row
 /// The output rows from the operator's rows of linear display RGB: each row as it comes, or
 /// with `n` > 1 each `n × n` block row's means once its `n` rows are in.
 struct OutRows {
-    kind: SampleKind,
-    block: Block,
+    block: Mapped,
     mean: BlockMean,
     avg: Vec<f32>,
     n: usize,
@@ -193,8 +192,7 @@ impl OutRows {
     /// For `width` output pixels of `n × n` subpixels.
     fn new(kind: SampleKind, width: usize, n: usize) -> Self {
         OutRows {
-            kind,
-            block: Block::new(kind, width * 3),
+            block: Mapped::zeroed(kind, width * 3),
             mean: BlockMean::new(width, n, 3),
             avg: vec![0.0; width * 3],
             n,
@@ -204,32 +202,16 @@ impl OutRows {
     /// Takes one operator row (`width · n` pixels) and writes what is complete.
     fn push(&mut self, lin: &[f32], writer: &mut dyn hdrtm_io::RowWriter) -> Result<()> {
         if self.n == 1 {
-            encode_row(lin, &mut self.block, self.kind);
+            srgb::encode_row(lin, self.block.buf_mut(0..lin.len()));
         } else {
             self.mean.push_row(lin);
             if !self.mean.is_full() {
                 return Ok(());
             }
             self.mean.take(&mut self.avg);
-            encode_row(&self.avg, &mut self.block, self.kind);
+            srgb::encode_row(&self.avg, self.block.buf_mut(0..self.avg.len()));
         }
         write_block(writer, &self.block, self.avg.len(), 1)?;
         Ok(())
-    }
-}
-
-/// Encodes one row of linear display values into `block` for the writer's sample kind.
-fn encode_row(lin: &[f32], block: &mut Block, kind: SampleKind) {
-    match (block, kind) {
-        (Block::U8(b), SampleKind::U8) => srgb::encode_row_u8(lin, b),
-        (Block::U16(b), SampleKind::U16) => b
-            .iter_mut()
-            .zip(lin)
-            .for_each(|(d, &v)| *d = srgb::encode_u16(srgb::clean(v))),
-        (Block::F32(b), SampleKind::F32) => b
-            .iter_mut()
-            .zip(lin)
-            .for_each(|(d, &v)| *d = srgb::clean(v) as f32),
-        _ => unreachable!("the block was made for the writer's sample kind"),
     }
 }

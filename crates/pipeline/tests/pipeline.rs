@@ -236,3 +236,113 @@ fn a_params_file_of_a_report_fixes_its_estimate() {
     assert_eq!(p, r.estimate.fixed_params(&r.params));
     assert_eq!(p.adaptation, Some(r.estimate.adaptation));
 }
+
+/// The decoded samples of an 8-bit or 16-bit PNG written by a run (decoded by the png crate,
+/// not by hdrtm).
+fn png_samples(path: &Path) -> (usize, usize, Vec<u16>) {
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = dec.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let bytes = &buf[..info.buffer_size()];
+    let samples = match info.bit_depth {
+        png::BitDepth::Eight => bytes.iter().map(|&b| u16::from(b)).collect(),
+        png::BitDepth::Sixteen => bytes
+            .chunks_exact(2)
+            .map(|b| u16::from_be_bytes([b[0], b[1]]))
+            .collect(),
+        d => panic!("unexpected depth {d:?}"),
+    };
+    (info.width as usize, info.height as usize, samples)
+}
+
+#[test]
+fn an_image_in_memory_maps_as_the_file_run_for_every_operator_and_sample_type() {
+    use hdrtm_core::{ImageView, Mapped, Params, SampleKind};
+    use hdrtm_pipeline::{map_image, Mapping};
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (48, 30);
+    let src = scene(dir.path(), w, h);
+    let (_, _, data) = floats(&src);
+    // The same pixels in a strided buffer (two spare values after every row).
+    let stride = w * 3 + 2;
+    let mut strided = vec![f32::NAN; h * stride];
+    for y in 0..h {
+        strided[y * stride..y * stride + w * 3].copy_from_slice(&data[y * w * 3..(y + 1) * w * 3]);
+    }
+    let params = Params::default();
+    let op_params = Default::default();
+    for &op in Operator::ALL {
+        for n in [1, 2] {
+            for (kind, ext, depth) in [
+                (SampleKind::U8, "png", 8),
+                (SampleKind::U16, "png", 16),
+                (SampleKind::F32, "pfm", 0),
+            ] {
+                let dst = dir.path().join(format!("{}-{n}-{depth}.{ext}", op.name()));
+                let mut j = job(&src, &dst);
+                j.operator = op;
+                j.supersample = n;
+                j.out_options.bit_depth = if depth == 16 { 16 } else { 8 };
+                let report = hdrtm_pipeline::run(j).unwrap();
+                let mut m = Mapping::new(op, &params, &op_params);
+                m.supersample = n;
+                m.kind = kind;
+                let packed = ImageView::new(&data, w, h, 3).unwrap();
+                let views = [
+                    packed,
+                    ImageView::with_stride(&strided, w, h, 3, stride).unwrap(),
+                ];
+                for view in views {
+                    let got = map_image(&view, &m).unwrap();
+                    let what = format!("{} n={n} {kind:?}", op.name());
+                    assert_eq!(
+                        (got.width, got.height, got.channels),
+                        (w / n, h / n, 3),
+                        "{what}"
+                    );
+                    assert_eq!(got.estimate, report.estimate, "{what}");
+                    match (&got.data, kind) {
+                        (Mapped::F32(v), SampleKind::F32) => {
+                            let (_, _, file) = floats(&dst);
+                            assert_eq!(v, &file, "{what}");
+                        }
+                        (Mapped::U8(v), SampleKind::U8) => {
+                            let (_, _, file) = png_samples(&dst);
+                            let v: Vec<u16> = v.iter().map(|&b| u16::from(b)).collect();
+                            assert_eq!(v, file, "{what}");
+                        }
+                        (Mapped::U16(v), SampleKind::U16) => {
+                            let (_, _, file) = png_samples(&dst);
+                            assert_eq!(v, &file, "{what}");
+                        }
+                        _ => panic!("{what}: wrong sample type"),
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn writing_an_image_in_memory_checks_its_sample_type_and_length() {
+    let dir = tempfile::tempdir().unwrap();
+    let opts = OutputOptions::default();
+    let png = dir.path().join("a.png");
+    let pixels = vec![7u8; 4 * 3 * 3];
+    hdrtm_pipeline::write_image(&png, Row::U8(&pixels), 4, 3, 3, &opts).unwrap();
+    assert_eq!(png_samples(&png), (4, 3, vec![7; 36]));
+    let floats = vec![0.5f32; 36];
+    let e = hdrtm_pipeline::write_image(&png, Row::F32(&floats), 4, 3, 3, &opts).unwrap_err();
+    assert!(
+        e.to_string().contains("a.png") && e.to_string().contains("uint8"),
+        "{e}"
+    );
+    let e = hdrtm_pipeline::write_image(&png, Row::U8(&pixels[1..]), 4, 3, 3, &opts).unwrap_err();
+    assert!(e.to_string().contains("35 samples"), "{e}");
+    // The refused writes left the first file as it was.
+    assert_eq!(png_samples(&png), (4, 3, vec![7; 36]));
+    let pfm = dir.path().join("a.pfm");
+    hdrtm_pipeline::write_image(&pfm, Row::F32(&floats), 4, 3, 3, &opts).unwrap();
+    assert_eq!(floats, self::floats(&pfm).2);
+}

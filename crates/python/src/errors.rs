@@ -76,7 +76,6 @@ pub enum Failure {
     Io(hdrtm_io::Error),
     /// A file-to-file run's error (`hdrtm_pipeline`).
     Pipeline(hdrtm_pipeline::Error),
-    Value(String),
 }
 
 impl From<hdrtm_core::CoreError> for Failure {
@@ -112,7 +111,6 @@ impl Failure {
             Failure::Core(e) => core_error(e),
             Failure::Io(e) => io_error(py, e),
             Failure::Pipeline(e) => pipeline_error(py, e),
-            Failure::Value(m) => PyValueError::new_err(m),
         }
     }
 }

@@ -9,12 +9,12 @@
 mod array;
 mod errors;
 mod params;
-mod writer;
 
 use crate::array::{as_untyped, image_shape, Held, Rows};
 use crate::errors::Failure;
 use crate::params::{PyEstimate, PyParams};
-use hdrtm_core::{ImageView, Mapped, Mapper, Output, OutputBuf, RowStats};
+use hdrtm_core::{ImageView, Mapped, Mapper, OutputBuf, RowStats, SampleKind};
+use hdrtm_pipeline::write_image;
 use numpy::ndarray::Array3;
 use numpy::prelude::*;
 use numpy::PyArray3;
@@ -24,11 +24,11 @@ use pyo3::types::{PyDict, PyTuple};
 use rayon::prelude::*;
 use std::path::PathBuf;
 
-fn output_kind(output: &str) -> PyResult<Output> {
+fn output_kind(output: &str) -> PyResult<SampleKind> {
     match output {
-        "uint8" => Ok(Output::U8),
-        "uint16" => Ok(Output::U16),
-        "float32" => Ok(Output::F32),
+        "uint8" => Ok(SampleKind::U8),
+        "uint16" => Ok(SampleKind::U16),
+        "float32" => Ok(SampleKind::F32),
         other => Err(PyValueError::new_err(format!(
             "output must be 'uint8', 'uint16' or 'float32', got {other:?}"
         ))),
@@ -63,7 +63,7 @@ fn map_split(
     rows: &[&[f32]],
     width: usize,
     sc: usize,
-    output: Output,
+    output: SampleKind,
     dc: usize,
 ) -> Result<Mapped, hdrtm_core::CoreError> {
     map_each(rows, width * dc, output, |s, d| {
@@ -76,7 +76,7 @@ fn map_split(
 fn map_each(
     rows: &[&[f32]],
     row_out: usize,
-    output: Output,
+    output: SampleKind,
     f: impl Fn(&[f32], OutputBuf<'_>) -> Result<RowStats, hdrtm_core::CoreError> + Sync,
 ) -> Result<Mapped, hdrtm_core::CoreError> {
     let n = rows.len() * row_out;
@@ -90,58 +90,10 @@ fn map_each(
         }};
     }
     Ok(match output {
-        Output::U8 => go!(u8, 0, U8),
-        Output::U16 => go!(u16, 0, U16),
-        Output::F32 => go!(f32, 0.0, F32),
+        SampleKind::U8 => go!(u8, 0, U8),
+        SampleKind::U16 => go!(u16, 0, U16),
+        SampleKind::F32 => go!(f32, 0.0, F32),
     })
-}
-
-/// Linear display RGB (`n × 3`) into the output type, with the input's alpha (clamped, not
-/// encoded) when it has four channels.
-fn encode_linear(linear: &[f32], src: &[f32], c: usize, output: Output) -> Mapped {
-    use hdrtm_core::srgb::{self, clean};
-    let n = linear.len() / 3;
-    let pixel = |i: usize, k: usize| {
-        if k < 3 {
-            clean(linear[i * 3 + k])
-        } else {
-            clean(src[i * c + 3])
-        }
-    };
-    match output {
-        Output::U8 => {
-            let mut rgb = vec![0u8; n * 3];
-            srgb::encode_row_u8(linear, &mut rgb);
-            if c == 3 {
-                return Mapped::U8(rgb);
-            }
-            Mapped::U8(
-                (0..n * c)
-                    .map(|j| {
-                        let (i, k) = (j / c, j % c);
-                        if k < 3 {
-                            rgb[i * 3 + k]
-                        } else {
-                            (pixel(i, k) * 255.0).round() as u8
-                        }
-                    })
-                    .collect(),
-            )
-        }
-        Output::U16 => Mapped::U16(
-            (0..n * c)
-                .map(|j| {
-                    let (i, k) = (j / c, j % c);
-                    if k < 3 {
-                        srgb::encode_u16(pixel(i, k))
-                    } else {
-                        (pixel(i, k) * 65535.0).round() as u16
-                    }
-                })
-                .collect(),
-        ),
-        Output::F32 => Mapped::F32((0..n * c).map(|j| pixel(j / c, j % c) as f32).collect()),
-    }
 }
 
 /// The operator named `name` (`hdrtm.operators`); `ValueError` lists the names.
@@ -153,26 +105,6 @@ fn operator_arg(name: &str) -> PyResult<hdrtm_core::operators::Operator> {
             "operator = {name:?}: expected one of {}",
             names.join(", ")
         ))
-    })
-}
-
-/// Subpixel tone mapping (paper sections 1 and 4): estimate over the subpixels, map every
-/// subpixel, average each `n × n` block in linear display values, encode.
-fn map_supersampled(
-    data: &[f32],
-    w: usize,
-    h: usize,
-    c: usize,
-    n: usize,
-    p: &hdrtm_core::Params,
-    output: Output,
-) -> Result<Mapped, hdrtm_core::CoreError> {
-    let view = ImageView::new(data, w, h, c)?;
-    let est = hdrtm_core::estimate(&view, p, None)?;
-    let mapper = Mapper::new(&est, p)?;
-    let blocks: Vec<&[f32]> = data.chunks(w * c * n).collect();
-    map_each(&blocks, w / n * c, output, |s, d| {
-        mapper.map_row_supersampled(s, c, n, d, c)
     })
 }
 
@@ -233,30 +165,7 @@ fn tonemap<'py>(
     let (h, w, c) = image_shape(&arr, "rgb")?;
     let held = Held::new(&arr, "rgb")?;
     let input = held.input();
-    if op != Operator::Barladian2005 {
-        if supersample != 1 {
-            return Err(PyValueError::new_err(
-                "supersample works with operator='barladian2005' only",
-            ));
-        }
-        let k = p
-            .luminance_scale
-            .unwrap_or(hdrtm_core::DEFAULT_LUMINANCE_SCALE);
-        let mapped = py
-            .detach(|| -> Result<Mapped, Failure> {
-                let packed: Vec<f32> = match input.rows() {
-                    Rows::Packed(data) => data.into_owned(),
-                    Rows::Split(rows) => rows.concat(),
-                };
-                let view = ImageView::new(&packed, w, h, c)?;
-                let out = hdrtm_core::operators::run_with(op, &view, k, &p, &op_params)?;
-                Ok(encode_linear(&out.linear, &packed, c, output))
-            })
-            .map_err(|e| e.into_py(py))?;
-        drop(held);
-        return to_numpy(py, mapped, (h, w, c));
-    }
-    if supersample != 1 {
+    if op != Operator::Barladian2005 || supersample != 1 {
         let n = supersample;
         if n == 0 || h % n != 0 || w % n != 0 {
             return Err(PyValueError::new_err(format!(
@@ -269,7 +178,12 @@ fn tonemap<'py>(
                     Rows::Packed(data) => data.into_owned(),
                     Rows::Split(rows) => rows.concat(),
                 };
-                Ok(map_supersampled(&packed, w, h, c, n, &p, output)?)
+                let view = ImageView::new(&packed, w, h, c)?;
+                let mut m = hdrtm_pipeline::Mapping::new(op, &p, &op_params);
+                m.supersample = n;
+                m.kind = output;
+                m.keep_alpha = true;
+                Ok(hdrtm_pipeline::map_image(&view, &m)?.data)
             })
             .map_err(|e| e.into_py(py))?;
         drop(held);
@@ -444,19 +358,19 @@ fn write(
         let s = ro
             .as_slice()
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        py.detach(|| writer::write_image(&path, writer::ImageData::U8(s), w, h, c, &options))
+        py.detach(|| write_image(&path, hdrtm_io::Row::U8(s), w, h, c, &options))
     } else if let Ok(a) = packed.cast::<PyArray3<u16>>() {
         let ro = a.readonly();
         let s = ro
             .as_slice()
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        py.detach(|| writer::write_image(&path, writer::ImageData::U16(s), w, h, c, &options))
+        py.detach(|| write_image(&path, hdrtm_io::Row::U16(s), w, h, c, &options))
     } else if let Ok(a) = packed.cast::<PyArray3<f32>>() {
         let ro = a.readonly();
         let s = ro
             .as_slice()
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        py.detach(|| writer::write_image(&path, writer::ImageData::F32(s), w, h, c, &options))
+        py.detach(|| write_image(&path, hdrtm_io::Row::F32(s), w, h, c, &options))
     } else {
         // Byte-swapped integers.
         let kw = PyDict::new(py);
@@ -464,7 +378,7 @@ fn write(
         let native = np.call_method("ascontiguousarray", (&arr,), Some(&kw))?;
         return write(py, path, &native, quality, png_compression);
     };
-    result.map_err(|e| e.into_py(py))
+    result.map_err(|e| Failure::from(e).into_py(py))
 }
 
 /// Tone maps the file `src` into the file `dst`, exactly as the command line

@@ -183,6 +183,44 @@ def test_tonemap_file_supersamples_another_operator_as_the_cli(
     assert (w, h) == (26, 18)
 
 
+@pytest.mark.parametrize("op", ["reinhard2002-local", "drago2003", "durand2002", "fattal2002"])
+def test_tonemap_supersamples_another_operator_in_memory_as_the_cli(
+    scene: np.ndarray, tmp_path: Path, hdrtm_bin: Path, op: str
+) -> None:
+    # In memory (numpy in, numpy out) and file to file give the same pixels; the CLI's
+    # PNG is decoded by pypng, not by hdrtm.
+    img = np.ascontiguousarray(scene[:36, :52])
+    src, cli = tmp_path / "s.pfm", tmp_path / "cli.png"
+    hdrtm.write(src, img)
+    flags = ["--operator", op, "--supersample", "2", "--quiet"]
+    subprocess.run([str(hdrtm_bin), str(src), "-o", str(cli), *flags], check=True)
+    w, h, rows, _ = png.Reader(bytes=cli.read_bytes()).asRGB8()
+    want = np.array([list(r) for r in rows], dtype=np.uint8).reshape(h, w, 3)
+    got = hdrtm.tonemap(img, operator=op, supersample=2)
+    assert got.shape == (18, 26, 3)
+    assert np.array_equal(got, want), op
+    # A float result is the block mean of the unsupersampled float mapping of each subpixel
+    # for a global operator on a scene repeated 2×2 (the statistics do not change).
+    if op == "drago2003":
+        big = np.ascontiguousarray(np.repeat(np.repeat(img, 2, axis=0), 2, axis=1))
+        flat = hdrtm.tonemap(img, operator=op, output="float32")
+        ss = hdrtm.tonemap(big, operator=op, supersample=2, output="float32")
+        np.testing.assert_allclose(ss, flat, rtol=0, atol=2e-7)
+
+
+def test_tonemap_supersample_keeps_alpha_averaged(scene: np.ndarray) -> None:
+    img = np.ascontiguousarray(scene[:36, :52])
+    alpha = np.zeros((36, 52, 1), np.float32)
+    alpha[::2] = 1.0  # every other row opaque: each 2×2 block has alpha 0.5
+    rgba = np.ascontiguousarray(np.concatenate([img, alpha], axis=2))
+    for op in ("barladian2005", "reinhard2002"):
+        out = hdrtm.tonemap(rgba, operator=op, supersample=2, output="float32")
+        assert out.shape == (18, 26, 4), op
+        np.testing.assert_array_equal(out[..., 3], 0.5)
+        rgb = hdrtm.tonemap(rgba, operator=op, supersample=2, output="uint8")
+        assert (rgb[..., 3] == 128).all(), op
+
+
 def test_tonemap_file_refuses_what_the_cli_refuses(
     scene: np.ndarray, tmp_path: Path, hdrtm_bin: Path
 ) -> None:

@@ -131,3 +131,20 @@ def test_sequence_operator_and_supersample_match_the_cli(
     plain = hdrtm.dask.tonemap_sequence(pattern, str(tmp_path / "plain_%03d.png"), workers=1)
     assert len(plain) == N
     assert _outputs(tmp_path, "plain_") != _outputs(tmp_path, "py_")
+
+
+def test_python_m_hdrtm_dask_takes_the_cli_flags(tmp_path: Path, hdrtm_bin: Path) -> None:
+    pattern = _frames(tmp_path)
+    flags = ["--operator", "reinhard2002", "--op-param", "key=0.3", "--supersample", "2"]
+    assert hdrtm.dask.main([pattern, "-o", str(tmp_path / "py_%03d.png"), "--workers", "1", *flags]) == 0
+    subprocess.run(
+        [str(hdrtm_bin), "sequence", pattern, "-o", str(tmp_path / "cli_%03d.png"), "-q", *flags],
+        check=True,
+    )
+    assert _outputs(tmp_path, "py_") == _outputs(tmp_path, "cli_")
+    with pytest.raises(SystemExit):
+        hdrtm.dask.main([pattern, "-o", str(tmp_path / "x_%03d.png"), "--op-param", "key"])
+    # A bad value is the operator's own error, exit 1, nothing written.
+    assert hdrtm.dask.main([pattern, "-o", str(tmp_path / "y_%03d.png"), "--operator",
+                            "reinhard2002", "--op-param", "key=-1"]) == 1
+    assert not list(tmp_path.glob("y_*.png"))

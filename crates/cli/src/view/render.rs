@@ -4,8 +4,8 @@
 
 use super::query::{BadRequest, Settings};
 use super::state::{Image, OperatorCache, State};
-use hdrtm_core::operators::{self, Operator};
-use hdrtm_core::{srgb, Estimate, Mapper, OutputBuf};
+use hdrtm_core::operators::{Operator, OperatorParams};
+use hdrtm_core::{srgb, Estimate, Mapped, Mapper, SampleKind};
 use rayon::prelude::*;
 use std::sync::Arc;
 
@@ -92,23 +92,21 @@ pub struct Rgb8 {
     pub height: usize,
 }
 
-/// Maps `src` with the settings: the paper's operator by [`Mapper`], a reference operator by
-/// [`operators::run`] (on `src` itself).
+/// Maps `src` with the settings through [`hdrtm_pipeline::map_image`] (any operator, on
+/// `src` itself; the default one with the full image's estimate `est`).
 fn map(state: &State, s: &Settings, est: &Estimate, src: &Image) -> Result<Rgb8, BadRequest> {
-    let mut data = vec![0u8; src.width * src.height * 3];
-    if s.op == Operator::Barladian2005 {
-        let m = Mapper::new(est, &s.params).map_err(bad)?;
-        m.map_image(&src.view(), OutputBuf::U8(&mut data), 3)
-            .map_err(bad)?;
-    } else {
-        let out =
-            operators::run(s.op, &src.view(), luminance_scale(state, s), &s.params).map_err(bad)?;
-        encode_linear(&out.linear, &mut data);
-    }
+    let op_params = OperatorParams::default();
+    let mut m = hdrtm_pipeline::Mapping::new(s.op, &s.params, &op_params);
+    m.estimate = Some(est);
+    m.file_scale = state.inputs[s.img].file_scale;
+    let out = hdrtm_pipeline::map_image(&src.view(), &m).map_err(bad)?;
+    let Mapped::U8(data) = out.data else {
+        unreachable!("asked for 8-bit")
+    };
     Ok(Rgb8 {
         data,
-        width: src.width,
-        height: src.height,
+        width: out.width,
+        height: out.height,
     })
 }
 
@@ -272,14 +270,15 @@ pub fn operator_full(state: &State, s: &Settings) -> Result<Arc<Vec<f32>>, BadRe
         return Ok(Arc::clone(&c.linear));
     }
     let input = &state.inputs[s.img];
-    let out = operators::run(
-        s.op,
-        &input.full.view(),
-        luminance_scale(state, s),
-        &s.params,
-    )
-    .map_err(bad)?;
-    let linear = Arc::new(out.linear);
+    let op_params = OperatorParams::default();
+    let mut m = hdrtm_pipeline::Mapping::new(s.op, &s.params, &op_params);
+    m.file_scale = input.file_scale;
+    m.kind = SampleKind::F32;
+    let out = hdrtm_pipeline::map_image(&input.full.view(), &m).map_err(bad)?;
+    let Mapped::F32(linear) = out.data else {
+        unreachable!("asked for floats")
+    };
+    let linear = Arc::new(linear);
     *cache = Some(OperatorCache {
         key,
         linear: Arc::clone(&linear),
@@ -435,34 +434,27 @@ impl From<BadRequest> for ExportError {
     }
 }
 
-/// Writes the full-resolution image for the settings to `path` (PNG or JPEG, atomically).
+/// Writes the full-resolution image for the settings to `path` (PNG or JPEG, atomically),
+/// through [`hdrtm_pipeline::write_image`].
 pub fn export(state: &State, s: &Settings, path: &std::path::Path) -> Result<(), ExportError> {
     let input = &state.inputs[s.img];
     let full = &input.full;
-    let opts = hdrtm_io::OutputOptions::default();
-    let w = ExportError::Write;
-    let mut writer = hdrtm_io::create_writer(path, full.width, full.height, 3, &opts).map_err(w)?;
-    if writer.sample_kind() != hdrtm_io::SampleKind::U8 {
-        return Err(BadRequest("export writes 8-bit PNG or JPEG only".into()).into());
-    }
-    let mut row = vec![0u8; full.width * 3];
-    if s.op == Operator::Barladian2005 {
+    let data = if s.op == Operator::Barladian2005 {
         let est = estimate(state, s)?;
-        let m = Mapper::new(&est, &s.params).map_err(bad)?;
-        let view = full.view();
-        for y in 0..full.height {
-            m.map_row(view.row(y), full.channels, OutputBuf::U8(&mut row), 3)
-                .map_err(bad)?;
-            writer.write_row(hdrtm_io::Row::U8(&row)).map_err(w)?;
-        }
+        map(state, s, &est, full)?.data
     } else {
         let linear = operator_full(state, s)?;
-        for l in linear.chunks_exact(full.width * 3) {
-            encode_linear(l, &mut row);
-            writer.write_row(hdrtm_io::Row::U8(&row)).map_err(w)?;
-        }
+        let mut data = vec![0u8; linear.len()];
+        encode_linear(&linear, &mut data);
+        data
+    };
+    let opts = hdrtm_io::OutputOptions::default();
+    let row = hdrtm_io::Row::U8(&data);
+    match hdrtm_pipeline::write_image(path, row, full.width, full.height, 3, &opts) {
+        Ok(()) => Ok(()),
+        Err(hdrtm_pipeline::Error::Io(e)) => Err(ExportError::Write(e)),
+        Err(e) => Err(BadRequest(format!("export writes 8-bit PNG or JPEG only: {e}")).into()),
     }
-    writer.finish().map_err(w)
 }
 
 #[cfg(test)]

@@ -31,40 +31,15 @@ impl Image {
         self.reduced(f)
     }
 
-    /// Averages `f × f` blocks (partial blocks at the right and bottom edges).
+    /// Averages `f × f` blocks (partial blocks at the right and bottom edges) by the one
+    /// linear-light downscaler, [`hdrtm_core::resample::blocks`].
     pub fn reduced(&self, f: usize) -> Image {
-        let (w, h) = (self.width.div_ceil(f), self.height.div_ceil(f));
-        let c = self.channels;
-        let mut data = vec![0f32; w * h * 3];
-        use rayon::prelude::*;
-        data.par_chunks_mut(w * 3).enumerate().for_each(|(y, out)| {
-            let y0 = y * f;
-            let y1 = (y0 + f).min(self.height);
-            for (x, px) in out.chunks_exact_mut(3).enumerate() {
-                let x0 = x * f;
-                let x1 = (x0 + f).min(self.width);
-                let mut s = [0f64; 3];
-                for yy in y0..y1 {
-                    let row = &self.data[yy * self.width * c..];
-                    for xx in x0..x1 {
-                        for (k, sk) in s.iter_mut().enumerate() {
-                            let v = row[xx * c + k];
-                            if v.is_finite() && v > 0.0 {
-                                *sk += f64::from(v);
-                            }
-                        }
-                    }
-                }
-                let n = ((y1 - y0) * (x1 - x0)) as f64;
-                for k in 0..3 {
-                    px[k] = (s[k] / n) as f32;
-                }
-            }
-        });
+        let (data, width, height) =
+            hdrtm_core::resample::blocks(&self.data, self.width, self.height, self.channels, f);
         Image {
             data,
-            width: w,
-            height: h,
+            width,
+            height,
             channels: 3,
         }
     }

@@ -29,7 +29,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any, Literal, cast
 
-from ._hdrtm import Estimate, Params, estimate_file, filter_estimates, tonemap_file
+from ._hdrtm import Estimate, Params, estimate_file, filter_estimates, operators, tonemap_file
 
 __all__ = ["expand_frames", "main", "output_paths", "tonemap_sequence"]
 
@@ -187,6 +187,27 @@ def tonemap_sequence(
     return filtered
 
 
+def _op_params(flags: Sequence[str]) -> dict[str, float | tuple[float, float] | None]:
+    """``--op-param NAME=VALUE`` flags as ``operator_params`` (the operator checks names and
+    ranges): VALUE is a number, ``auto`` (None) or ``LO,HI``."""
+    out: dict[str, float | tuple[float, float] | None] = {}
+    for f in flags:
+        name, sep, value = f.partition("=")
+        if not sep or not name:
+            raise ValueError(f"--op-param {f!r}: expected NAME=VALUE")
+        try:
+            if value == "auto":
+                out[name] = None
+            elif "," in value:
+                lo, hi = value.split(",", 1)
+                out[name] = (float(lo), float(hi))
+            else:
+                out[name] = float(value)
+        except ValueError:
+            raise ValueError(f"--op-param {f!r}: {value!r} is not a number, 'auto' or LO,HI") from None
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m hdrtm.dask``: the command line of ``tonemap_sequence``."""
     ap = argparse.ArgumentParser(prog="python -m hdrtm.dask", description=tonemap_sequence.__doc__)
@@ -202,7 +223,31 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--filter", choices=["zero-lag", "causal"], default="zero-lag")
     ap.add_argument("--no-temporal", action="store_true")
     ap.add_argument("--force", action="store_true")
+    ap.add_argument(
+        "--operator",
+        choices=list(operators),
+        default="barladian2005",
+        help="the operator (hdrtm's --operator); another makes its own estimate of each frame",
+    )
+    ap.add_argument(
+        "--supersample",
+        type=int,
+        default=1,
+        metavar="N",
+        help="N×N subpixels per output pixel (hdrtm's --supersample)",
+    )
+    ap.add_argument(
+        "--op-param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="another operator's parameter: a number, 'auto' or LO,HI (hdrtm's --op-param)",
+    )
     args = ap.parse_args(argv)
+    try:
+        op_params = _op_params(args.op_param)
+    except ValueError as e:
+        ap.error(str(e))
     client = None
     if args.scheduler:
         from distributed import Client
@@ -219,6 +264,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             temporal=not args.no_temporal,
             force=args.force,
             workers=args.workers,
+            supersample=args.supersample,
+            operator=args.operator,
+            operator_params=op_params or None,
         )
     except (OSError, ValueError) as e:
         print(f"hdrtm.dask: error: {e}", file=sys.stderr)
