@@ -97,6 +97,9 @@ fn a_sunrise_is_followed() {
         .collect();
     write_frames(dir.path(), &frames);
     let est = dir.path().join("est.json");
+    // Each frame with its own estimate: what the zero-lag filter must give on a steady trend.
+    run_seq(dir.path(), "n_", &["--no-temporal"]);
+    let own_means = region_means(dir.path(), n, "n_");
     for (filter, prefix) in [("zero-lag", "z_"), ("causal", "c_")] {
         run_seq(
             dir.path(),
@@ -118,10 +121,11 @@ fn a_sunrise_is_followed() {
             "{filter}: {flt:?}"
         );
         if filter == "zero-lag" {
-            // ... without delay in the middle of the ramp (5 % of the range) ...
-            for i in 20..40 {
+            // ... without delay at every frame, the first and last included (2 % of the
+            // range; the filter without end padding missed by 20 %) ...
+            for i in 0..n {
                 assert!(
-                    (flt[i] - own[i]).abs() < 0.05 * range,
+                    (flt[i] - own[i]).abs() < 0.02 * range,
                     "{filter} frame {i}: {} vs {}",
                     flt[i],
                     own[i]
@@ -132,10 +136,27 @@ fn a_sunrise_is_followed() {
             let lag = (flt[45] - own[45]).abs() / (range / (n - 1) as f64);
             assert!((5.0..20.0).contains(&lag), "causal lag {lag} frames");
         }
-        // The output follows: the last frames are much brighter on screen than the first,
-        // as the operator shows brighter scenes brighter (eq. 4).
+        // On screen: the zero-lag frames look as each frame alone does, the first and last
+        // included (a lagging end was 10 levels off); the causal filter, adapted to the
+        // darker past, shows the late frames brighter.
         let means = region_means(dir.path(), n, prefix);
-        assert!(means[n - 1] > means[0] + 10.0, "{filter}: {means:?}");
+        if filter == "zero-lag" {
+            for i in 0..n {
+                assert!(
+                    (means[i] - own_means[i]).abs() < 0.5,
+                    "frame {i}: {} vs {}",
+                    means[i],
+                    own_means[i]
+                );
+            }
+        } else {
+            assert!(
+                means[n - 1] > own_means[n - 1] + 5.0,
+                "causal: {} vs {}",
+                means[n - 1],
+                own_means[n - 1]
+            );
+        }
     }
 }
 

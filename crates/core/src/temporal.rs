@@ -63,18 +63,22 @@ impl TemporalFilter {
     }
 
     /// Filters one series of values.
+    ///
+    /// The zero-lag filter runs over the series padded at both ends with its local trend (see
+    /// [`pad_with_trend`]), then drops the padding: without it, the forward pass starts at the
+    /// first value and the backward pass at the forward pass's lagging last value, so a series
+    /// that rises or falls at an end comes out up to a fifth of its range off there.
     pub fn filter(&self, x: &[f64]) -> Vec<f64> {
         let a = self.alpha();
-        let mut y = x.to_vec();
-        for i in 1..y.len() {
-            y[i] = y[i - 1] + a * (x[i] - y[i - 1]);
+        if self.kind == FilterKind::Causal || x.len() < 2 || a >= 1.0 {
+            return forward(x, a);
         }
-        if self.kind == FilterKind::ZeroLag {
-            for i in (0..y.len().saturating_sub(1)).rev() {
-                y[i] = y[i + 1] + a * (y[i] - y[i + 1]);
-            }
+        let (padded, pad) = pad_with_trend(x, a);
+        let mut y = forward(&padded, a);
+        for i in (0..y.len() - 1).rev() {
+            y[i] = y[i + 1] + a * (y[i] - y[i + 1]);
         }
-        y
+        y[pad..pad + x.len()].to_vec()
     }
 
     /// The estimates each frame is mapped with. `estimates` are the frames' own, in order.
@@ -94,6 +98,55 @@ impl TemporalFilter {
             .map(|(e, (&a, &w))| with_white(e, a.exp(), w.exp(), params))
             .collect()
     }
+}
+
+/// The forward exponential pass, starting at the first value.
+fn forward(x: &[f64], a: f64) -> Vec<f64> {
+    let mut y = x.to_vec();
+    for i in 1..y.len() {
+        y[i] = y[i - 1] + a * (x[i] - y[i - 1]);
+    }
+    y
+}
+
+/// `x` extended at each end by `⌈10/α⌉` values (ten time constants: what the two passes
+/// start from at the far ends of the padding weighs e⁻¹⁰ ≈ 5 · 10⁻⁵ at the real ends) on the
+/// least-squares line through the
+/// `⌈1/α⌉` values nearest that end (one time constant; all of them for a shorter series).
+/// Returns the padded series and the padding length.
+///
+/// The usual padding of zero-phase filters (scipy's `filtfilt`: an odd reflection about the
+/// end value, 6 values for a first-order filter) leaves 2–3 % of a steady trend's range at
+/// the ends for the time constants used here, and pivots on the last frame alone, so one
+/// odd frame there tilts the whole end. A fitted line continues a linear trend exactly and
+/// averages a flicker at the end into its mean.
+fn pad_with_trend(x: &[f64], a: f64) -> (Vec<f64>, usize) {
+    let n = x.len();
+    let pad = ((10.0 / a).ceil() as usize).clamp(1, 1_000_000);
+    let fit = ((1.0 / a).ceil() as usize).clamp(2, n);
+    // The line through `vals` at positions 0..m: (value at 0, slope per frame).
+    let line = |vals: &mut dyn Iterator<Item = f64>| -> (f64, f64) {
+        let v: Vec<f64> = vals.collect();
+        let m = v.len() as f64;
+        let tm = (m - 1.0) / 2.0;
+        let vm = v.iter().sum::<f64>() / m;
+        let (mut sxy, mut sxx) = (0.0, 0.0);
+        for (t, &y) in v.iter().enumerate() {
+            let dt = t as f64 - tm;
+            sxy += dt * (y - vm);
+            sxx += dt * dt;
+        }
+        let slope = if sxx > 0.0 { sxy / sxx } else { 0.0 };
+        (vm - slope * tm, slope)
+    };
+    // Counted from each end outwards: position 0 is the end frame itself.
+    let (a0, s0) = line(&mut x[..fit].iter().copied());
+    let (a1, s1) = line(&mut x[n - fit..].iter().rev().copied());
+    let mut out = Vec::with_capacity(n + 2 * pad);
+    out.extend((1..=pad).rev().map(|k| a0 - s0 * k as f64));
+    out.extend_from_slice(x);
+    out.extend((1..=pad).map(|k| a1 - s1 * k as f64));
+    (out, pad)
 }
 
 /// `T⁻¹(W)`, with an infinite white taken as [`WHITE_CAP`] display units.
@@ -171,6 +224,72 @@ mod tests {
             "{} vs {lag}",
             x[150] - c[150]
         );
+    }
+
+    /// The largest error of the zero-lag filter over `x`, in fractions of `x`'s range.
+    fn worst_error(x: &[f64]) -> (f64, usize) {
+        let y = TemporalFilter::default().filter(x);
+        let lo = x.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = x.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        y.iter()
+            .zip(x)
+            .map(|(a, b)| (a - b).abs() / (hi - lo))
+            .enumerate()
+            .fold((0.0, 0), |m, (i, e)| if e > m.0 { (e, i) } else { m })
+    }
+
+    #[test]
+    fn zero_lag_follows_trends_to_both_ends() {
+        // ln Lwa trends over 200 frames (8.3 s at 24 fps), rising and falling, linear and
+        // curved: each frame within 2 % of the range, the ends included. (Without the padding
+        // the ends miss by up to 16 %, with scipy's odd padding by up to 9 %.) A trend curved within
+        // a few time constants cannot pass: the smoothing itself biases a quadratic by
+        // c·σ², σ² = 2(1 − α)/α² ≈ 288 frames² here (23 % of the range over 36 frames).
+        let n = 200;
+        let shapes: [(&str, fn(f64) -> f64); 4] = [
+            ("linear", |u| u),
+            ("quadratic", |u| u * u),
+            ("smoothstep", |u| u * u * (3.0 - 2.0 * u)),
+            ("exp", |u| (2.0 * u).exp()),
+        ];
+        for (name, f) in shapes {
+            for reversed in [false, true] {
+                for scale in [1.5, -7.0] {
+                    let x: Vec<f64> = (0..n)
+                        .map(|i| {
+                            let u = i as f64 / (n - 1) as f64;
+                            scale * f(if reversed { 1.0 - u } else { u })
+                        })
+                        .collect();
+                    let (e, at) = worst_error(&x);
+                    assert!(
+                        e < 0.02,
+                        "{name} reversed {reversed} scale {scale}: {e} at frame {at}"
+                    );
+                }
+            }
+        }
+        // A linear trend passes exactly, the ends included, short sequences too (the issue's
+        // 36 frames of a scene brightening 4.5×).
+        for n in [36, 200] {
+            let x: Vec<f64> = (0..n).map(|i| 2.47 + 1.5 * i as f64 / 35.0).collect();
+            assert!(worst_error(&x).0 < 1e-4, "linear n={n}");
+        }
+    }
+
+    #[test]
+    fn zero_lag_ends_hold_a_flicker_to_its_mean() {
+        // A light blinking every other frame: the ends stay near the mean as the middle does.
+        for n in [7usize, 36, 101] {
+            let blink: Vec<f64> = (0..n).map(|i| if i % 2 == 0 { 1.0 } else { 0.0 }).collect();
+            let y = TemporalFilter::default().filter(&blink);
+            let swing = y
+                .windows(2)
+                .map(|w| (w[1] - w[0]).abs())
+                .fold(0.0, f64::max);
+            assert!(swing < 0.05, "n={n}: swing {swing}");
+            assert!(y.iter().all(|v| (v - 0.5).abs() < 0.1), "n={n}: {y:?}");
+        }
     }
 
     #[test]

@@ -200,7 +200,7 @@ def test_tonemap_supersamples_another_operator_in_memory_as_the_cli(
     assert got.shape == (18, 26, 3)
     assert np.array_equal(got, want), op
     # A float result is the block mean of the unsupersampled float mapping of each subpixel
-    # for a global operator on a scene repeated 2×2 (the statistics do not change).
+    # for a global operator on a scene repeated 2x2 (the statistics do not change).
     if op == "drago2003":
         big = np.ascontiguousarray(np.repeat(np.repeat(img, 2, axis=0), 2, axis=1))
         flat = hdrtm.tonemap(img, operator=op, output="float32")
@@ -211,7 +211,7 @@ def test_tonemap_supersamples_another_operator_in_memory_as_the_cli(
 def test_tonemap_supersample_keeps_alpha_averaged(scene: np.ndarray) -> None:
     img = np.ascontiguousarray(scene[:36, :52])
     alpha = np.zeros((36, 52, 1), np.float32)
-    alpha[::2] = 1.0  # every other row opaque: each 2×2 block has alpha 0.5
+    alpha[::2] = 1.0  # every other row opaque: each 2x2 block has alpha 0.5
     rgba = np.ascontiguousarray(np.concatenate([img, alpha], axis=2))
     for op in ("barladian2005", "reinhard2002"):
         out = hdrtm.tonemap(rgba, operator=op, supersample=2, output="float32")

@@ -20,7 +20,10 @@ def images(draw: st.DrawFn) -> np.ndarray:
     h = draw(st.integers(1, 24))
     w = draw(st.integers(1, 24))
     c = draw(st.sampled_from([3, 4]))
-    specials = st.sampled_from([np.nan, np.inf, -np.inf, -1.0, 0.0, 1e-30, 6e4])
+    # The tiniest positive value exactly representable in the dtype (hypothesis refuses a
+    # value that the cast changes): 2^-14 is float16's smallest normal, 2^-100 ≈ 8e-31.
+    tiny = 2.0**-14 if dtype == np.float16 else 2.0**-100
+    specials = st.sampled_from([np.nan, np.inf, -np.inf, -1.0, 0.0, tiny, 6e4])
     finite = st.floats(0, 6e4, width=16)
     elements = st.one_of(finite, finite, finite, specials)
     layout = draw(st.sampled_from(["c", "f", "slice", "transpose", "flip", "crop"]))

@@ -136,7 +136,10 @@ def test_sequence_operator_and_supersample_match_the_cli(
 def test_python_m_hdrtm_dask_takes_the_cli_flags(tmp_path: Path, hdrtm_bin: Path) -> None:
     pattern = _frames(tmp_path)
     flags = ["--operator", "reinhard2002", "--op-param", "key=0.3", "--supersample", "2"]
-    assert hdrtm.dask.main([pattern, "-o", str(tmp_path / "py_%03d.png"), "--workers", "1", *flags]) == 0
+    assert (
+        hdrtm.dask.main([pattern, "-o", str(tmp_path / "py_%03d.png"), "--workers", "1", *flags])
+        == 0
+    )
     subprocess.run(
         [str(hdrtm_bin), "sequence", pattern, "-o", str(tmp_path / "cli_%03d.png"), "-q", *flags],
         check=True,
@@ -145,6 +148,18 @@ def test_python_m_hdrtm_dask_takes_the_cli_flags(tmp_path: Path, hdrtm_bin: Path
     with pytest.raises(SystemExit):
         hdrtm.dask.main([pattern, "-o", str(tmp_path / "x_%03d.png"), "--op-param", "key"])
     # A bad value is the operator's own error, exit 1, nothing written.
-    assert hdrtm.dask.main([pattern, "-o", str(tmp_path / "y_%03d.png"), "--operator",
-                            "reinhard2002", "--op-param", "key=-1"]) == 1
+    assert (
+        hdrtm.dask.main(
+            [
+                pattern,
+                "-o",
+                str(tmp_path / "y_%03d.png"),
+                "--operator",
+                "reinhard2002",
+                "--op-param",
+                "key=-1",
+            ]
+        )
+        == 1
+    )
     assert not list(tmp_path.glob("y_*.png"))

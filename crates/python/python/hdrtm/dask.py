@@ -204,7 +204,9 @@ def _op_params(flags: Sequence[str]) -> dict[str, float | tuple[float, float] | 
             else:
                 out[name] = float(value)
         except ValueError:
-            raise ValueError(f"--op-param {f!r}: {value!r} is not a number, 'auto' or LO,HI") from None
+            raise ValueError(
+                f"--op-param {f!r}: {value!r} is not a number, 'auto' or LO,HI"
+            ) from None
     return out
 
 
@@ -234,7 +236,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         type=int,
         default=1,
         metavar="N",
-        help="N×N subpixels per output pixel (hdrtm's --supersample)",
+        help="N by N subpixels per output pixel (hdrtm's --supersample)",
     )
     ap.add_argument(
         "--op-param",
