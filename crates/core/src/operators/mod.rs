@@ -12,6 +12,7 @@
 use crate::{estimate, CoreError, ImageView, Mapper, OutputBuf, Params};
 use stream::StatsGather;
 
+pub mod barladian2005_local;
 mod common;
 pub mod drago2003;
 pub mod durand2002;
@@ -20,8 +21,10 @@ pub mod params;
 pub mod reinhard2002;
 pub mod stream;
 pub mod tumblin1999;
+pub mod view_transforms;
 pub mod ward1997;
 
+pub use barladian2005_local::{barladian2005_local, Barladian2005LocalParams};
 pub use common::{Colour, LumStats, RowMapper};
 pub use drago2003::{Drago2003, Drago2003Params};
 pub use durand2002::{durand2002, Durand2002Params};
@@ -30,6 +33,7 @@ pub use params::{param_specs, ParamError, ParamSpec, ParamValue};
 pub use reinhard2002::{reinhard2002_local, Reinhard2002, Reinhard2002Params};
 pub use stream::{run_passes, Emit, Gather, Pass};
 pub use tumblin1999::Tumblin1999;
+pub use view_transforms::ViewTransform;
 pub use ward1997::{Ward1997, Ward1997Params};
 
 /// The operators.
@@ -52,6 +56,13 @@ pub enum Operator {
     Durand2002,
     /// Fattal, Lischinski, Werman 2002: gradient-domain compression.
     Fattal2002,
+    /// This crate's operator on an edge-aware base layer of log luminance, detail kept.
+    Barladian2005Local,
+    /// Troy Sobotka's AgX view transform (three.js's formulation), after an exposure that
+    /// maps the paper's `Lwa` to 18 % grey.
+    Agx,
+    /// The Khronos PBR Neutral tone mapper, after the same exposure.
+    KhronosPbrNeutral,
 }
 
 impl Operator {
@@ -65,6 +76,9 @@ impl Operator {
         Operator::Drago2003,
         Operator::Durand2002,
         Operator::Fattal2002,
+        Operator::Barladian2005Local,
+        Operator::Agx,
+        Operator::KhronosPbrNeutral,
     ];
 
     /// The name used on the command line and in Python.
@@ -78,6 +92,9 @@ impl Operator {
             Operator::Drago2003 => "drago2003",
             Operator::Durand2002 => "durand2002",
             Operator::Fattal2002 => "fattal2002",
+            Operator::Barladian2005Local => "barladian2005-local",
+            Operator::Agx => "agx",
+            Operator::KhronosPbrNeutral => "khronos-pbr-neutral",
         }
     }
 
@@ -96,6 +113,9 @@ impl Operator {
             Operator::Drago2003 => "Drago, Myszkowski, Annen, Chiba. Adaptive Logarithmic Mapping for Displaying High Contrast Scenes. Computer Graphics Forum 22(3), 2003",
             Operator::Durand2002 => "Durand, Dorsey. Fast Bilateral Filtering for the Display of High-Dynamic-Range Images. ACM TOG 21(3), 2002",
             Operator::Fattal2002 => "Fattal, Lischinski, Werman. Gradient Domain High Dynamic Range Compression. ACM TOG 21(3), 2002",
+            Operator::Barladian2005Local => "Barladian et al. 2005 (curve and estimation) on a base layer by He, Sun, Tang. Guided Image Filtering. IEEE TPAMI 35(6), 2013",
+            Operator::Agx => "Sobotka. AgX (github.com/sobotka/AgX), as three.js's AgXToneMapping after Wrensch's minimal AgX (2023)",
+            Operator::KhronosPbrNeutral => "Khronos 3D Formats Working Group. Khronos PBR Neutral Tone Mapper, 2024",
         }
     }
 }
@@ -158,6 +178,8 @@ pub struct OperatorParams {
     pub durand2002: Durand2002Params,
     /// fattal2002.
     pub fattal2002: Fattal2002Params,
+    /// barladian2005-local's constants (not settable by name: the mode is automatic).
+    pub barladian2005_local: Barladian2005LocalParams,
 }
 
 /// Runs `op` on an image held in memory with the papers' defaults: [`run_with`] and
@@ -183,8 +205,9 @@ pub fn run(
 /// `display_max`, `log_offset` and `saturation` for [`Operator::Tumblin1999`]. The other
 /// operators take theirs from `op_params`.
 ///
-/// Every operator but barladian2005 and fattal2002 runs through the passes of
-/// [`streaming`] (over the rows in memory), so a streamed run gives the same bits.
+/// Every operator but barladian2005, barladian2005-local and fattal2002 runs through the
+/// passes of [`streaming`] (over the rows in memory), so a streamed run gives the same bits.
+/// barladian2005-local takes all of `params`, as barladian2005 does.
 pub fn run_with(
     op: Operator,
     image: &ImageView<'_>,
@@ -207,6 +230,15 @@ pub fn run_with(
             ("reinhard_white", e.reinhard_white),
             ("luminance_scale", e.luminance_scale),
         ];
+        return Ok(OperatorOutput { linear, params });
+    }
+    if op == Operator::Barladian2005Local {
+        let (linear, params) = barladian2005_local(
+            image,
+            luminance_scale,
+            params,
+            &op_params.barladian2005_local,
+        )?;
         return Ok(OperatorOutput { linear, params });
     }
     let (w, h, c) = (image.width(), image.height(), image.channels());
@@ -233,9 +265,11 @@ fn colour_of(luminance_scale: f64, params: &Params) -> Colour {
 /// pixels (3 or 4), for every operator that streams: the global ones (tumblin1999,
 /// reinhard2002, drago2003: statistics, then row by row), ward1997 (the fovea image, then
 /// row by row), reinhard2002-local (statistics, then a window of rows) and durand2002 (four
-/// passes, memory the bilateral grid). `None` for barladian2005 (it streams through
-/// [`crate::Sampler`] and [`Mapper`]) and fattal2002 (its Poisson solve needs the whole
-/// image). Arguments as for [`run_with`].
+/// passes, memory the bilateral grid), and the view transforms agx and khronos-pbr-neutral
+/// (the paper's sampled estimate for the exposure, then row by row). `None` for barladian2005
+/// (it streams through [`crate::Sampler`] and [`Mapper`]), barladian2005-local (its guided
+/// filter runs in memory) and fattal2002 (its Poisson solve needs the whole image).
+/// Arguments as for [`run_with`].
 pub fn streaming(
     op: Operator,
     width: usize,
@@ -245,7 +279,7 @@ pub fn streaming(
     params: &Params,
     op_params: &OperatorParams,
 ) -> Result<Option<Box<dyn Gather>>, CoreError> {
-    if op == Operator::Barladian2005 {
+    if matches!(op, Operator::Barladian2005 | Operator::Barladian2005Local) {
         return Ok(None);
     }
     params.validate()?;
@@ -293,7 +327,25 @@ pub fn streaming(
         }
         Operator::Ward1997 => Ward1997::gather(width, height, c, colour, &op_params.ward1997),
         Operator::Durand2002 => durand2002::gather(width, height, c, colour, &op_params.durand2002),
-        Operator::Barladian2005 | Operator::Fattal2002 => return Ok(None),
+        Operator::Agx => view_transforms::gather(
+            ViewTransform::Agx,
+            width,
+            height,
+            c,
+            luminance_scale,
+            params,
+        )?,
+        Operator::KhronosPbrNeutral => view_transforms::gather(
+            ViewTransform::KhronosPbrNeutral,
+            width,
+            height,
+            c,
+            luminance_scale,
+            params,
+        )?,
+        Operator::Barladian2005 | Operator::Barladian2005Local | Operator::Fattal2002 => {
+            return Ok(None)
+        }
     };
     Ok(Some(g))
 }
@@ -311,7 +363,8 @@ mod tests {
         assert_eq!(
             e.to_string(),
             "unknown operator 'x' (use one of barladian2005, tumblin1999, reinhard2002, \
-             reinhard2002-local, ward1997, drago2003, durand2002, fattal2002)"
+             reinhard2002-local, ward1997, drago2003, durand2002, fattal2002, \
+             barladian2005-local, agx, khronos-pbr-neutral)"
         );
     }
 }

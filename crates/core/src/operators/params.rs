@@ -162,7 +162,7 @@ const FATTAL: &[ParamSpec] = &[
     ),
 ];
 
-/// The parameters `op` takes (empty for barladian2005 and tumblin1999, whose settings are
+/// The parameters `op` takes (empty for barladian2005, barladian2005-local and tumblin1999, whose settings are
 /// the crate's [`crate::Params`]).
 pub fn param_specs(op: Operator) -> &'static [ParamSpec] {
     match op {
@@ -171,7 +171,11 @@ pub fn param_specs(op: Operator) -> &'static [ParamSpec] {
         Operator::Drago2003 => DRAGO,
         Operator::Durand2002 => DURAND,
         Operator::Fattal2002 => FATTAL,
-        Operator::Barladian2005 | Operator::Tumblin1999 => &[],
+        Operator::Barladian2005
+        | Operator::Tumblin1999
+        | Operator::Barladian2005Local
+        | Operator::Agx
+        | Operator::KhronosPbrNeutral => &[],
     }
 }
 
@@ -314,7 +318,14 @@ impl OperatorParams {
                     _ => f.black_white = pct()?,
                 }
             }
-            (Operator::Barladian2005 | Operator::Tumblin1999, _) => {
+            (
+                Operator::Barladian2005
+                | Operator::Tumblin1999
+                | Operator::Barladian2005Local
+                | Operator::Agx
+                | Operator::KhronosPbrNeutral,
+                _,
+            ) => {
                 unreachable!("no parameters to find")
             }
         }
