@@ -67,7 +67,9 @@ pub enum Filter {
 pub struct Common {
     /// The tone mapping operator: barladian2005 (the paper's, default), or a reference
     /// operator to compare against: tumblin1999, reinhard2002, reinhard2002-local, ward1997,
-    /// drago2003, durand2002, fattal2002.
+    /// drago2003, durand2002, fattal2002; barladian2005-local (the paper's curve on an
+    /// edge-aware base layer, detail kept); or a view transform after an exposure of the
+    /// paper's Lwa to 18 % grey: agx, khronos-pbr-neutral.
     #[arg(long, value_name = "NAME", default_value = "barladian2005", value_parser = parse_operator)]
     pub operator: hdrtm_core::operators::Operator,
 

@@ -96,6 +96,8 @@ fn streaming_operators_write_the_in_memory_bytes() {
             "ward1997",
             "durand2002",
             "reinhard2002-local",
+            "agx",
+            "khronos-pbr-neutral",
         ] {
             for ext in ["png", "pfm"] {
                 let mut outs = Vec::new();

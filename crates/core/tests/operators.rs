@@ -106,6 +106,8 @@ fn global_operators_are_monotone() {
         Operator::Reinhard2002,
         Operator::Ward1997,
         Operator::Drago2003,
+        Operator::Agx,
+        Operator::KhronosPbrNeutral,
     ] {
         let out = run(op, &px, n, 1);
         for i in 1..n {
@@ -141,13 +143,15 @@ fn row_mappers_match_the_whole_image_path() {
 }
 
 /// The operators that stream through [`operators::streaming`].
-const STREAMING: [Operator; 6] = [
+const STREAMING: [Operator; 8] = [
     Operator::Tumblin1999,
     Operator::Reinhard2002,
     Operator::Reinhard2002Local,
     Operator::Ward1997,
     Operator::Drago2003,
     Operator::Durand2002,
+    Operator::Agx,
+    Operator::KhronosPbrNeutral,
 ];
 
 /// Sizes around the local operator's 67-row window: shorter, equal, taller; odd widths.
@@ -673,4 +677,49 @@ fn cross_check_tumblin_against_colour_hdri() {
     let r = log_correlation(&ours, &theirs);
     eprintln!("tumblin1999 vs colour-hdri Tumblin1999: r = {r:.4} (min 0.95)");
     assert!(r > 0.95, "r = {r}");
+}
+
+/// barladian2005-local on a 10⁴:1 step edge (1 and 10⁴ file units, k = 179): no halo. Each
+/// side keeps its far-field display luminance up to the edge within a bound: the dark side
+/// may not darken by more than 10 % (log10 0.046) nor the bright side brighten by more than
+/// 10 % next to the edge (measured: 0.0000 either side, in log10).
+#[test]
+fn barladian2005_local_has_no_halo_at_a_step_edge() {
+    let (w, h) = (240usize, 60usize);
+    let px: Vec<f32> = (0..w * h)
+        .flat_map(|i| {
+            let v = if i % w < w / 2 { 1.0f32 } else { 1e4 };
+            [v, v, v]
+        })
+        .collect();
+    let out = run(Operator::Barladian2005Local, &px, w, h);
+    assert_display(Operator::Barladian2005Local, &out);
+    let y = h / 2;
+    let g = |x: usize| f64::from(out[(y * w + x) * 3 + 1]);
+    let (dark_far, bright_far) = (g(0), g(w - 1));
+    assert!(
+        dark_far > 0.0 && bright_far > dark_far,
+        "{dark_far} {bright_far}"
+    );
+    let mut worst: (f64, f64) = (0.0, 0.0);
+    for x in 0..w / 2 {
+        worst.0 = worst.0.max((dark_far / g(x)).log10());
+    }
+    for x in w / 2..w {
+        worst.1 = worst.1.max((g(x) / bright_far).log10());
+    }
+    assert!(
+        worst.0 < 0.046 && worst.1 < 0.046,
+        "overshoot (log10): dark side {:.4}, bright side {:.4}",
+        worst.0,
+        worst.1
+    );
+    // The mapping is the paper's on a flat region: far from the edge each side has the
+    // global operator's value (the base equals the luminance there, the detail is 0) to
+    // within the f32 planes' rounding.
+    let global = run(Operator::Barladian2005, &px, w, h);
+    for x in [0, w - 1] {
+        let a = f64::from(global[(y * w + x) * 3 + 1]);
+        assert!((g(x) - a).abs() < 1e-4, "x {x}: local {} global {a}", g(x));
+    }
 }

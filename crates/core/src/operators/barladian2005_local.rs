@@ -13,8 +13,8 @@
 //! `Ld = Ldf(10^B) · 10^(g·(I − B))`
 //!
 //! then colour by ratio with the paper's saturation `s` and clipping, as the global operator
-//! does. Defaults, measured on `../shared/hdr` (TMQI, README): `r` = 5 % of the larger side,
-//! `ε = 0.04` (log10 units squared), detail gain `g = 1`.
+//! does. Defaults, measured on `../shared/hdr` (mean TMQI, README): `r` = 5 % of the larger
+//! side, `ε = 0.04` (log10 units squared), detail gain `g = 1.6`.
 //!
 //! The guided filter is written here because no maintained crate offers one on `f32`
 //! planes; it is four box means, each a running sum (`f64`) in O(1) per pixel.
@@ -32,7 +32,7 @@ pub struct Barladian2005LocalParams {
     pub radius_fraction: f64,
     /// `ε` of the guided filter, in (log10 units)². Default 0.04.
     pub epsilon: f64,
-    /// Gain `g` of the detail layer. Default 1.
+    /// Gain `g` of the detail layer. Default 1.6.
     pub detail: f64,
 }
 
@@ -41,7 +41,7 @@ impl Default for Barladian2005LocalParams {
         Barladian2005LocalParams {
             radius_fraction: 0.05,
             epsilon: 0.04,
-            detail: 1.0,
+            detail: 1.6,
         }
     }
 }
