@@ -89,7 +89,10 @@ def test_view_transform_hand_values() -> None:
     # AgX of grey 0.18 is grey (the outset undoes the inset's mixing on neutral input,
     # Rec. 2020 round trip to 1e-4): log2 encoding of the inset grey, the sigmoid, 2.2.
     out = hdrtm.tonemap(grey, operator="agx", output="float32")
-    np.testing.assert_allclose(out, agx(np.full((1, 3), 0.18)), atol=2e-6)
+    ref = np.broadcast_to(agx(np.full((1, 3), 0.18)), out.shape)
+    np.testing.assert_allclose(out, ref, atol=2e-6)
+    # 0.18 ends at about 0.2145 linear (sRGB 0.50): AgX's middle grey.
+    assert abs(float(out.mean()) - 0.2145) < 1e-3
     assert np.ptp(out) < 1e-3
     # Black stays black.
     black = np.zeros((4, 4, 3), dtype=np.float32)
