@@ -22,6 +22,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use super::common::Colour;
+use super::OperatorOutput;
 use crate::{estimate, CoreError, ImageView, Mapper, Params};
 use rayon::prelude::*;
 
@@ -54,14 +55,14 @@ impl Barladian2005LocalParams {
 }
 
 /// The local mode on an image held in memory, `k = luminance_scale` cd/m² per unit and the
-/// paper's `params` (all of them, as for the default operator). Returns linear display RGB
+/// paper's `params` (all of them, as for the default operator): linear display RGB
 /// (`height × width × 3`) and the parameters used.
 pub fn barladian2005_local(
     image: &ImageView<'_>,
     luminance_scale: f64,
     params: &Params,
     local: &Barladian2005LocalParams,
-) -> Result<(Vec<f32>, Vec<(&'static str, f64)>), CoreError> {
+) -> Result<OperatorOutput, CoreError> {
     let p = Params {
         luminance_scale: Some(luminance_scale),
         ..params.clone()
@@ -106,7 +107,10 @@ pub fn barladian2005_local(
         ("detail", g),
         ("luminance_scale", e.luminance_scale),
     ];
-    Ok((out, params))
+    Ok(OperatorOutput {
+        linear: out,
+        params,
+    })
 }
 
 /// The guided filter of `src` guided by itself (He et al. 2013, eq. 1–8 with `I = p`):

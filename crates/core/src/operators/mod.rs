@@ -233,13 +233,8 @@ pub fn run_with(
         return Ok(OperatorOutput { linear, params });
     }
     if op == Operator::Barladian2005Local {
-        let (linear, params) = barladian2005_local(
-            image,
-            luminance_scale,
-            params,
-            &op_params.barladian2005_local,
-        )?;
-        return Ok(OperatorOutput { linear, params });
+        let local = &op_params.barladian2005_local;
+        return barladian2005_local(image, luminance_scale, params, local);
     }
     let (w, h, c) = (image.width(), image.height(), image.channels());
     let (linear, params) = match streaming(op, w, h, c, luminance_scale, params, op_params)? {
