@@ -75,9 +75,9 @@ def test_view_transforms_match_the_published_formulas(scene: np.ndarray) -> None
         out = hdrtm.tonemap(scene, operator=op, output="float32")
         ref = f(exposed(scene))
         np.testing.assert_allclose(out, ref, atol=2e-6, err_msg=op)
-        # The scene spans five decades: the result is not one value, and ordered by input
-        # along the ramp's grey-ish middle row would be too strict (tints), so check range.
-        assert out.max() > 0.5 and out.min() < 0.05, op
+        # The scene spans five decades: the result spans most of the display range.
+        assert out.max() > 0.5, op
+        assert out.min() < 0.05, op
 
 
 def test_view_transform_hand_values() -> None:
@@ -107,9 +107,7 @@ def test_new_operators_match_the_cli_byte_for_byte(
     hdrtm.write(src, scene)
     for op in ("agx", "khronos-pbr-neutral", "barladian2005-local"):
         dst = tmp_path / f"{op}.png"
-        subprocess.run(
-            [str(hdrtm_bin), str(src), "-o", str(dst), "--operator", op], check=True
-        )
+        subprocess.run([str(hdrtm_bin), str(src), "-o", str(dst), "--operator", op], check=True)
         w, h, rows, _ = png.Reader(bytes=dst.read_bytes()).asRGB8()
         cli = np.array([list(r) for r in rows], dtype=np.uint8).reshape(h, w, 3)
         assert np.array_equal(hdrtm.tonemap(scene, operator=op), cli), op
