@@ -113,6 +113,27 @@ pub struct Common {
     #[arg(long, value_enum, default_value_t = PngLevel::Fast)]
     pub png_compression: PngLevel,
 
+    /// PNG and JPEG: the colour space the output is converted to and tagged with (sRGB
+    /// chunk for srgb PNG; ICC profile in JPEG and in other PNGs, which also get cICP).
+    #[arg(long, value_enum, default_value_t = SpaceArg::Srgb)]
+    pub output_space: SpaceArg,
+
+    /// JPEG: write an Ultra HDR gain-map JPEG (ISO 21496-1 and Adobe/Google hdrgm XMP):
+    /// the SDR image as the primary, plus a gain map that HDR displays apply to show the
+    /// highlights the SDR image compresses or clips.
+    #[arg(long)]
+    pub gain_map: bool,
+
+    /// With --gain-map: the HDR rendition's headroom in stops above SDR white, 0.5 to 6
+    /// (default: from the scene, 1 to 3 stops; see the README).
+    #[arg(long, value_name = "STOPS", requires = "gain_map", value_parser = parse_headroom)]
+    pub hdr_headroom: Option<f64>,
+
+    /// How inputs whose white point is not D65 (OpenEXR chromaticities) are brought to
+    /// Rec. 709's D65 white.
+    #[arg(long, value_enum, default_value_t = AdaptArg::Bradford)]
+    pub chromatic_adaptation: AdaptArg,
+
     /// OpenEXR: the part (name or index) or view/layer (e.g. 'right') to read.
     #[arg(long, value_name = "NAME|INDEX")]
     pub exr_part: Option<String>,
@@ -152,6 +173,48 @@ pub enum PngLevel {
     Balanced,
     /// Best zlib.
     High,
+}
+
+/// `--output-space` choices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SpaceArg {
+    /// sRGB (default).
+    Srgb,
+    /// Display P3 (DCI-P3 primaries, D65, sRGB transfer function).
+    DisplayP3,
+    /// ITU-R BT.2020 primaries with the BT.709 transfer function (SDR).
+    Rec2020,
+}
+
+impl SpaceArg {
+    /// The io crate's space.
+    pub fn space(self) -> hdrtm_io::OutputSpace {
+        match self {
+            SpaceArg::Srgb => hdrtm_io::OutputSpace::Srgb,
+            SpaceArg::DisplayP3 => hdrtm_io::OutputSpace::DisplayP3,
+            SpaceArg::Rec2020 => hdrtm_io::OutputSpace::Rec2020,
+        }
+    }
+}
+
+/// `--chromatic-adaptation` choices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum AdaptArg {
+    /// Bradford (Lam 1985), as ICC profiles adapt (default).
+    Bradford,
+    /// CIECAM02's CAT02.
+    Cat02,
+    /// Through XYZ without moving the white (the file's white keeps its tint).
+    None,
+}
+
+fn parse_headroom(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
+    if (0.5..=6.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} is outside 0.5 to 6 stops"))
+    }
 }
 
 /// Streaming choices.

@@ -17,6 +17,7 @@ pub struct Setup {
     pub out_options: hdrtm_io::OutputOptions,
     pub stream: Option<bool>,
     pub keep_alpha: bool,
+    pub gain_map: Option<hdrtm_pipeline::GainMap>,
     pub supersample: usize,
     pub operator: hdrtm_core::operators::Operator,
     pub op_params: hdrtm_core::operators::OperatorParams,
@@ -51,6 +52,11 @@ impl Setup {
             open: hdrtm_io::OpenOptions {
                 limits,
                 exr_part: c.exr_part.clone(),
+                adaptation: match c.chromatic_adaptation {
+                    args::AdaptArg::Bradford => hdrtm_io::color::Adaptation::Bradford,
+                    args::AdaptArg::Cat02 => hdrtm_io::color::Adaptation::Cat02,
+                    args::AdaptArg::None => hdrtm_io::color::Adaptation::None,
+                },
             },
             out_options: hdrtm_io::OutputOptions {
                 bit_depth: c.bit_depth,
@@ -65,6 +71,7 @@ impl Setup {
                     .format
                     .as_deref()
                     .and_then(hdrtm_io::OutputFormat::from_name),
+                space: c.output_space.space(),
             },
             stream: match c.streaming {
                 Streaming::Auto => None,
@@ -72,6 +79,9 @@ impl Setup {
                 Streaming::Never => Some(false),
             },
             keep_alpha: c.keep_alpha,
+            gain_map: c.gain_map.then_some(hdrtm_pipeline::GainMap {
+                headroom: c.hdr_headroom,
+            }),
             supersample: c.supersample as usize,
             operator: c.operator,
             op_params,
@@ -99,6 +109,7 @@ impl Setup {
         job.out_options = self.out_options;
         job.stream = self.stream;
         job.keep_alpha = self.keep_alpha;
+        job.gain_map = self.gain_map;
         job.supersample = self.supersample;
         job.operator = self.operator;
         job.op_params = self.op_params;

@@ -237,6 +237,20 @@ impl Mapper {
         c.map(|ci| (ldf * (ci / lw).powf(self.saturation)).clamp(0.0, 1.0))
     }
 
+    /// [`Mapper::reference_pixel`] before clipping: the display values the operator gives
+    /// a pixel, above 1 where the SDR rendition clips (the HDR rendition of a gain map
+    /// starts from these).
+    pub fn unclipped_pixel(&self, rgb: [f32; 3]) -> [f64; 3] {
+        let c = rgb.map(|c| f64::from(sanitize(c)));
+        let [wr, wg, wb] = self.weights;
+        let lw = wr * c[0] + wg * c[1] + wb * c[2];
+        if lw <= 0.0 {
+            return [0.0; 3];
+        }
+        let ldf = self.display_luminance(self.scale * lw).min(f64::MAX);
+        c.map(|ci| ldf * (ci / lw).powf(self.saturation))
+    }
+
     /// Maps one row with the fast kernel. `src` holds `width × src_channels` linear values
     /// (RGB or RGBA); `dst` receives `width × dst_channels` samples. With 4 channels on both
     /// sides alpha is copied (clamped to [0, 1], not gamma-encoded); with 4 only in `dst`

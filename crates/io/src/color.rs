@@ -63,13 +63,42 @@ pub fn rgb_to_xyz(p: &Primaries) -> Option<Mat3> {
     ])
 }
 
-/// The matrix from linear RGB in `from` to linear Rec.709, through XYZ, without chromatic
-/// adaptation (the file's white is not moved onto D65), as OpenEXR's own
-/// `RGBtoXYZ`/`XYZtoRGB` pair does.
-pub fn to_rec709(from: &Primaries) -> Option<Mat3> {
+/// How a white point other than D65 is brought onto Rec. 709's D65.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Adaptation {
+    /// The Bradford transform (Lam 1985), as ICC profiles adapt: the file's white becomes
+    /// D65's white.
+    #[default]
+    Bradford,
+    /// CIECAM02's CAT02 (Moroney et al. 2002) von Kries transform.
+    Cat02,
+    /// None: through XYZ only, as OpenEXR's own `RGBtoXYZ`/`XYZtoRGB` pair does (the file's
+    /// white keeps its tint on a D65 display).
+    None,
+}
+
+impl Adaptation {
+    /// The name of the method for notes and messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            Adaptation::Bradford => "Bradford",
+            Adaptation::Cat02 => "CAT02",
+            Adaptation::None => "no chromatic adaptation",
+        }
+    }
+}
+
+/// The matrix from linear RGB in `from` to linear Rec.709, through XYZ, with the white
+/// moved from `from.white` to D65 by `adaptation` (`M709⁻¹ · A · Mfrom`).
+pub fn to_rec709(from: &Primaries, adaptation: Adaptation) -> Option<Mat3> {
     let to_xyz = rgb_to_xyz(from)?;
     let from_xyz = invert(&rgb_to_xyz(&REC709)?)?;
-    let m = mul(&from_xyz, &to_xyz);
+    let adapt = match adaptation {
+        Adaptation::None => [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        Adaptation::Bradford => von_kries(&BRADFORD, from.white, REC709.white)?,
+        Adaptation::Cat02 => von_kries(&CAT02, from.white, REC709.white)?,
+    };
+    let m = mul(&from_xyz, &mul(&adapt, &to_xyz));
     m.iter().flatten().all(|v| v.is_finite()).then_some(m)
 }
 
@@ -102,15 +131,27 @@ const BRADFORD: Mat3 = [
     [0.0389, -0.0685, 1.0296],
 ];
 
+/// The CAT02 cone-response matrix (CIECAM02, CIE 159:2004).
+const CAT02: Mat3 = [
+    [0.7328, 0.4296, -0.1624],
+    [-0.7036, 1.6975, 0.0061],
+    [0.0030, 0.0136, 0.9834],
+];
+
 /// The XYZ → XYZ matrix that adapts colours seen under the white `from` (CIE xy) to the
 /// white `to`, by the Bradford transform: `M⁻¹ · diag(ρ_to / ρ_from) · M`. `None` for a
 /// degenerate white.
 pub fn bradford(from: [f64; 2], to: [f64; 2]) -> Option<Mat3> {
+    von_kries(&BRADFORD, from, to)
+}
+
+/// [`bradford`] with any cone-response matrix `cone`.
+fn von_kries(cone: &Mat3, from: [f64; 2], to: [f64; 2]) -> Option<Mat3> {
     let xyz = |w: [f64; 2]| {
         (w[1].is_finite() && w[1].abs() > 1e-12)
             .then(|| [w[0] / w[1], 1.0, (1.0 - w[0] - w[1]) / w[1]])
     };
-    let (src, dst) = (mul_vec(&BRADFORD, xyz(from)?), mul_vec(&BRADFORD, xyz(to)?));
+    let (src, dst) = (mul_vec(cone, xyz(from)?), mul_vec(cone, xyz(to)?));
     if src.iter().any(|v| v.abs() < 1e-12) {
         return None;
     }
@@ -119,7 +160,7 @@ pub fn bradford(from: [f64; 2], to: [f64; 2]) -> Option<Mat3> {
         row[i] = dst[i] / src[i];
         row
     });
-    Some(mul(&invert(&BRADFORD)?, &mul(&scale, &BRADFORD)))
+    Some(mul(&invert(cone)?, &mul(&scale, cone)))
 }
 
 /// `a · b`.
@@ -242,7 +283,7 @@ mod tests {
                 assert!(close(*v, if i == j { 1.0 } else { 0.0 }, 1e-12));
             }
         }
-        let id = to_rec709(&REC709).unwrap();
+        let id = to_rec709(&REC709, Adaptation::Bradford).unwrap();
         for (i, row) in id.iter().enumerate() {
             for (j, v) in row.iter().enumerate() {
                 assert!(close(*v, if i == j { 1.0 } else { 0.0 }, 1e-9));

@@ -32,6 +32,8 @@ pub struct OpenOptions {
     /// OpenEXR only: which part, view or layer to read, by name or by part index. `None`
     /// reads the first part that carries RGB (or Y) channels, and its default view/layer.
     pub exr_part: Option<String>,
+    /// How a file's white (OpenEXR `chromaticities`) is brought onto D65.
+    pub adaptation: crate::color::Adaptation,
 }
 
 /// Detects the format from the first bytes of `path`, falling back to the extension for
@@ -233,6 +235,8 @@ pub struct OutputOptions {
     /// The format, whatever the output's extension (needed for `-`, standard output);
     /// `None`: by the extension.
     pub format: Option<OutputFormat>,
+    /// PNG and JPEG: the colour space the pixels are converted to and tagged with.
+    pub space: crate::OutputSpace,
 }
 
 impl Default for OutputOptions {
@@ -242,6 +246,7 @@ impl Default for OutputOptions {
             jpeg_quality: 92,
             png_compression: PngCompression::Fast,
             format: None,
+            space: crate::OutputSpace::Srgb,
         }
     }
 }
@@ -265,13 +270,20 @@ pub fn create_writer(
         )
     })?;
     crate::check_output_shape(path, width, height, channels)?;
+    // sRGB is encoded by the mapping itself (its fast table); other spaces take linear rows.
+    let wide = |w: Box<dyn RowWriter>| -> Box<dyn RowWriter> {
+        match options.space {
+            crate::OutputSpace::Srgb => w,
+            space => Box::new(crate::space::SpaceWriter::new(path, w, space, channels)),
+        }
+    };
     match format {
-        OutputFormat::Png => Ok(Box::new(crate::ldr::PngWriter::create(
+        OutputFormat::Png => Ok(wide(Box::new(crate::ldr::PngWriter::create(
             path, width, height, channels, options,
-        )?)),
-        OutputFormat::Jpeg => Ok(Box::new(crate::ldr::JpegWriter::create(
+        )?))),
+        OutputFormat::Jpeg => Ok(wide(Box::new(crate::ldr::JpegWriter::create(
             path, width, height, channels, options,
-        )?)),
+        )?))),
         OutputFormat::Exr => Ok(Box::new(crate::exr::ExrWriter::create(
             path, width, height, channels,
         )?)),
@@ -309,7 +321,7 @@ pub const FORMATS: &[FormatSupport] = &[
     FormatSupport {
         name: "OpenEXR",
         extensions: "`.exr`",
-        reads: "scanline, tiled, mip/rip-mapped (level 0); half, float, uint; NONE, RLE, ZIPS, ZIP, PIZ, PXR24, B44, B44A, DWAA, DWAB; RGB(A), Y, Y/RY/BY (subsampled chroma); multi-part and multi-view (`--exr-part`); `chromaticities` (converted to Rec. 709); `whiteLuminance` (sets `k`); data window ≠ display window",
+        reads: "scanline, tiled, mip/rip-mapped (level 0); half, float, uint; NONE, RLE, ZIPS, ZIP, PIZ, PXR24, B44, B44A, DWAA, DWAB; RGB(A), Y, Y/RY/BY (subsampled chroma); multi-part and multi-view (`--exr-part`); `chromaticities` (converted to Rec. 709, the white adapted to D65 by `--chromatic-adaptation`, Bradford by default); `whiteLuminance` (sets `k`); data window ≠ display window",
         writes: "linear display values, 32-bit float, ZIP",
     },
     FormatSupport {
@@ -322,13 +334,13 @@ pub const FORMATS: &[FormatSupport] = &[
         name: "PNG",
         extensions: "`.png`",
         reads: "—",
-        writes: "8-bit (default) or 16-bit (`--bit-depth 16`) sRGB, streamed row by row; `--png-compression`",
+        writes: "8-bit (default) or 16-bit (`--bit-depth 16`), streamed row by row; `--png-compression`; tagged: sRGB chunk with gAMA/cHRM, or ICC profile and cICP for `--output-space display-p3|rec2020`",
     },
     FormatSupport {
         name: "JPEG",
         extensions: "`.jpg` `.jpeg`",
         reads: "—",
-        writes: "8-bit sRGB baseline, `--quality` (4:4:4 at 90 and above)",
+        writes: "8-bit baseline, `--quality` (4:4:4 at 90 and above); ICC profile of `--output-space` (sRGB by default)",
     },
 ];
 

@@ -22,6 +22,65 @@ fn check_row_len(path: &Path, got: usize, want: usize) -> Result<()> {
     }
 }
 
+/// zlib-compressed `data` (iCCP's payload).
+fn zlib(path: &Path, data: &[u8]) -> Result<Vec<u8>> {
+    let mut c = libdeflater::Compressor::new(libdeflater::CompressionLvl::default());
+    let mut out = vec![0; c.zlib_compress_bound(data.len())];
+    let n = c
+        .zlib_compress(data, &mut out)
+        .map_err(|e| Error::format(path, format!("compressing the ICC profile: {e}"), None))?;
+    out.truncate(n);
+    Ok(out)
+}
+
+/// Encodes 8-bit RGB (or grey, `grey`) `pixels` as a baseline JPEG in memory at `quality`
+/// (4:4:4 at 90 and above), with the APP segments `segments` (number, payload) after JFIF's
+/// APP0, in order. `path` names the output in errors.
+pub fn encode_jpeg(
+    path: &Path,
+    pixels: &[u8],
+    (width, height): (u16, u16),
+    grey: bool,
+    quality: u8,
+    segments: &[(u8, &[u8])],
+) -> Result<Vec<u8>> {
+    let err = |e: jpeg_encoder::EncodingError| match e {
+        jpeg_encoder::EncodingError::IoError(io) => Error::io(path, io),
+        other => Error::format(path, format!("JPEG encoder: {other}"), None),
+    };
+    let mut out = Vec::new();
+    let mut enc = jpeg_encoder::Encoder::new(&mut out, quality.clamp(1, 100));
+    if quality >= 90 {
+        enc.set_sampling_factor(jpeg_encoder::SamplingFactor::R_4_4_4);
+    }
+    for &(nr, data) in segments {
+        enc.add_app_segment(nr, data.to_vec()).map_err(err)?;
+    }
+    let color = if grey {
+        jpeg_encoder::ColorType::Luma
+    } else {
+        jpeg_encoder::ColorType::Rgb
+    };
+    enc.encode(pixels, width, height, color).map_err(err)?;
+    Ok(out)
+}
+
+/// An ICC profile as JPEG APP2 payloads (`ICC_PROFILE\0`, sequence number,
+/// count, data; ICC.1 annex B.4), in one or more segments.
+pub fn icc_app2(icc: &[u8]) -> Vec<Vec<u8>> {
+    const MAX: usize = 65535 - 2 - 14;
+    let n = icc.len().div_ceil(MAX).max(1);
+    icc.chunks(MAX)
+        .enumerate()
+        .map(|(i, c)| {
+            let mut seg = b"ICC_PROFILE\0".to_vec();
+            seg.extend([i as u8 + 1, n as u8]);
+            seg.extend_from_slice(c);
+            seg
+        })
+        .collect()
+}
+
 /// Streaming PNG writer: each row is filtered and deflated as it arrives, so memory does not
 /// depend on the height. 8-bit or 16-bit RGB(A), tagged sRGB.
 pub struct PngWriter {
@@ -60,6 +119,7 @@ impl PngWriter {
         let file = AtomicFile::create(path)?;
         let handle = file.sink()?;
         let mut enc = png::Encoder::new(handle, w, h);
+        let space = options.space;
         enc.set_color(if channels == 4 {
             png::ColorType::Rgba
         } else {
@@ -70,14 +130,36 @@ impl PngWriter {
         } else {
             png::BitDepth::Eight
         });
-        enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+        if space == crate::OutputSpace::Srgb {
+            // The sRGB chunk, and the gAMA/cHRM fallbacks the PNG specification gives for
+            // it (11.3.2.5), which the encoder writes only when they are exactly those.
+            enc.set_source_gamma(png::ScaledFloat::from_scaled(45455));
+            enc.set_source_chromaticities(png::SourceChromaticities::new(
+                (0.3127, 0.3290),
+                (0.64, 0.33),
+                (0.30, 0.60),
+                (0.15, 0.06),
+            ));
+            enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+        }
         enc.set_compression(match options.png_compression {
             PngCompression::None => png::Compression::NoCompression,
             PngCompression::Fast => png::Compression::Fast,
             PngCompression::Balanced => png::Compression::Balanced,
             PngCompression::High => png::Compression::High,
         });
-        let writer = enc.write_header().map_err(|e| png_err(path, e))?;
+        let mut writer = enc.write_header().map_err(|e| png_err(path, e))?;
+        if space != crate::OutputSpace::Srgb {
+            // iCCP and cICP both precede the image data; readers that know cICP prefer it.
+            let mut iccp = b"hdrtm\0\0".to_vec();
+            iccp.extend(zlib(path, space.icc_profile())?);
+            writer
+                .write_chunk(png::chunk::ChunkType(*b"iCCP"), &iccp)
+                .map_err(|e| png_err(path, e))?;
+            writer
+                .write_chunk(png::chunk::ChunkType(*b"cICP"), &space.cicp())
+                .map_err(|e| png_err(path, e))?;
+        }
         let stream = writer
             .into_stream_writer_with_size(1 << 20)
             .map_err(|e| png_err(path, e))?;
@@ -165,6 +247,7 @@ pub struct JpegWriter {
     height: u16,
     channels: usize,
     quality: u8,
+    space: crate::OutputSpace,
     data: Vec<u8>,
 }
 
@@ -191,6 +274,7 @@ impl JpegWriter {
             height: h,
             channels,
             quality: options.jpeg_quality.clamp(1, 100),
+            space: options.space,
             data: Vec::with_capacity(width * height * 3),
         })
     }
@@ -232,21 +316,18 @@ impl RowWriter for JpegWriter {
                 ),
             ));
         }
-        let mut file = AtomicFile::create(&self.path)?;
-        let mut enc = jpeg_encoder::Encoder::new(&mut file, self.quality);
-        if self.quality >= 90 {
-            enc.set_sampling_factor(jpeg_encoder::SamplingFactor::R_4_4_4);
-        }
-        enc.encode(
+        let icc = icc_app2(self.space.icc_profile());
+        let segments: Vec<(u8, &[u8])> = icc.iter().map(|s| (2, s.as_slice())).collect();
+        let bytes = encode_jpeg(
+            &self.path,
             &self.data,
-            self.width,
-            self.height,
-            jpeg_encoder::ColorType::Rgb,
-        )
-        .map_err(|e| match e {
-            jpeg_encoder::EncodingError::IoError(io) => Error::io(&self.path, io),
-            other => Error::format(&self.path, format!("JPEG encoder: {other}"), None),
-        })?;
+            (self.width, self.height),
+            false,
+            self.quality,
+            &segments,
+        )?;
+        let mut file = AtomicFile::create(&self.path)?;
+        std::io::Write::write_all(&mut file, &bytes).map_err(|e| Error::io(&self.path, e))?;
         file.commit()
     }
 }

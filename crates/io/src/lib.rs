@@ -14,10 +14,12 @@ pub mod color;
 mod error;
 pub mod exr;
 mod format;
+pub mod gainmap;
 pub mod ldr;
 mod limits;
 pub mod pfm;
 pub mod rgbe;
+pub mod space;
 
 pub use error::{Error, Result};
 pub use format::{
@@ -25,6 +27,7 @@ pub use format::{
     FormatSupport, InputFormat, OpenOptions, OutputFormat, OutputOptions, PngCompression, FORMATS,
 };
 pub use limits::Limits;
+pub use space::OutputSpace;
 
 use std::path::PathBuf;
 

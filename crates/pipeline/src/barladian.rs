@@ -87,16 +87,26 @@ pub(crate) fn write_block(
 }
 
 /// Runs one job with the default operator.
-pub(crate) fn run(job: Job, progress: &dyn Fn(Progress)) -> Result<Report> {
+/// `memory`: with a gain map, where its bytes go instead of the output file.
+pub(crate) fn run(
+    job: Job,
+    progress: &dyn Fn(Progress),
+    memory: Option<&mut Vec<u8>>,
+) -> Result<Report> {
     let start = Instant::now();
     let mut reader = crate::input::open(&job.input, &job.open)?;
     let info = reader.info().clone();
     let (width, height, sc) = (info.width, info.height, info.channels);
     // Without an output only the sampled rows matter: always the streaming pass 1.
+    if let Some(out) = job.output.as_deref().filter(|_| job.gain_map.is_some()) {
+        check_gain_map(&job, out)?;
+    }
+    // A gain map is made from the whole image in memory (JPEG is buffered whole anyway).
     let streamed = job.output.is_none()
-        || job
-            .stream
-            .map_or(info.prefers_streaming(), |s| s && info.streaming);
+        || job.gain_map.is_none()
+            && job
+                .stream
+                .map_or(info.prefers_streaming(), |s| s && info.streaming);
     let ctx = |e| Error::core(&job.input, e);
     let n = check_blocks(&job, width, height)?;
     let mut sampler =
@@ -159,7 +169,26 @@ pub(crate) fn run(job: Job, progress: &dyn Fn(Progress)) -> Result<Report> {
     let seconds_estimate = start.elapsed().as_secs_f64();
 
     let mut stats = None;
-    if let Some(out_path) = &job.output {
+    let mut gain_map = None;
+    if let (Some(out_path), Some(settings)) = (&job.output, job.gain_map) {
+        let mapper = Mapper::new(&estimate, &job.params).map_err(ctx)?;
+        let (bytes, report, s) = crate::gainmap::encode(
+            out_path,
+            &mapper,
+            job.params.luminance_weights,
+            &image,
+            (width, height, sc),
+            job.out_options.jpeg_quality,
+            settings,
+        )?;
+        match memory {
+            Some(m) => *m = bytes,
+            None => hdrtm_io::gainmap::write(out_path, &bytes)?,
+        }
+        at(total);
+        stats = Some(s);
+        gain_map = Some(report);
+    } else if let Some(out_path) = &job.output {
         let mapper = Mapper::new(&estimate, &job.params).map_err(ctx)?;
         let dc = if job.keep_alpha && sc == 4 { 4 } else { 3 };
         let writer =
@@ -194,6 +223,7 @@ pub(crate) fn run(job: Job, progress: &dyn Fn(Progress)) -> Result<Report> {
         params: job.params,
         estimate,
         pixels: stats,
+        gain_map,
         seconds_estimate,
         seconds_total: start.elapsed().as_secs_f64(),
     })
@@ -355,6 +385,30 @@ fn check_same(a: &ImageInfo, b: &ImageInfo) -> Result<()> {
             was: (a.width, a.height),
             now: (b.width, b.height),
         });
+    }
+    Ok(())
+}
+
+/// A gain map is written as JPEG, in sRGB, one pixel per input pixel.
+fn check_gain_map(job: &Job, out: &std::path::Path) -> Result<()> {
+    let format = job
+        .out_options
+        .format
+        .or_else(|| hdrtm_io::OutputFormat::from_path(out));
+    if format != Some(hdrtm_io::OutputFormat::Jpeg) {
+        return Err(Error::usage(
+            out,
+            "--gain-map writes JPEG: name the output .jpg (or --format jpg)",
+        ));
+    }
+    if job.out_options.space != hdrtm_io::OutputSpace::Srgb {
+        return Err(Error::usage(
+            out,
+            "--gain-map is written in sRGB (--output-space srgb)",
+        ));
+    }
+    if job.supersample > 1 {
+        return Err(Error::usage(out, "--gain-map does not take --supersample"));
     }
     Ok(())
 }

@@ -11,11 +11,13 @@
 
 mod barladian;
 mod error;
+mod gainmap;
 pub mod input;
 pub mod other_operators;
 mod params_file;
 
 pub use error::{Error, Result};
+pub use gainmap::{GainMap, GainMapReport, DEFAULT_HEADROOM};
 pub use params_file::{parse_params, read_bounded, read_params_file, MAX_PARAMS_FILE};
 
 use hdrtm_core::operators::{Operator, OperatorParams};
@@ -40,6 +42,9 @@ pub struct Job {
     pub stream: Option<bool>,
     /// Keep an input alpha channel (default operator only).
     pub keep_alpha: bool,
+    /// Write a gain-map JPEG (default operator, JPEG output, sRGB, no supersampling); the
+    /// input is then decoded into memory.
+    pub gain_map: Option<GainMap>,
     /// Subpixels per output pixel along each axis (1: none; default operator only).
     pub supersample: usize,
     /// The operator: anything but the default goes through [`other_operators`].
@@ -62,6 +67,7 @@ impl Job {
             out_options: OutputOptions::default(),
             stream: None,
             keep_alpha: false,
+            gain_map: None,
             supersample: 1,
             operator: Operator::Barladian2005,
             op_params: OperatorParams::default(),
@@ -90,6 +96,8 @@ pub struct Report {
     pub estimate: Estimate,
     /// What the mapping saw (NaN and negative components); `None` without an output.
     pub pixels: Option<RowStats>,
+    /// The gain map written, with `--gain-map`.
+    pub gain_map: Option<GainMapReport>,
     pub seconds_estimate: f64,
     pub seconds_total: f64,
 }
@@ -109,10 +117,31 @@ pub fn run(job: Job) -> Result<Report> {
 /// Runs one job, calling `progress` (on the calling thread) as rows are done.
 pub fn run_with_progress(job: Job, progress: &dyn Fn(Progress)) -> Result<Report> {
     if job.operator == Operator::Barladian2005 {
-        barladian::run(job, progress)
+        barladian::run(job, progress, None)
+    } else if job.gain_map.is_some() {
+        Err(Error::usage(
+            &job.input,
+            "--gain-map needs the default operator (barladian2005)",
+        ))
     } else {
         other_operators::run(job)
     }
+}
+
+/// Runs a gain-map job (its output is ignored; [`Job::gain_map`] defaults when unset) and
+/// returns the gain-map JPEG's bytes instead of writing them.
+pub fn gain_map_jpeg(mut job: Job) -> Result<(Report, Vec<u8>)> {
+    if job.operator != Operator::Barladian2005 {
+        return Err(Error::usage(
+            &job.input,
+            "a gain map needs the default operator (barladian2005)",
+        ));
+    }
+    job.gain_map.get_or_insert_with(GainMap::default);
+    job.output = Some(PathBuf::from("gain-map.jpg"));
+    let mut bytes = Vec::new();
+    let report = barladian::run(job, &|_| {}, Some(&mut bytes))?;
+    Ok((report, bytes))
 }
 
 /// Estimates the default operator's parameters for the file `path` (pass 1 only: reads the

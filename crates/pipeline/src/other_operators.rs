@@ -83,6 +83,7 @@ pub fn run(job: Job) -> Result<Report> {
         params: job.params,
         estimate,
         pixels: stats,
+        gain_map: None,
         seconds_estimate,
         seconds_total: start.elapsed().as_secs_f64(),
     })
@@ -159,6 +160,7 @@ fn run_streaming(
         params: job.params,
         estimate,
         pixels: Some(hdrtm_core::RowStats::default()),
+        gain_map: None,
         seconds_estimate,
         seconds_total: start.elapsed().as_secs_f64(),
     })

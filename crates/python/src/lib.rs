@@ -400,6 +400,7 @@ fn out_options(bit_depth: u8, quality: u8, compression: &str) -> PyResult<hdrtm_
         jpeg_quality: quality,
         png_compression: png_compression(compression)?,
         format: None,
+        space: hdrtm_io::OutputSpace::Srgb,
     })
 }
 

@@ -155,20 +155,21 @@ fn rec709_matrix(
     path: &Path,
     mode: Mode,
     primaries: Option<Primaries>,
+    adaptation: color::Adaptation,
     notes: &mut Vec<(String, String)>,
 ) -> Result<Option<[[f32; 3]; 3]>> {
     Ok(match (mode, primaries) {
         (Mode::Luma(_), _) | (_, None) => None,
         (_, Some(p)) if p.is_rec709() => None,
         (_, Some(p)) => {
-            let m = color::to_rec709(&p).ok_or_else(|| {
+            let m = color::to_rec709(&p, adaptation).ok_or_else(|| {
                 Error::format(path, "the chromaticities attribute is degenerate", None)
             })?;
             notes.push((
                 "chromaticities".to_string(),
                 format!(
-                    "converted to linear Rec.709 from R {:?} G {:?} B {:?} W {:?} (through XYZ, no chromatic adaptation)",
-                    p.red, p.green, p.blue, p.white
+                    "converted to linear Rec.709 from R {:?} G {:?} B {:?} W {:?} (through XYZ, white to D65 by {})",
+                    p.red, p.green, p.blue, p.white, adaptation.name()
                 ),
             ));
             Some(m.map(|row| row.map(|v| v as f32)))
@@ -242,7 +243,7 @@ impl<R: Read + Seek> ExrReader<R> {
         let mode = chosen.mode(path, primaries, &meta.headers, &mut notes)?;
         let alpha = chosen.get("A");
         let channels: usize = if alpha.is_some() { 4 } else { 3 };
-        let matrix = rec709_matrix(path, mode, primaries, &mut notes)?;
+        let matrix = rec709_matrix(path, mode, primaries, options.adaptation, &mut notes)?;
 
         let luminance_scale = header
             .own_attributes

@@ -1,0 +1,286 @@
+//! The colour space of an 8- or 16-bit output (`--output-space`): its primaries, transfer
+//! function, ICC profile (from `moxcms`, a colour-management library, rather than profiles
+//! made by hand) and cICP code points (ITU-T H.273), and [`SpaceWriter`], which converts
+//! linear Rec. 709 display values to that space before a PNG or JPEG writer encodes them.
+
+use crate::color::{self, Primaries};
+use crate::{Error, Result, Row, RowWriter, SampleKind};
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+/// The colour space an LDR output is encoded in and tagged with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum OutputSpace {
+    /// sRGB (IEC 61966-2-1): Rec. 709 primaries, D65, the sRGB transfer function. PNG gets
+    /// the sRGB chunk (with gAMA and cHRM), JPEG an sRGB ICC profile.
+    #[default]
+    Srgb,
+    /// Display P3: DCI-P3 primaries, D65 white, the sRGB transfer function.
+    DisplayP3,
+    /// ITU-R BT.2020 primaries, D65, the BT.709/BT.2020 transfer function (SDR).
+    Rec2020,
+}
+
+/// DCI-P3 primaries with a D65 white (SMPTE EG 432-1, Display P3).
+pub const DISPLAY_P3: Primaries = Primaries {
+    red: [0.680, 0.320],
+    green: [0.265, 0.690],
+    blue: [0.150, 0.060],
+    white: [0.3127, 0.3290],
+};
+
+/// ITU-R BT.2020 primaries, D65 white.
+pub const REC2020: Primaries = Primaries {
+    red: [0.708, 0.292],
+    green: [0.170, 0.797],
+    blue: [0.131, 0.046],
+    white: [0.3127, 0.3290],
+};
+
+impl OutputSpace {
+    /// Every space, in the order `--output-space` lists them.
+    pub const ALL: [OutputSpace; 3] = [
+        OutputSpace::Srgb,
+        OutputSpace::DisplayP3,
+        OutputSpace::Rec2020,
+    ];
+
+    /// The command-line name: `srgb`, `display-p3`, `rec2020`.
+    pub fn name(self) -> &'static str {
+        match self {
+            OutputSpace::Srgb => "srgb",
+            OutputSpace::DisplayP3 => "display-p3",
+            OutputSpace::Rec2020 => "rec2020",
+        }
+    }
+
+    /// The space named `name` (as [`OutputSpace::name`] gives it).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| s.name() == name)
+    }
+
+    /// The primaries and white point.
+    pub fn primaries(self) -> Primaries {
+        match self {
+            OutputSpace::Srgb => color::REC709,
+            OutputSpace::DisplayP3 => DISPLAY_P3,
+            OutputSpace::Rec2020 => REC2020,
+        }
+    }
+
+    /// cICP's four bytes (H.273): colour primaries, transfer characteristics, matrix
+    /// coefficients (0: RGB) and the full-range flag.
+    pub fn cicp(self) -> [u8; 4] {
+        match self {
+            OutputSpace::Srgb => [1, 13, 0, 1],
+            OutputSpace::DisplayP3 => [12, 13, 0, 1],
+            OutputSpace::Rec2020 => [9, 1, 0, 1],
+        }
+    }
+
+    /// The ICC profile (v4, encoded by `moxcms`), made once per space.
+    pub fn icc_profile(self) -> &'static [u8] {
+        static PROFILES: [OnceLock<Vec<u8>>; 3] =
+            [OnceLock::new(), OnceLock::new(), OnceLock::new()];
+        let i = self as usize;
+        PROFILES[i].get_or_init(|| {
+            let profile = match self {
+                OutputSpace::Srgb => moxcms::ColorProfile::new_srgb(),
+                OutputSpace::DisplayP3 => moxcms::ColorProfile::new_display_p3(),
+                OutputSpace::Rec2020 => moxcms::ColorProfile::new_bt2020(),
+            };
+            // The built-in profiles always encode; an empty profile would only leave the
+            // output untagged, and the tests read every profile back.
+            profile.encode().unwrap_or_default()
+        })
+    }
+
+    /// The transfer function (display-referred encode) of a linear value in [0, 1].
+    pub fn encode(self, v: f64) -> f64 {
+        let v = v.clamp(0.0, 1.0);
+        match self {
+            OutputSpace::Srgb | OutputSpace::DisplayP3 => srgb_encode(v),
+            OutputSpace::Rec2020 => {
+                // BT.2020 table 4 (the BT.709 curve with 64-bit α and β, as moxcms's profile).
+                const ALPHA: f64 = 1.099_296_826_809_44;
+                const BETA: f64 = 0.018_053_968_510_807;
+                if v < BETA {
+                    4.5 * v
+                } else {
+                    ALPHA * v.powf(0.45) - (ALPHA - 1.0)
+                }
+            }
+        }
+    }
+
+    /// The matrix from linear Rec. 709 to linear RGB in this space (both D65: no
+    /// adaptation).
+    pub fn from_rec709(self) -> color::Mat3 {
+        let to_xyz = color::rgb_to_xyz(&color::REC709).expect("Rec. 709 is not degenerate");
+        let from_xyz = color::rgb_to_xyz(&self.primaries())
+            .and_then(|m| color::invert(&m))
+            .expect("the output primaries are not degenerate");
+        color::mul(&from_xyz, &to_xyz)
+    }
+}
+
+/// The sRGB encode (IEC 61966-2-1), the same formula as hdrtm-core's.
+fn srgb_encode(v: f64) -> f64 {
+    if v <= 0.003_130_8 {
+        12.92 * v
+    } else {
+        1.055 * v.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+/// A writer in front of a PNG or JPEG writer for a space other than sRGB: it takes rows of
+/// linear Rec. 709 display values in [0, 1] (so the mapping hands over `f32`), converts them
+/// to the space's primaries, clips to [0, 1] and encodes them with its transfer function to
+/// the inner writer's 8 or 16 bits. Alpha is quantised linearly, as the sRGB path does.
+pub struct SpaceWriter {
+    path: PathBuf,
+    inner: Box<dyn RowWriter>,
+    space: OutputSpace,
+    matrix: [[f32; 3]; 3],
+    channels: usize,
+    u8s: Vec<u8>,
+    u16s: Vec<u16>,
+}
+
+impl SpaceWriter {
+    /// Wraps `inner` (an 8- or 16-bit writer of `channels` samples a pixel).
+    pub fn new(
+        path: &Path,
+        inner: Box<dyn RowWriter>,
+        space: OutputSpace,
+        channels: usize,
+    ) -> Self {
+        let m = space.from_rec709();
+        SpaceWriter {
+            path: path.to_path_buf(),
+            inner,
+            space,
+            matrix: m.map(|r| r.map(|v| v as f32)),
+            channels,
+            u8s: Vec::new(),
+            u16s: Vec::new(),
+        }
+    }
+
+    /// Converts one pixel's linear Rec. 709 RGB to encoded values in [0, 1].
+    fn pixel(&self, p: &[f32]) -> [f64; 3] {
+        let c = [p[0], p[1], p[2]].map(|v| if v.is_finite() { v } else { 0.0 });
+        let m = &self.matrix;
+        [0, 1, 2].map(|i| {
+            let v = m[i][0] * c[0] + m[i][1] * c[1] + m[i][2] * c[2];
+            self.space.encode(f64::from(v))
+        })
+    }
+}
+
+impl RowWriter for SpaceWriter {
+    fn sample_kind(&self) -> SampleKind {
+        SampleKind::F32
+    }
+
+    fn write_row(&mut self, row: Row<'_>) -> Result<()> {
+        let Row::F32(src) = row else {
+            return Err(Error::usage(
+                &self.path,
+                "a wide-gamut output takes linear f32 rows",
+            ));
+        };
+        let ch = self.channels;
+        let alpha = |a: f32| {
+            if a.is_finite() {
+                f64::from(a).clamp(0.0, 1.0)
+            } else {
+                0.0
+            }
+        };
+        match self.inner.sample_kind() {
+            SampleKind::U16 => {
+                let mut out = std::mem::take(&mut self.u16s);
+                out.clear();
+                for p in src.chunks_exact(ch) {
+                    let e = self.pixel(p);
+                    out.extend(e.map(|v| (v * 65535.0).round() as u16));
+                    if ch == 4 {
+                        out.push((alpha(p[3]) * 65535.0).round() as u16);
+                    }
+                }
+                let r = self.inner.write_row(Row::U16(&out));
+                self.u16s = out;
+                r
+            }
+            _ => {
+                let mut out = std::mem::take(&mut self.u8s);
+                out.clear();
+                for p in src.chunks_exact(ch) {
+                    let e = self.pixel(p);
+                    out.extend(e.map(|v| (v * 255.0).round() as u8));
+                    if ch == 4 {
+                        out.push((alpha(p[3]) * 255.0).round() as u8);
+                    }
+                }
+                let r = self.inner.write_row(Row::U8(&out));
+                self.u8s = out;
+                r
+            }
+        }
+    }
+
+    fn finish(self: Box<Self>) -> Result<()> {
+        self.inner.finish()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rec709_white_and_primaries_land_where_published() {
+        // White stays white in every D65 space.
+        for s in OutputSpace::ALL {
+            let m = s.from_rec709();
+            for row in m {
+                assert!((row.iter().sum::<f64>() - 1.0).abs() < 1e-9, "{s:?} {m:?}");
+            }
+        }
+        // sRGB red in Display P3 is (0.8225, 0.0332, 0.0171) (the published matrix's first
+        // column, e.g. Apple's and Lindbloom's to 4 decimals).
+        let m = OutputSpace::DisplayP3.from_rec709();
+        let col = [m[0][0], m[1][0], m[2][0]];
+        for (a, b) in col.iter().zip([0.8225, 0.0332, 0.0171]) {
+            assert!((a - b).abs() < 5e-4, "{col:?}");
+        }
+        // sRGB red in BT.2020: (0.6274, 0.0691, 0.0164) (ITU-R BT.2087 table 2).
+        let m = OutputSpace::Rec2020.from_rec709();
+        let col = [m[0][0], m[1][0], m[2][0]];
+        for (a, b) in col.iter().zip([0.6274, 0.0691, 0.0164]) {
+            assert!((a - b).abs() < 5e-4, "{col:?}");
+        }
+    }
+
+    #[test]
+    fn transfer_functions_at_worked_points() {
+        // sRGB: 0.5 → 1.055 · 0.5^(1/2.4) − 0.055 = 0.7354.
+        assert!((OutputSpace::DisplayP3.encode(0.5) - 0.735_357).abs() < 1e-5);
+        // BT.709: 0.5 → 1.0993 · 0.5^0.45 − 0.0993 = 0.7055; 0.01 → 0.045 (linear part).
+        assert!((OutputSpace::Rec2020.encode(0.5) - 0.705_515).abs() < 1e-5);
+        assert!((OutputSpace::Rec2020.encode(0.01) - 0.045).abs() < 1e-12);
+        assert_eq!(OutputSpace::Rec2020.encode(1.0), 1.0);
+    }
+
+    #[test]
+    fn every_profile_parses_back_and_names_round_trip() {
+        for s in OutputSpace::ALL {
+            let icc = s.icc_profile();
+            assert!(icc.len() > 128 && &icc[36..40] == b"acsp", "{s:?}");
+            assert!(moxcms::ColorProfile::new_from_slice(icc).is_ok());
+            assert_eq!(OutputSpace::from_name(s.name()), Some(s));
+        }
+        assert_eq!(OutputSpace::from_name("adobe-rgb"), None);
+    }
+}
