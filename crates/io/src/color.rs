@@ -88,11 +88,27 @@ impl Adaptation {
     }
 }
 
+impl Primaries {
+    /// Whether these are CIE XYZ's own axes (red (1, 0), green (0, 1), blue (0, 0)), as
+    /// OpenEXR files holding XYZ declare: their white only normalises, it is no scene white.
+    pub fn is_xyz(&self) -> bool {
+        let close =
+            |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 1e-3 && (a[1] - b[1]).abs() < 1e-3;
+        close(self.red, [1.0, 0.0]) && close(self.green, [0.0, 1.0]) && close(self.blue, [0.0, 0.0])
+    }
+}
+
 /// The matrix from linear RGB in `from` to linear Rec.709, through XYZ, with the white
-/// moved from `from.white` to D65 by `adaptation` (`M709⁻¹ · A · Mfrom`).
+/// moved from `from.white` to D65 by `adaptation` (`M709⁻¹ · A · Mfrom`). XYZ "primaries"
+/// ([`Primaries::is_xyz`]) hold absolute colorimetry and are never adapted.
 pub fn to_rec709(from: &Primaries, adaptation: Adaptation) -> Option<Mat3> {
     let to_xyz = rgb_to_xyz(from)?;
     let from_xyz = invert(&rgb_to_xyz(&REC709)?)?;
+    let adaptation = if from.is_xyz() {
+        Adaptation::None
+    } else {
+        adaptation
+    };
     let adapt = match adaptation {
         Adaptation::None => [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
         Adaptation::Bradford => von_kries(&BRADFORD, from.white, REC709.white)?,
@@ -303,6 +319,38 @@ mod tests {
             (out[0] - r).abs() < 1e-5 && (out[1] - g).abs() < 1e-5 && (out[2] - b).abs() < 1e-5
         );
         assert_eq!(yca_to_rgb(2.0, 0.0, 0.0, yw), [2.0, 2.0, 2.0]);
+    }
+
+    #[test]
+    fn a_d50_white_becomes_d65_white_with_bradford_and_cat02() {
+        // Rec. 709 primaries with a D50 white (0.3457, 0.3585): RGB (1, 1, 1) is D50.
+        let d50 = Primaries {
+            white: [0.3457, 0.3585],
+            ..REC709
+        };
+        for a in [Adaptation::Bradford, Adaptation::Cat02] {
+            let m = to_rec709(&d50, a).unwrap();
+            let white = mul_vec(&m, [1.0, 1.0, 1.0]);
+            for v in white {
+                assert!((v - 1.0).abs() < 1e-3, "{a:?}: {white:?}");
+            }
+        }
+        // Without adaptation D50 white is warm on a D65 display: more red than blue
+        // (Rec. 709 of D50's XYZ (0.9642, 1, 0.8252) is about (1.12, 0.98, 0.74)).
+        let m = to_rec709(&d50, Adaptation::None).unwrap();
+        let w = mul_vec(&m, [1.0, 1.0, 1.0]);
+        assert!(w[0] > 1.08 && w[2] < 0.78, "{w:?}");
+        // XYZ files are never adapted.
+        let xyz = Primaries {
+            red: [1.0, 0.0],
+            green: [0.0, 1.0],
+            blue: [0.0, 0.0],
+            white: [1.0 / 3.0, 1.0 / 3.0],
+        };
+        assert_eq!(
+            to_rec709(&xyz, Adaptation::Bradford),
+            to_rec709(&xyz, Adaptation::None)
+        );
     }
 
     #[test]

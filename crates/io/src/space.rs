@@ -267,8 +267,8 @@ mod tests {
     fn transfer_functions_at_worked_points() {
         // sRGB: 0.5 → 1.055 · 0.5^(1/2.4) − 0.055 = 0.7354.
         assert!((OutputSpace::DisplayP3.encode(0.5) - 0.735_357).abs() < 1e-5);
-        // BT.709: 0.5 → 1.0993 · 0.5^0.45 − 0.0993 = 0.7055; 0.01 → 0.045 (linear part).
-        assert!((OutputSpace::Rec2020.encode(0.5) - 0.705_515).abs() < 1e-5);
+        // BT.709: 0.5 → 1.0993 · 0.5^0.45 − 0.0993 = 0.70544; 0.01 → 0.045 (linear part).
+        assert!((OutputSpace::Rec2020.encode(0.5) - 0.705_436).abs() < 1e-5);
         assert!((OutputSpace::Rec2020.encode(0.01) - 0.045).abs() < 1e-12);
         assert_eq!(OutputSpace::Rec2020.encode(1.0), 1.0);
     }

@@ -544,3 +544,55 @@ mod fuzz {
         }
     }
 }
+
+/// Writes a grey chart (one patch per column, values 0.05 to 0.8) whose primaries are
+/// Rec. 709's and whose white is D50, so that RGB (v, v, v) is D50 white light.
+fn write_d50_chart(path: &Path) {
+    use exr::prelude::*;
+    let levels = [0.05f32, 0.1, 0.2, 0.4, 0.8];
+    let mut image = Image::from_channels(
+        (levels.len(), 2),
+        SpecificChannels::rgb(|p: Vec2<usize>| {
+            let v = levels[p.x()];
+            (v, v, v)
+        }),
+    );
+    image.attributes.chromaticities = Some(exr::meta::attribute::Chromaticities {
+        red: Vec2(0.64, 0.33),
+        green: Vec2(0.30, 0.60),
+        blue: Vec2(0.15, 0.06),
+        white: Vec2(0.3457, 0.3585),
+    });
+    image.write().to_file(path).unwrap();
+}
+
+/// The D50 chart is neutral grey after Bradford (and CAT02) adaptation to D65, to 1e-3
+/// relative (float rounding of the matrices); without adaptation it is warm (red over blue
+/// by more than 40 %: D50 white is about (1.12, 0.98, 0.74) in Rec. 709).
+#[test]
+fn a_d50_chart_maps_to_neutral_grey_with_bradford() {
+    use hdrtm_io::color::Adaptation;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("d50.exr");
+    write_d50_chart(&path);
+    for a in [Adaptation::Bradford, Adaptation::Cat02, Adaptation::None] {
+        let opts = OpenOptions {
+            adaptation: a,
+            ..Default::default()
+        };
+        let (info, px) = read_image(&path, &opts).unwrap();
+        let note = note(&info, "chromaticities").unwrap();
+        assert!(note.contains(a.name()), "{note}");
+        for p in px.chunks_exact(info.channels) {
+            let (r, g, b) = (p[0], p[1], p[2]);
+            if a == Adaptation::None {
+                assert!(r > 1.4 * b, "{a:?}: {p:?}");
+            } else {
+                assert!(
+                    (r - g).abs() <= 1e-3 * g && (b - g).abs() <= 1e-3 * g,
+                    "{a:?}: {p:?}"
+                );
+            }
+        }
+    }
+}

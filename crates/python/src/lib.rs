@@ -479,6 +479,11 @@ fn write(
 /// are the CLI's options; `streaming` None streams as the CLI does (over 2 MP) in two
 /// passes. `estimate` maps with exactly that estimate (e.g. from `filter_estimates`).
 ///
+/// `output_space` ('srgb', 'display-p3', 'rec2020') converts and tags PNG and JPEG outputs
+/// (the CLI's `--output-space`); `gain_map=True` writes an Ultra HDR gain-map JPEG
+/// (`--gain-map`, with `hdr_headroom` in stops, default from the scene);
+/// `chromatic_adaptation` ('bradford', 'cat02', 'none') adapts an OpenEXR file's white to D65.
+///
 /// `supersample=N` reads `src` as N×N subpixels per output pixel, as `tonemap` does (the
 /// CLI's `--supersample N`, with any operator). `operator` and `operator_params`
 /// are as for `tonemap` (the CLI's `--operator` and `--op-param`); the returned estimate is
@@ -487,7 +492,8 @@ fn write(
 #[pyfunction]
 #[pyo3(signature = (src, dst, *, params=None, keep_alpha=false, bit_depth=8, quality=92,
     png_compression="fast", exr_part=None, streaming=None, luminance_scale=None, estimate=None,
-    supersample=1, operator="barladian2005", operator_params=None, **overrides))]
+    supersample=1, operator="barladian2005", operator_params=None, output_space="srgb",
+    gain_map=false, hdr_headroom=None, chromatic_adaptation="bradford", **overrides))]
 #[allow(clippy::too_many_arguments)]
 fn tonemap_file(
     py: Python<'_>,
@@ -505,6 +511,10 @@ fn tonemap_file(
     supersample: usize,
     operator: &str,
     operator_params: Option<&Bound<'_, PyDict>>,
+    output_space: &str,
+    gain_map: bool,
+    hdr_headroom: Option<f64>,
+    chromatic_adaptation: &str,
     overrides: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<PyEstimate> {
     let p = match &estimate {
@@ -526,9 +536,25 @@ fn tonemap_file(
     job.params = p.clone();
     job.open = hdrtm_io::OpenOptions {
         exr_part,
+        adaptation: adaptation_arg(chromatic_adaptation)?,
         ..Default::default()
     };
     job.out_options = out_options(bit_depth, quality, png_compression)?;
+    job.out_options.space = hdrtm_io::OutputSpace::from_name(output_space).ok_or_else(|| {
+        PyValueError::new_err(format!(
+            "output_space = {output_space:?}: expected 'srgb', 'display-p3' or 'rec2020'"
+        ))
+    })?;
+    if !gain_map && hdr_headroom.is_some() {
+        return Err(PyValueError::new_err("hdr_headroom needs gain_map=True"));
+    }
+    job.gain_map = if gain_map {
+        Some(hdrtm_pipeline::GainMap {
+            headroom: headroom_arg(hdr_headroom)?,
+        })
+    } else {
+        None
+    };
     job.stream = streaming;
     job.keep_alpha = keep_alpha;
     job.supersample = supersample;
@@ -542,6 +568,68 @@ fn tonemap_file(
         inner: report.estimate,
         params: p,
     })
+}
+
+/// `chromatic_adaptation`'s choices.
+fn adaptation_arg(name: &str) -> PyResult<hdrtm_io::color::Adaptation> {
+    use hdrtm_io::color::Adaptation;
+    match name {
+        "bradford" => Ok(Adaptation::Bradford),
+        "cat02" => Ok(Adaptation::Cat02),
+        "none" => Ok(Adaptation::None),
+        other => Err(PyValueError::new_err(format!(
+            "chromatic_adaptation = {other:?}: expected 'bradford', 'cat02' or 'none'"
+        ))),
+    }
+}
+
+/// `hdr_headroom`, checked as the CLI checks `--hdr-headroom`.
+fn headroom_arg(h: Option<f64>) -> PyResult<Option<f64>> {
+    match h {
+        Some(v) if !(0.5..=6.0).contains(&v) => Err(PyValueError::new_err(format!(
+            "hdr_headroom = {v}: expected 0.5 to 6 stops"
+        ))),
+        _ => Ok(h),
+    }
+}
+
+/// Tone maps the file `src` and returns an Ultra HDR gain-map JPEG's bytes (what
+/// `tonemap_file(src, "x.jpg", gain_map=True)` writes): the SDR rendition as the primary
+/// image, and a gain map to the same operator's HDR rendition with `hdr_headroom` stops
+/// above SDR white (default: from the scene, 1 to 3 stops).
+#[pyfunction]
+#[pyo3(signature = (src, *, params=None, quality=92, hdr_headroom=None, exr_part=None,
+    luminance_scale=None, estimate=None, chromatic_adaptation="bradford", **overrides))]
+#[allow(clippy::too_many_arguments)]
+fn gain_map_jpeg<'py>(
+    py: Python<'py>,
+    src: PathBuf,
+    params: Option<&Bound<'_, PyAny>>,
+    quality: u8,
+    hdr_headroom: Option<f64>,
+    exr_part: Option<String>,
+    luminance_scale: Option<f64>,
+    estimate: Option<PyRef<'_, PyEstimate>>,
+    chromatic_adaptation: &str,
+    overrides: Option<&Bound<'_, PyDict>>,
+) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
+    let p = params::resolve(params, luminance_scale, overrides)?;
+    let mut job = hdrtm_pipeline::Job::new(src, None);
+    job.params = p;
+    job.open = hdrtm_io::OpenOptions {
+        exr_part,
+        adaptation: adaptation_arg(chromatic_adaptation)?,
+        ..Default::default()
+    };
+    job.out_options = out_options(8, quality, "fast")?;
+    job.gain_map = Some(hdrtm_pipeline::GainMap {
+        headroom: headroom_arg(hdr_headroom)?,
+    });
+    job.estimate = estimate.map(|e| e.inner.clone());
+    let (_, bytes) = py
+        .detach(|| hdrtm_pipeline::gain_map_jpeg(job))
+        .map_err(|e| errors::pipeline_error(py, e))?;
+    Ok(pyo3::types::PyBytes::new(py, &bytes))
 }
 
 /// Estimates the parameters of an HDR file without mapping it (section 3): reads only the
@@ -645,6 +733,7 @@ fn _hdrtm(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read, m)?)?;
     m.add_function(wrap_pyfunction!(write, m)?)?;
     m.add_function(wrap_pyfunction!(tonemap_file, m)?)?;
+    m.add_function(wrap_pyfunction!(gain_map_jpeg, m)?)?;
     m.add_function(wrap_pyfunction!(filter_estimates, m)?)?;
     m.add_function(wrap_pyfunction!(estimate_file, m)?)?;
     Ok(())

@@ -169,7 +169,11 @@ fn rec709_matrix(
                 "chromaticities".to_string(),
                 format!(
                     "converted to linear Rec.709 from R {:?} G {:?} B {:?} W {:?} (through XYZ, white to D65 by {})",
-                    p.red, p.green, p.blue, p.white, adaptation.name()
+                    p.red,
+                    p.green,
+                    p.blue,
+                    p.white,
+                    if p.is_xyz() { "none: XYZ" } else { adaptation.name() }
                 ),
             ));
             Some(m.map(|row| row.map(|v| v as f32)))

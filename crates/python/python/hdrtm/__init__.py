@@ -10,8 +10,8 @@ sparse grid of about 1 % of the pixels (section 3). numpy arrays in and out:
 >>> hdrtm.tonemap(np.ones((2, 3, 3), np.float32)).shape
 (2, 3, 3)
 
-See ``tonemap``, ``estimate``, ``Params``, ``read``, ``write``, ``tonemap_file`` and
-``filter_estimates``; ``hdrtm.dask`` runs a whole sequence on a Dask cluster.
+See ``tonemap``, ``estimate``, ``Params``, ``read``, ``write``, ``tonemap_file``,
+``gain_map_jpeg`` (Ultra HDR bytes) and ``filter_estimates``; ``hdrtm.dask`` runs a whole sequence on a Dask cluster.
 """
 
 from ._hdrtm import (
@@ -24,6 +24,7 @@ from ._hdrtm import (
     estimate,
     estimate_file,
     filter_estimates,
+    gain_map_jpeg,
     operators,
     read,
     tonemap,
@@ -41,6 +42,7 @@ __all__ = [
     "estimate",
     "estimate_file",
     "filter_estimates",
+    "gain_map_jpeg",
     "operators",
     "read",
     "tonemap",

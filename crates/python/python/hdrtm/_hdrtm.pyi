@@ -219,8 +219,24 @@ def tonemap_file(
     supersample: int = 1,
     operator: str = "barladian2005",
     operator_params: dict[str, float | tuple[float, float] | None] | None = None,
+    output_space: Literal["srgb", "display-p3", "rec2020"] = "srgb",
+    gain_map: bool = False,
+    hdr_headroom: float | None = None,
+    chromatic_adaptation: Literal["bradford", "cat02", "none"] = "bradford",
     **overrides: Unpack[_Overrides],
 ) -> Estimate: ...
+def gain_map_jpeg(
+    src: _Path,
+    *,
+    params: _ParamsArg = None,
+    quality: int = 92,
+    hdr_headroom: float | None = None,
+    exr_part: str | None = None,
+    luminance_scale: float | None = None,
+    estimate: Estimate | None = None,
+    chromatic_adaptation: Literal["bradford", "cat02", "none"] = "bradford",
+    **overrides: Unpack[_Overrides],
+) -> bytes: ...
 def estimate_file(
     path: _Path,
     *,

@@ -1,0 +1,150 @@
+"""Tagged outputs and gain-map JPEGs, checked with independent readers: Pillow's ImageCms
+(LittleCMS) for the embedded profiles, imagecodecs' libultrahdr for the gain maps."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image, ImageCms
+
+import hdrtm
+
+ultrahdr = pytest.importorskip("imagecodecs")
+
+
+def _ramp_scene(tmp_path: Path) -> Path:
+    """A (24, 96) scene: luminance rising geometrically over six decades along x, with a
+    colour tint per row, so that the top columns clip in the SDR rendition."""
+    x = np.arange(96, dtype=np.float32)
+    lum = np.exp(np.log(1e-2) + x / 95.0 * np.log(1e6)).astype(np.float32)
+    tint = np.array([[1.0, 0.9, 0.8], [0.8, 0.9, 1.0], [1.0, 1.0, 1.0]], np.float32)
+    rows = np.repeat(tint, 8, axis=0)
+    img = np.ascontiguousarray(lum[None, :, None] * rows[:, None, :])
+    path = tmp_path / "ramp.pfm"
+    hdrtm.write(path, img)
+    return path
+
+
+def _profile_name(im: Image.Image) -> str | None:
+    icc = im.info.get("icc_profile")
+    if not icc:
+        return None
+    return ImageCms.getProfileDescription(ImageCms.ImageCmsProfile(io.BytesIO(icc))).strip()
+
+
+@pytest.mark.parametrize(
+    ("space", "name"),
+    [("srgb", "sRGB IEC61966-2.1"), ("display-p3", "Display P3"), ("rec2020", "Rec.2020")],
+)
+def test_every_output_names_its_space(tmp_path: Path, space: str, name: str) -> None:
+    src = _ramp_scene(tmp_path)
+    jpg, png = tmp_path / f"{space}.jpg", tmp_path / f"{space}.png"
+    hdrtm.tonemap_file(src, jpg, output_space=space)
+    hdrtm.tonemap_file(src, png, output_space=space)
+    with Image.open(jpg) as im:
+        assert _profile_name(im) == name
+    with Image.open(png) as im:
+        if space == "srgb":
+            # The sRGB chunk with its gAMA/cHRM fallbacks (PNG 11.3.2.5), no profile.
+            assert "srgb" in im.info and _profile_name(im) is None
+            assert im.info["gamma"] == pytest.approx(0.45455)
+            assert im.info["chromaticity"] == pytest.approx(
+                (0.3127, 0.329, 0.64, 0.33, 0.3, 0.6, 0.15, 0.06)
+            )
+        else:
+            assert _profile_name(im) == name
+    if space != "srgb":
+        # cICP (primaries 12: P3-D65, 9: BT.2020) right before the image data.
+        data = png.read_bytes()
+        at = data.index(b"cICP")
+        assert data[at + 4 : at + 8] == bytes([12 if space == "display-p3" else 9, 13 if space == "display-p3" else 1, 0, 1])
+        assert at < data.index(b"IDAT")
+
+
+@pytest.mark.parametrize("space", ["display-p3", "rec2020"])
+def test_wide_gamut_outputs_convert_back_to_the_srgb_output(tmp_path: Path, space: str) -> None:
+    """LittleCMS converts the wide-gamut PNG back to sRGB: within 2 levels of hdrtm's own
+    sRGB output everywhere (every mapped colour is in the sRGB gamut: the mapping clips to
+    Rec. 709 before the conversion)."""
+    src = _ramp_scene(tmp_path)
+    wide, srgb = tmp_path / "wide.png", tmp_path / "srgb.png"
+    hdrtm.tonemap_file(src, wide, output_space=space)
+    hdrtm.tonemap_file(src, srgb)
+    with Image.open(wide) as im:
+        icc = im.info["icc_profile"]
+        back = ImageCms.profileToProfile(
+            im.convert("RGB"),
+            ImageCms.ImageCmsProfile(io.BytesIO(icc)),
+            ImageCms.createProfile("sRGB"),
+            renderingIntent=ImageCms.Intent.RELATIVE_COLORIMETRIC,
+        )
+    assert back is not None
+    got = np.asarray(back, dtype=np.int16)
+    want = np.asarray(Image.open(srgb).convert("RGB"), dtype=np.int16)
+    assert got.shape == want.shape
+    assert np.abs(got - want).max() <= 2
+    # And the pixels did change: a wide-gamut file is not an sRGB file relabelled.
+    assert np.abs(np.asarray(Image.open(wide).convert("RGB"), np.int16) - want).max() > 5
+
+
+def _scan(jpeg: bytes) -> bytes:
+    """The bytes from the first SOS marker to the first EOI: the entropy-coded image."""
+    start = jpeg.index(b"\xff\xda")
+    return jpeg[start : jpeg.index(b"\xff\xd9", start) + 2]
+
+
+def test_gain_map_jpeg_is_read_by_libultrahdr(tmp_path: Path) -> None:
+    src = _ramp_scene(tmp_path)
+    plain, gm = tmp_path / "plain.jpg", tmp_path / "gm.jpg"
+    hdrtm.tonemap_file(src, plain)
+    hdrtm.tonemap_file(src, gm, gain_map=True, hdr_headroom=2.0)
+    data = gm.read_bytes()
+    assert data == hdrtm.gain_map_jpeg(src, hdr_headroom=2.0)
+    assert ultrahdr.ultrahdr_check(data)
+
+    # The primary is the plain JPEG: the same entropy-coded scan, the same pixels.
+    assert _scan(data) == _scan(plain.read_bytes())
+    sdr = np.asarray(Image.open(io.BytesIO(data)).convert("RGB"))
+    assert np.array_equal(sdr, np.asarray(Image.open(plain)))
+
+    hdr = ultrahdr.ultrahdr_decode(data).astype(np.float64)[..., :3]
+    assert hdr.shape == sdr.shape
+    weights = np.array([0.2126, 0.7152, 0.0722])
+    y_hdr = hdr @ weights
+    sdr_lin = np.where(sdr / 255 <= 0.04045, sdr / 255 / 12.92, ((sdr / 255 + 0.055) / 1.055) ** 2.4)
+    y_sdr = sdr_lin @ weights
+
+    # Below SDR white the HDR rendition is the SDR one (8-bit gain map and JPEG: 6 %).
+    dark = y_sdr < 0.5
+    assert dark.sum() > 500
+    assert np.allclose(y_hdr[dark], y_sdr[dark], rtol=0.06, atol=2e-3)
+
+    # What the SDR rendition clips keeps its order and its detail: per row, along the
+    # ramp, the HDR luminance of clipped pixels rises (to 2 % JPEG noise) to well above SDR
+    # white and stays below the 2-stop peak (4×).
+    clipped = np.all(sdr == 255, axis=-1)
+    assert clipped.sum() >= 24 * 10
+    for row in range(24):
+        cols = np.flatnonzero(clipped[row])
+        values = y_hdr[row, cols]
+        assert np.all(np.diff(values) > -0.02 * values[1:]), values
+        assert values[-1] > 1.5 * values[0]
+        assert values.max() <= 4.0 * 1.05
+    assert y_hdr.max() > 2.0
+
+
+def test_gain_map_default_headroom_and_refusals(tmp_path: Path) -> None:
+    src = _ramp_scene(tmp_path)
+    data = hdrtm.gain_map_jpeg(src)
+    # This scene is far brighter than 8 × SDR white: the default headroom is its bound, 3.
+    assert b'hdrgm:HDRCapacityMax="3.000000"' in data
+    with pytest.raises(ValueError, match="JPEG"):
+        hdrtm.tonemap_file(src, tmp_path / "x.png", gain_map=True)
+    with pytest.raises(ValueError, match="hdr_headroom"):
+        hdrtm.tonemap_file(src, tmp_path / "x.jpg", hdr_headroom=2.0)
+    with pytest.raises(ValueError, match="output_space"):
+        hdrtm.tonemap_file(src, tmp_path / "x.jpg", output_space="adobe-rgb")
+    assert not (tmp_path / "x.png").exists() and not (tmp_path / "x.jpg").exists()
