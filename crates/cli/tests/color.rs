@@ -6,14 +6,20 @@ mod common;
 use common::*;
 use std::path::{Path, PathBuf};
 
-/// A 48 × 16 PFM over six decades along x (its brightest columns clip in SDR).
+/// A 48 × 16 PFM over six decades along x (its brightest columns clip in SDR), its rows
+/// alternately warm grey and saturated orange.
 fn ramp(dir: &Path) -> PathBuf {
     let (w, h) = (48, 16);
     let mut rgb = Vec::with_capacity(w * h * 3);
-    for _ in 0..h {
+    for y in 0..h {
         for x in 0..w {
             let l = 10f32.powf(6.0 * x as f32 / (w - 1) as f32 - 2.0);
-            rgb.extend_from_slice(&[l, 0.9 * l, 0.7 * l]);
+            let tint = if y % 2 == 0 {
+                [1.0, 0.9, 0.7]
+            } else {
+                [1.0, 0.3, 0.05]
+            };
+            rgb.extend(tint.map(|t| t * l));
         }
     }
     let p = dir.join("ramp.pfm");
@@ -78,7 +84,8 @@ fn png_and_jpeg_outputs_carry_their_space() {
         let utf16: Vec<u8> = desc.encode_utf16().flat_map(|c| c.to_be_bytes()).collect();
         assert!(find(&bytes, &utf16).is_some(), "{f}: no '{desc}'");
     }
-    // The default pixels are those of the sRGB encode; the P3 file's greens and reds differ.
+    // The P3 file holds other code values for the same colours (the saturated orange's
+    // red is lower in P3's wider primaries).
     let (_, _, _, _, a) = read_png(&dir.path().join("s.png"));
     let (_, _, _, _, b) = read_png(&dir.path().join("p3.png"));
     assert_eq!(a.len(), b.len());

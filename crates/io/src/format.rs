@@ -340,7 +340,7 @@ pub const FORMATS: &[FormatSupport] = &[
         name: "JPEG",
         extensions: "`.jpg` `.jpeg`",
         reads: "—",
-        writes: "8-bit baseline, `--quality` (4:4:4 at 90 and above); ICC profile of `--output-space` (sRGB by default)",
+        writes: "8-bit baseline, `--quality` (4:4:4 at 90 and above); ICC profile of `--output-space` (sRGB by default); `--gain-map`: Ultra HDR / ISO 21496-1 gain-map JPEG",
     },
 ];
 

@@ -136,7 +136,11 @@ pub fn encode(
     space: OutputSpace,
     meta: &GainMapMetadata,
 ) -> Result<Vec<u8>> {
-    if !(meta.gain_max >= meta.gain_min) || !meta.capacity_max.is_finite() {
+    if meta.gain_min.is_nan()
+        || meta.gain_max.is_nan()
+        || meta.gain_max < meta.gain_min
+        || !meta.capacity_max.is_finite()
+    {
         return Err(Error::usage(path, "gain map metadata out of order"));
     }
     let xmp = gain_map_xmp(meta);

@@ -115,7 +115,7 @@ impl OutputSpace {
 
     /// The matrix from linear Rec. 709 to linear RGB in this space (both D65: no
     /// adaptation).
-    pub fn from_rec709(self) -> color::Mat3 {
+    pub fn matrix_from_rec709(self) -> color::Mat3 {
         let to_xyz = color::rgb_to_xyz(&color::REC709).expect("Rec. 709 is not degenerate");
         let from_xyz = color::rgb_to_xyz(&self.primaries())
             .and_then(|m| color::invert(&m))
@@ -155,7 +155,7 @@ impl SpaceWriter {
         space: OutputSpace,
         channels: usize,
     ) -> Self {
-        let m = space.from_rec709();
+        let m = space.matrix_from_rec709();
         SpaceWriter {
             path: path.to_path_buf(),
             inner,
@@ -243,20 +243,20 @@ mod tests {
     fn rec709_white_and_primaries_land_where_published() {
         // White stays white in every D65 space.
         for s in OutputSpace::ALL {
-            let m = s.from_rec709();
+            let m = s.matrix_from_rec709();
             for row in m {
                 assert!((row.iter().sum::<f64>() - 1.0).abs() < 1e-9, "{s:?} {m:?}");
             }
         }
         // sRGB red in Display P3 is (0.8225, 0.0332, 0.0171) (the published matrix's first
         // column, e.g. Apple's and Lindbloom's to 4 decimals).
-        let m = OutputSpace::DisplayP3.from_rec709();
+        let m = OutputSpace::DisplayP3.matrix_from_rec709();
         let col = [m[0][0], m[1][0], m[2][0]];
         for (a, b) in col.iter().zip([0.8225, 0.0332, 0.0171]) {
             assert!((a - b).abs() < 5e-4, "{col:?}");
         }
         // sRGB red in BT.2020: (0.6274, 0.0691, 0.0164) (ITU-R BT.2087 table 2).
-        let m = OutputSpace::Rec2020.from_rec709();
+        let m = OutputSpace::Rec2020.matrix_from_rec709();
         let col = [m[0][0], m[1][0], m[2][0]];
         for (a, b) in col.iter().zip([0.6274, 0.0691, 0.0164]) {
             assert!((a - b).abs() < 5e-4, "{col:?}");
