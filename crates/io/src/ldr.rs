@@ -82,7 +82,7 @@ pub fn icc_app2(icc: &[u8]) -> Vec<Vec<u8>> {
 }
 
 /// Streaming PNG writer: each row is filtered and deflated as it arrives, so memory does not
-/// depend on the height. 8-bit or 16-bit RGB(A), tagged sRGB.
+/// depend on the height. 8-bit or 16-bit RGB(A), tagged with its colour space.
 pub struct PngWriter {
     path: PathBuf,
     file: Option<AtomicFile>,

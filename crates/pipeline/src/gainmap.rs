@@ -2,11 +2,12 @@
 //! a gain map to its HDR rendition.
 //!
 //! The HDR rendition is the same operator and estimate carried to a display whose white is
-//! `H = 2^headroom` times SDR white: each pixel's unclipped display luminance `Y` (eq. 1
-//! and 6 before the clip, [`Mapper::unclipped_pixel`]) is kept below SDR white and rolled
-//! off above it by `f(Y) = 1 + (H − 1)(1 − e^(−(Y − 1)/(H − 1)))`, which is continuous with
-//! slope 1 at `Y = 1`, strictly increasing, and below `H`: what the SDR rendition clips keeps
-//! its order and its detail. The default headroom is `log2` of the 99.9th percentile of `Y`,
+//! `H = 2^h` times SDR white: each pixel's unclipped display luminance `Y` (eq. 1 and 6
+//! before the clip, [`Mapper::unclipped_pixel`]) is kept below SDR white and rolled off above
+//! it in stops, `log2 f(Y) = h · (1 − e^(−log2(Y) / h))`, which is continuous with slope 1 at
+//! `Y = 1`, strictly increasing, and below `H`: what the SDR rendition clips keeps its order
+//! and its detail (a roll-off in stops spreads the many stops above white over the headroom,
+//! where a linear one would flatten them against `H`). The default headroom is `log2` of the 99.9th percentile of `Y`,
 //! bounded to 1–3 stops (3 stops: 8× SDR white, about what current HDR phone and laptop
 //! displays show over a 203 cd/m² SDR white).
 
@@ -37,12 +38,12 @@ pub const DEFAULT_HEADROOM: (f64, f64) = (1.0, 3.0);
 /// The offsets added before the ratios (ISO 21496-1's and Adobe's usual 1/64).
 const OFFSET: f64 = 1.0 / 64.0;
 
-/// The roll-off above SDR white onto a white of `peak` (linear, > 1).
-fn roll_off(y: f64, peak: f64) -> f64 {
+/// The roll-off above SDR white onto a white `h` stops brighter (h > 0).
+fn roll_off(y: f64, h: f64) -> f64 {
     if y <= 1.0 {
         y
     } else {
-        1.0 + (peak - 1.0) * -(-(y - 1.0) / (peak - 1.0)).exp_m1()
+        (h * -(-y.log2() / h).exp_m1()).exp2()
     }
 }
 
@@ -95,7 +96,6 @@ pub(crate) fn encode(
         Some(h) => h,
         None => scene_headroom(unclipped.clone()),
     };
-    let peak = headroom.exp2();
     let decode: Vec<f64> = (0..=255u8)
         .map(|c| srgb::decode(f64::from(c) / 255.0))
         .collect();
@@ -105,7 +105,7 @@ pub(crate) fn encode(
         .zip(sdr.par_chunks(3))
         .map(|(&y, c)| {
             let ysdr = luminance([0, 1, 2].map(|k| decode[usize::from(c[k])]));
-            let yhdr = roll_off(f64::from(y), peak);
+            let yhdr = roll_off(f64::from(y), headroom);
             ((yhdr + OFFSET) / (ysdr + OFFSET)).log2() as f32
         })
         .collect();
@@ -154,18 +154,19 @@ mod tests {
 
     #[test]
     fn roll_off_is_continuous_increasing_and_bounded() {
-        let peak = 4.0;
-        assert_eq!(roll_off(0.5, peak), 0.5);
-        assert!((roll_off(1.0 + 1e-9, peak) - 1.0).abs() < 1e-8);
-        // Slope 1 at white: f(1 + ε) ≈ 1 + ε.
-        assert!((roll_off(1.001, peak) - 1.001).abs() < 1e-6);
-        // 1 + 3(1 − e^(−1)) = 2.8964 at Y = 4.
-        assert!((roll_off(4.0, peak) - 2.896_362).abs() < 1e-5);
+        let h = 2.0;
+        assert_eq!(roll_off(0.5, h), 0.5);
+        assert!((roll_off(1.0 + 1e-9, h) - 1.0).abs() < 1e-8);
+        // Slope 1 at white: f(1.001) = 2^(2(1 − e^(−log2(1.001)/2))) = 1.0010001.
+        assert!((roll_off(1.001, h) - 1.001).abs() < 1e-6);
+        // Y = 4 (2 stops): 2^(2(1 − e^(−1))) = 2^1.26424 = 2.40201.
+        assert!((roll_off(4.0, h) - 2.402_008).abs() < 1e-5);
         let mut last = 0.0;
-        for i in 0..2000 {
-            let y = roll_off(f64::from(i) * 0.05, peak);
-            assert!(y > last || i == 0, "{i}");
-            assert!(y < peak);
+        for i in 1..4000 {
+            // Y from 0.001 to 10^6 by 0.1 % steps in log.
+            let y = roll_off(10f64.powf(f64::from(i) * 0.00225 - 3.0), h);
+            assert!(y > last, "{i}");
+            assert!(y < 4.0);
             last = y;
         }
     }

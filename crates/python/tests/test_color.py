@@ -17,11 +17,14 @@ ultrahdr = pytest.importorskip("imagecodecs")
 
 def _ramp_scene(tmp_path: Path) -> Path:
     """A (24, 96) scene: luminance rising geometrically over six decades along x, with a
-    colour tint per row, so that the top columns clip in the SDR rendition."""
+    colour per band of rows (warm and cool greys, white, a saturated orange), so that the
+    top columns clip in the SDR rendition."""
     x = np.arange(96, dtype=np.float32)
     lum = np.exp(np.log(1e-2) + x / 95.0 * np.log(1e6)).astype(np.float32)
-    tint = np.array([[1.0, 0.9, 0.8], [0.8, 0.9, 1.0], [1.0, 1.0, 1.0]], np.float32)
-    rows = np.repeat(tint, 8, axis=0)
+    tint = np.array(
+        [[1.0, 0.9, 0.8], [0.8, 0.9, 1.0], [1.0, 1.0, 1.0], [1.0, 0.3, 0.05]], np.float32
+    )
+    rows = np.repeat(tint, 6, axis=0)
     img = np.ascontiguousarray(lum[None, :, None] * rows[:, None, :])
     path = tmp_path / "ramp.pfm"
     hdrtm.write(path, img)
@@ -85,7 +88,10 @@ def test_wide_gamut_outputs_convert_back_to_the_srgb_output(tmp_path: Path, spac
     got = np.asarray(back, dtype=np.int16)
     want = np.asarray(Image.open(srgb).convert("RGB"), dtype=np.int16)
     assert got.shape == want.shape
-    assert np.abs(got - want).max() <= 2
+    # Rec. 2020's 8-bit BT.709 curve has a linear toe: one code near black is 2.8 sRGB
+    # levels, so its round trip is allowed 3 levels there.
+    tol = 2 if space == "display-p3" else np.where(want.max(axis=-1) < 8, 3, 2)[..., None]
+    assert np.all(np.abs(got - want) <= tol)
     # And the pixels did change: a wide-gamut file is not an sRGB file relabelled.
     assert np.abs(np.asarray(Image.open(wide).convert("RGB"), np.int16) - want).max() > 5
 
@@ -96,13 +102,17 @@ def _scan(jpeg: bytes) -> bytes:
     return jpeg[start : jpeg.index(b"\xff\xd9", start) + 2]
 
 
+# A white (cd/m²) at luminance 10 of the ramp (× 179), so that its top third clips in SDR.
+WHITE = 1790.0
+
+
 def test_gain_map_jpeg_is_read_by_libultrahdr(tmp_path: Path) -> None:
     src = _ramp_scene(tmp_path)
     plain, gm = tmp_path / "plain.jpg", tmp_path / "gm.jpg"
-    hdrtm.tonemap_file(src, plain)
-    hdrtm.tonemap_file(src, gm, gain_map=True, hdr_headroom=2.0)
+    hdrtm.tonemap_file(src, plain, white=WHITE)
+    hdrtm.tonemap_file(src, gm, gain_map=True, hdr_headroom=2.0, white=WHITE)
     data = gm.read_bytes()
-    assert data == hdrtm.gain_map_jpeg(src, hdr_headroom=2.0)
+    assert data == hdrtm.gain_map_jpeg(src, hdr_headroom=2.0, white=WHITE)
     assert ultrahdr.ultrahdr_check(data)
 
     # The primary is the plain JPEG: the same entropy-coded scan, the same pixels.
@@ -117,8 +127,9 @@ def test_gain_map_jpeg_is_read_by_libultrahdr(tmp_path: Path) -> None:
     sdr_lin = np.where(sdr / 255 <= 0.04045, sdr / 255 / 12.92, ((sdr / 255 + 0.055) / 1.055) ** 2.4)
     y_sdr = sdr_lin @ weights
 
-    # Below SDR white the HDR rendition is the SDR one (8-bit gain map and JPEG: 6 %).
-    dark = y_sdr < 0.5
+    # Where the SDR rendition clips no channel the HDR rendition is the SDR one (8-bit gain
+    # map and JPEG: 6 %).
+    dark = sdr.max(axis=-1) < 250
     assert dark.sum() > 500
     assert np.allclose(y_hdr[dark], y_sdr[dark], rtol=0.06, atol=2e-3)
 
@@ -126,21 +137,25 @@ def test_gain_map_jpeg_is_read_by_libultrahdr(tmp_path: Path) -> None:
     # ramp, the HDR luminance of clipped pixels rises (to 2 % JPEG noise) to well above SDR
     # white and stays below the 2-stop peak (4×).
     clipped = np.all(sdr == 255, axis=-1)
-    assert clipped.sum() >= 24 * 10
+    assert clipped.sum() >= 24 * 20
     for row in range(24):
         cols = np.flatnonzero(clipped[row])
         values = y_hdr[row, cols]
         assert np.all(np.diff(values) > -0.02 * values[1:]), values
+        # Detail: the clipped columns span a range, in distinct steps, up to near the peak.
         assert values[-1] > 1.5 * values[0]
+        assert len(np.unique(np.round(values, 2))) > len(values) // 2
         assert values.max() <= 4.0 * 1.05
-    assert y_hdr.max() > 2.0
+    assert y_hdr.max() > 3.0
 
 
 def test_gain_map_default_headroom_and_refusals(tmp_path: Path) -> None:
     src = _ramp_scene(tmp_path)
-    data = hdrtm.gain_map_jpeg(src)
-    # This scene is far brighter than 8 × SDR white: the default headroom is its bound, 3.
-    assert b'hdrgm:HDRCapacityMax="3.000000"' in data
+    # The estimated white sits near the ramp's top: its 99.9th percentile is under 2 × SDR
+    # white, and the default headroom is the lower bound, 1 stop. With the white 4 decades
+    # down, the top third is far above 8 × SDR white: the upper bound, 3 stops.
+    assert b'hdrgm:HDRCapacityMax="1.000000"' in hdrtm.gain_map_jpeg(src)
+    assert b'hdrgm:HDRCapacityMax="3.000000"' in hdrtm.gain_map_jpeg(src, white=WHITE)
     with pytest.raises(ValueError, match="JPEG"):
         hdrtm.tonemap_file(src, tmp_path / "x.png", gain_map=True)
     with pytest.raises(ValueError, match="hdr_headroom"):
