@@ -52,7 +52,8 @@ def test_every_output_names_its_space(tmp_path: Path, space: str, name: str) -> 
     with Image.open(png) as im:
         if space == "srgb":
             # The sRGB chunk with its gAMA/cHRM fallbacks (PNG 11.3.2.5), no profile.
-            assert "srgb" in im.info and _profile_name(im) is None
+            assert "srgb" in im.info
+            assert _profile_name(im) is None
             assert im.info["gamma"] == pytest.approx(0.45455)
             assert im.info["chromaticity"] == pytest.approx(
                 (0.3127, 0.329, 0.64, 0.33, 0.3, 0.6, 0.15, 0.06)
@@ -63,7 +64,9 @@ def test_every_output_names_its_space(tmp_path: Path, space: str, name: str) -> 
         # cICP (primaries 12: P3-D65, 9: BT.2020) right before the image data.
         data = png.read_bytes()
         at = data.index(b"cICP")
-        assert data[at + 4 : at + 8] == bytes([12 if space == "display-p3" else 9, 13 if space == "display-p3" else 1, 0, 1])
+        assert data[at + 4 : at + 8] == bytes(
+            [12 if space == "display-p3" else 9, 13 if space == "display-p3" else 1, 0, 1]
+        )
         assert at < data.index(b"IDAT")
 
 
@@ -102,7 +105,7 @@ def _scan(jpeg: bytes) -> bytes:
     return jpeg[start : jpeg.index(b"\xff\xd9", start) + 2]
 
 
-# A white (cd/m²) at luminance 10 of the ramp (× 179), so that its top third clips in SDR.
+# A white (cd/m²) at luminance 10 of the ramp ( x  179), so that its top third clips in SDR.
 WHITE = 1790.0
 
 
@@ -124,36 +127,49 @@ def test_gain_map_jpeg_is_read_by_libultrahdr(tmp_path: Path) -> None:
     assert hdr.shape == sdr.shape
     weights = np.array([0.2126, 0.7152, 0.0722])
     y_hdr = hdr @ weights
-    sdr_lin = np.where(sdr / 255 <= 0.04045, sdr / 255 / 12.92, ((sdr / 255 + 0.055) / 1.055) ** 2.4)
+    sdr_lin = np.where(
+        sdr / 255 <= 0.04045, sdr / 255 / 12.92, ((sdr / 255 + 0.055) / 1.055) ** 2.4
+    )
     y_sdr = sdr_lin @ weights
 
     # Where the SDR rendition clips no channel the HDR rendition is the SDR one (8-bit gain
-    # map and JPEG: 6 %).
-    dark = sdr.max(axis=-1) < 250
+    # map and JPEG: 6 %). Pixels within 25 levels of a clip are left out: JPEG's error moves
+    # a clipped 255 there to 249, and the gain meant for it then lands on an unclipped code.
+    dark = sdr.max(axis=-1) < 230
     assert dark.sum() > 500
     assert np.allclose(y_hdr[dark], y_sdr[dark], rtol=0.06, atol=2e-3)
 
     # What the SDR rendition clips keeps its order and its detail: per row, along the
     # ramp, the HDR luminance of clipped pixels rises (to 2 % JPEG noise) to well above SDR
-    # white and stays below the 2-stop peak (4×).
+    # white and stays below the 2-stop peak (4x).
     clipped = np.all(sdr == 255, axis=-1)
     assert clipped.sum() >= 24 * 20
+    detailed = 0
     for row in range(24):
         cols = np.flatnonzero(clipped[row])
         values = y_hdr[row, cols]
         assert np.all(np.diff(values) > -0.02 * values[1:]), values
-        # Detail: the clipped columns span a range, in distinct steps, up to near the peak.
-        assert values[-1] > 1.5 * values[0]
-        assert len(np.unique(np.round(values, 2))) > len(values) // 2
+        # Detail: the clipped columns span from about SDR white to near the 4x peak, and
+        # below 90 % of the peak each is brighter than the last. Above it the roll-off packs
+        # the many scene stops left into the last fraction of a stop, where the 8-bit gain
+        # codes and the decoder's half floats run out of distinct values (ties, no reversal).
+        assert values.min() > 0.9
+        assert values.max() > 3.0
+        low = values[values < 0.9 * 4.0]
+        assert np.all(np.diff(low) > 0), low
+        detailed += low.size >= 3
         assert values.max() <= 4.0 * 1.05
+    # The grey rows (18 of 24) clip from about SDR white; the orange ones only once their
+    # luminance is already near the peak.
+    assert detailed >= 18
     assert y_hdr.max() > 3.0
 
 
 def test_gain_map_default_headroom_and_refusals(tmp_path: Path) -> None:
     src = _ramp_scene(tmp_path)
-    # The estimated white sits near the ramp's top: its 99.9th percentile is under 2 × SDR
+    # The estimated white sits near the ramp's top: its 99.9th percentile is under 2 x SDR
     # white, and the default headroom is the lower bound, 1 stop. With the white 4 decades
-    # down, the top third is far above 8 × SDR white: the upper bound, 3 stops.
+    # down, the top third is far above 8 x SDR white: the upper bound, 3 stops.
     assert b'hdrgm:HDRCapacityMax="1.000000"' in hdrtm.gain_map_jpeg(src)
     assert b'hdrgm:HDRCapacityMax="3.000000"' in hdrtm.gain_map_jpeg(src, white=WHITE)
     with pytest.raises(ValueError, match="JPEG"):
@@ -162,4 +178,5 @@ def test_gain_map_default_headroom_and_refusals(tmp_path: Path) -> None:
         hdrtm.tonemap_file(src, tmp_path / "x.jpg", hdr_headroom=2.0)
     with pytest.raises(ValueError, match="output_space"):
         hdrtm.tonemap_file(src, tmp_path / "x.jpg", output_space="adobe-rgb")
-    assert not (tmp_path / "x.png").exists() and not (tmp_path / "x.jpg").exists()
+    assert not (tmp_path / "x.png").exists()
+    assert not (tmp_path / "x.jpg").exists()
