@@ -19,6 +19,7 @@ __all__ = [
     "estimate",
     "estimate_file",
     "filter_estimates",
+    "gain_map_jpeg",
     "operators",
     "read",
     "tonemap",
