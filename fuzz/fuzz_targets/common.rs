@@ -18,5 +18,6 @@ pub fn exr_options() -> OpenOptions {
     OpenOptions {
         limits: limits(),
         exr_part: None,
+        ..OpenOptions::default()
     }
 }

@@ -89,6 +89,7 @@ fn exr_regressions() {
         let options = OpenOptions {
             limits: fuzz_limits(),
             exr_part: None,
+            ..OpenOptions::default()
         };
         hdrtm_io::exr::decode_bytes(b, &options)
             .map(|(i, _)| (i.width, i.height))
