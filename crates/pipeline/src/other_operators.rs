@@ -84,6 +84,7 @@ pub fn run(job: Job) -> Result<Report> {
         params: job.params,
         estimate,
         pixels: stats,
+        gain_map: None,
         seconds_estimate,
         seconds_total: start.elapsed().as_secs_f64(),
     })
@@ -160,6 +161,7 @@ fn run_streaming(
         params: job.params,
         estimate,
         pixels: Some(hdrtm_core::RowStats::default()),
+        gain_map: None,
         seconds_estimate,
         seconds_total: start.elapsed().as_secs_f64(),
     })
