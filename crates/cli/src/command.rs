@@ -1,4 +1,4 @@
-//! The command line: the top-level parser and its subcommands. Only `main` uses it, so the
+//! The command line: the top-level parser and its subcommands. Only `app` uses it, so the
 //! subcommands' modules depend on `args` (shared leaf types) and never back on this.
 
 use crate::args::{Common, SequenceArgs};
@@ -12,7 +12,7 @@ use std::path::PathBuf;
 #[derive(Debug, Parser)]
 #[command(
     name = "hdrtm",
-    version,
+    version = crate::VERSION,
     args_conflicts_with_subcommands = true,
     subcommand_negates_reqs = true,
     after_help = "\
@@ -86,6 +86,22 @@ Exit status: 0 all frames done, 1 some frame failed (the others are still writte
     /// Look at images live in the browser: a local web server with sliders for every
     /// parameter, the estimate, the histogram and a split view.
     View(crate::view::ViewArgs),
+
+    /// Print a shell completion script for bash, zsh, fish or PowerShell on stdout.
+    #[command(after_help = "\
+Examples:
+  source <(hdrtm completions bash)                          this bash session
+  hdrtm completions bash > ~/.local/share/bash-completion/completions/hdrtm
+  hdrtm completions zsh > ~/.zfunc/_hdrtm                   with fpath+=(~/.zfunc) in .zshrc
+  hdrtm completions fish > ~/.config/fish/completions/hdrtm.fish")]
+    Completions(crate::manual::CompletionsArgs),
+
+    /// Print the manual page (roff) on stdout, or write one page per command into a directory.
+    #[command(after_help = "\
+Examples:
+  hdrtm man | man -l -                                      read it now
+  hdrtm man --dir ~/.local/share/man/man1                   hdrtm.1, hdrtm-sequence.1, ...")]
+    Man(crate::manual::ManArgs),
 }
 
 #[cfg(test)]

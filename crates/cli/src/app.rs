@@ -1,22 +1,14 @@
-//! `hdrtm`: the command-line tone mapper.
-#![forbid(unsafe_code)]
+//! `hdrtm`'s entry point, [`run`]: the binary's `main` and the Python package's `hdrtm`
+//! command both call it, so the two are one command line.
 
-mod args;
-mod command;
-mod compare;
-mod plot;
-mod report;
-mod score;
-mod sequence;
-mod setup;
-mod view;
-
+use crate::command::{Cli, Command};
+use crate::setup::{finish, Setup};
+use crate::{compare, manual, report, score, sequence, view};
 use anyhow::Context;
 use clap::Parser;
-use command::{Cli, Command};
 use hdrtm_cli::outputs;
 use hdrtm_cli::say;
-use setup::{finish, Setup};
+use std::ffi::OsString;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -48,9 +40,17 @@ fn handle_signals() {
     }
 }
 
-fn main() -> ExitCode {
+/// Runs `hdrtm` on the command line `args` (the first is the program's name, as in
+/// [`std::env::args_os`]) and returns its exit status; `--help`, `--version` and usage errors
+/// exit the process at once, as clap does. It watches for signals and may set rayon's global
+/// pool (`--threads`), so it is meant to run once per process.
+pub fn run<I, T>(args: I) -> ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
     handle_signals();
-    let cli = Cli::parse();
+    let cli = Cli::parse_from(args);
     if cli.list_formats {
         return match hdrtm_cli::stdio::out(&hdrtm_io::formats_markdown()) {
             Ok(()) => ExitCode::SUCCESS,
@@ -68,6 +68,8 @@ fn main() -> ExitCode {
         Some(Command::Score(args)) => score::run(args),
         Some(Command::Compare(args)) => compare::run(args),
         Some(Command::View(args)) => view::run(args),
+        Some(Command::Completions(args)) => manual::completions(args),
+        Some(Command::Man(args)) => manual::man(args),
         None => match Setup::new(&cli.common) {
             Ok(setup) => map_images(&cli, &setup),
             Err(e) => usage_error(e),
