@@ -622,6 +622,15 @@ fn filter_estimates(
         .collect())
 }
 
+/// The `hdrtm` command (the console script of the wheel, `hdrtm._cli.main`): runs the Rust
+/// binary's command line on `argv` (the first item is the program's name) and returns its
+/// exit status. Once per process: it watches for signals (SIGINT, SIGTERM and SIGHUP remove
+/// the temporaries and exit 128 + the signal) and `--threads` sets rayon's global pool.
+#[pyfunction]
+fn _run_cli(py: Python<'_>, argv: Vec<std::ffi::OsString>) -> u8 {
+    py.detach(|| hdrtm_cli::exit_status(hdrtm_cli::run(argv)))
+}
+
 #[pymodule]
 fn _hdrtm(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -646,5 +655,6 @@ fn _hdrtm(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(tonemap_file, m)?)?;
     m.add_function(wrap_pyfunction!(filter_estimates, m)?)?;
     m.add_function(wrap_pyfunction!(estimate_file, m)?)?;
+    m.add_function(wrap_pyfunction!(_run_cli, m)?)?;
     Ok(())
 }
