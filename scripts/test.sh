@@ -49,12 +49,53 @@ step "rust-version: no dependency needs a newer Rust (clippy checks std APIs aga
 step "cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 
-step "cargo test (core, io, pipeline, cli)"
+step "cargo test (core, io, pipeline, cli; doc examples included)"
 cargo test --locked -p hdrtm-core -p hdrtm-io -p hdrtm-pipeline -p hdrtm-cli
+
+step "cargo doc --no-deps, warnings denied (broken intra-doc links)"
+RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --locked --quiet \
+  -p hdrtm-core -p hdrtm-io -p hdrtm-pipeline -p hdrtm-cli
+
+# cargo publish --dry-run also builds each packaged crate from scratch (minutes here); the
+# packaging alone checks the metadata, the files and the versions of the internal dependencies,
+# and the CI workflow (.github/workflows/ci.yml) runs the full dry run.
+step "cargo package: the four crates are publishable"
+cargo package --locked --no-verify --allow-dirty --quiet \
+  -p hdrtm-core -p hdrtm-io -p hdrtm-pipeline -p hdrtm-cli
+
+# The release tools, installed when missing: actionlint from the Go module proxy (about a
+# minute), cargo-deny and cargo-about from crates.io (the README's Tests section says how long).
+if ! command -v actionlint >/dev/null 2>&1; then
+  gobin="$(go env GOPATH 2>/dev/null)/bin"
+  if [ ! -x "$gobin/actionlint" ]; then
+    step "installing actionlint"
+    go install github.com/rhysd/actionlint/cmd/actionlint@v1.7.12
+  fi
+  export PATH="$PATH:$gobin"
+fi
+if ! command -v cargo-deny >/dev/null 2>&1; then
+  step "installing cargo-deny"
+  cargo install --locked --quiet cargo-deny --version 0.22.2
+fi
+if ! command -v cargo-about >/dev/null 2>&1; then
+  step "installing cargo-about"
+  cargo install --locked --quiet cargo-about --version 0.9.3 --features cli
+fi
+
+step "GitHub workflows: actionlint"
+actionlint
+
+step "licence policy: cargo deny check licenses bans (deny.toml)"
+cargo deny --offline --locked check licenses bans
+
+step "THIRD-PARTY-NOTICES.md is current (scripts/notices.sh)"
+bash scripts/notices.sh --check
 
 if [ -f scripts/python-test.sh ]; then
   step "Python package"
   bash scripts/python-test.sh
+  step "the wheel without a toolchain"
+  bash scripts/wheel-test.sh
 fi
 
 step "hdrtm view in a headless browser"
