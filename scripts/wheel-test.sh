@@ -6,6 +6,7 @@
 # Rust binary's. Environment:
 #   CARGO_TARGET_DIR  cargo's target dir (default: target)
 #   HDRTM_BIN         the Rust binary to compare with (default: built here, debug)
+#   HDRTM_WHEEL       a wheel already built to test instead of building one
 set -euo pipefail
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -20,9 +21,14 @@ step() { printf '\n== %s\n' "$*"; }
 rm -rf "$work" && mkdir -p "$work/dist"
 
 step "maturin build --release (abi3 wheel) and maturin sdist"
-(cd crates/python && "$root/.venv/bin/maturin" build --release --quiet --out "$work/dist" &&
-    "$root/.venv/bin/maturin" sdist --out "$work/dist") >"$work/build.log" 2>&1 ||
-    { cat "$work/build.log" >&2; fail "maturin"; }
+if [[ -n ${HDRTM_WHEEL:-} ]]; then
+    cp "$HDRTM_WHEEL" "$work/dist/"
+else
+    (cd crates/python && "$root/.venv/bin/maturin" build --release --quiet --out "$work/dist") \
+        >"$work/build.log" 2>&1 || { cat "$work/build.log" >&2; fail "maturin build"; }
+fi
+(cd crates/python && "$root/.venv/bin/maturin" sdist --out "$work/dist") >>"$work/build.log" 2>&1 ||
+    { cat "$work/build.log" >&2; fail "maturin sdist"; }
 wheels=("$work"/dist/hdrtm-*.whl)
 [[ ${#wheels[@]} == 1 && -f ${wheels[0]} ]] || fail "expected one wheel, got ${wheels[*]}"
 wheel="${wheels[0]}"

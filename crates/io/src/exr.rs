@@ -7,15 +7,15 @@
 //! `true`; there is no whole-image fallback). Tiled files are read at level 0 (mip and rip
 //! maps too).
 //!
-//! Parts without subsampled channels (nearly all files) take the fast path of [`fast`]:
+//! Parts without subsampled channels (nearly all files) take the fast path of `fast`:
 //! chunks are read into recycled buffers and decompressed in parallel while the next ones are
 //! read, each straight into its final interleaved rows (ZIP by libdeflate); rows announced
 //! as skipped ([`RowReader::announce_rows`], the sampler's pass 1) are not converted.
 //! Subsampled channels (luminance/chroma files store RY and BY at ½×½) are decompressed
-//! in [`subsampled`] rather than by the crate's image API, which refuses them.
+//! in `subsampled` rather than by the crate's image API, which refuses them.
 //!
-//! Modules: [`select`] chooses the part, layer and channels, [`reader`] opens a file in named
-//! steps and serves rows, [`chunk`] finds and reads chunks, [`fast`] and [`subsampled`] decode
+//! Modules: `select` chooses the part, layer and channels, `reader` opens a file in named
+//! steps and serves rows, `chunk` finds and reads chunks, `fast` and `subsampled` decode
 //! them.
 
 mod chunk;
