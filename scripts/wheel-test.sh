@@ -44,7 +44,7 @@ sdists=("$work"/dist/hdrtm-*.tar.gz)
 listing="$(tar tzf "${sdists[0]}")"
 for f in pyproject.toml Cargo.lock crates/python/Cargo.toml crates/cli/build.rs \
     crates/cli/src/lib.rs crates/core/Cargo.toml crates/io/Cargo.toml crates/pipeline/Cargo.toml \
-    crates/python/python/hdrtm/_cli.py; do
+    crates/cli/assets/DejaVuSans.ttf python/hdrtm/_cli.py; do
     grep -q "^hdrtm-[^/]*/$f\$" <<<"$listing" || fail "sdist lacks $f"
 done
 
@@ -92,6 +92,7 @@ if [[ -z "${HDRTM_BIN:-}" ]]; then
     cargo build --quiet --locked -p hdrtm-cli
     HDRTM_BIN="$CARGO_TARGET_DIR/debug/hdrtm"
 fi
+case "$HDRTM_BIN" in /*) ;; *) HDRTM_BIN="$root/$HDRTM_BIN" ;; esac
 [[ -x $work/venv/bin/hdrtm ]] || fail "the wheel installs no hdrtm command"
 sample="$root/data/sample.exr"
 compare() { # name, then the arguments after the input; -o NAME is added
@@ -108,7 +109,14 @@ compare linear.exr
 compare reinhard.jpg --operator reinhard2002 --quality 90
 run hdrtm "$sample" --json >"$work/run/wheel.json" || fail "wheel: --json"
 "$HDRTM_BIN" "$sample" --json >"$work/run/rust.json"
-cmp "$work/run/wheel.json" "$work/run/rust.json" || fail "--json differs"
+# The same report but for the time taken.
+python3 - "$work/run/wheel.json" "$work/run/rust.json" <<'PY' || fail "--json differs"
+import json, sys
+a, b = (json.load(open(p)) for p in sys.argv[1:])
+for r in (a, b):
+    r.pop("seconds")
+assert a == b, (a, b)
+PY
 # Same usage errors and exit statuses.
 set +e
 run hdrtm "$sample" 2>"$work/run/wheel.err"
