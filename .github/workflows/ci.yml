@@ -38,6 +38,11 @@ jobs:
       - uses: EmbarkStudios/cargo-deny-action@v2
         with:
           command: check licenses bans
+      - uses: taiki-e/install-action@v2
+        with:
+          tool: cargo-about
+      - name: THIRD-PARTY-NOTICES.md is current
+        run: cargo fetch --locked && bash scripts/notices.sh --check
       - run: cargo publish --dry-run --locked -p hdrtm-core -p hdrtm-io -p hdrtm-pipeline -p hdrtm-cli
 
   test:
