@@ -16,6 +16,7 @@ __all__ = [
     "LimitError",
     "Params",
     "__version__",
+    "_run_cli",
     "estimate",
     "estimate_file",
     "filter_estimates",
