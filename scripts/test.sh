@@ -32,6 +32,15 @@ if ! command -v pfstmo_drago03 >/dev/null 2>&1 || ! command -v pfsin >/dev/null 
     echo "not root: install pfstools and pfstmo (Debian) for the operator cross-checks" >&2
   fi
 fi
+# man (or groff) renders the manual pages in crates/cli/tests/install.rs.
+if ! command -v man >/dev/null 2>&1 && ! command -v groff >/dev/null 2>&1; then
+  step "installing man-db"
+  if [ "$(id -u)" = 0 ]; then
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends man-db >/dev/null
+  else
+    echo "not root: install man-db (Debian) for the manual page tests" >&2
+  fi
+fi
 if [ ! -x .venv/bin/python ]; then
   step "creating .venv"
   "${PYTHON:-python3}" -m venv .venv
