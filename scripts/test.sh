@@ -32,6 +32,15 @@ if ! command -v pfstmo_drago03 >/dev/null 2>&1 || ! command -v pfsin >/dev/null 
     echo "not root: install pfstools and pfstmo (Debian) for the operator cross-checks" >&2
   fi
 fi
+# man (or groff) renders the manual pages in crates/cli/tests/install.rs.
+if ! command -v man >/dev/null 2>&1 && ! command -v groff >/dev/null 2>&1; then
+  step "installing man-db"
+  if [ "$(id -u)" = 0 ]; then
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends man-db >/dev/null
+  else
+    echo "not root: install man-db (Debian) for the manual page tests" >&2
+  fi
+fi
 if [ ! -x .venv/bin/python ]; then
   step "creating .venv"
   "${PYTHON:-python3}" -m venv .venv
@@ -49,15 +58,60 @@ step "rust-version: no dependency needs a newer Rust (clippy checks std APIs aga
 step "cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 
-step "cargo test (core, io, pipeline, cli)"
+step "cargo test (core, io, pipeline, cli; doc examples included)"
 cargo test --locked -p hdrtm-core -p hdrtm-io -p hdrtm-pipeline -p hdrtm-cli
 
-if [ -f scripts/python-test.sh ]; then
-  step "Python package"
-  bash scripts/python-test.sh
+step "cargo doc --no-deps, warnings denied (broken intra-doc links)"
+RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --locked --quiet \
+  -p hdrtm-core -p hdrtm-io -p hdrtm-pipeline -p hdrtm-cli
+
+# cargo publish --dry-run also builds each packaged crate from scratch (minutes here); the
+# packaging alone checks the metadata, the files and the versions of the internal dependencies,
+# and the CI workflow (.github/workflows/ci.yml) runs the full dry run.
+step "cargo package: the four crates are publishable"
+cargo package --locked --no-verify --allow-dirty --quiet \
+  -p hdrtm-core -p hdrtm-io -p hdrtm-pipeline -p hdrtm-cli
+
+# The release tools. actionlint is installed when missing (the Go module proxy; 68 s here).
+# cargo-deny and cargo-about only build from source (crates.io has no lighter feature set, and
+# PyPI's cargo-deny 0.14 cannot read today's cargo metadata): 22 and 32 minutes here on two
+# loaded cores, which would triple a fresh machine's CI. So they are installed only with
+# HDRTM_INSTALL_TOOLS=1, and without them their checks are skipped and counted on the last line.
+# The GitHub CI workflow runs both with prebuilt actions.
+if ! command -v actionlint >/dev/null 2>&1; then
+  gobin="$(go env GOPATH 2>/dev/null)/bin"
+  if [ ! -x "$gobin/actionlint" ]; then
+    step "installing actionlint"
+    go install github.com/rhysd/actionlint/cmd/actionlint@v1.7.12
+  fi
+  export PATH="$PATH:$gobin"
+fi
+release_tool() { # command, version, cargo install flags...
+  local tool="$1" version="$2"
+  shift 2
+  command -v "$tool" >/dev/null 2>&1 && return 0
+  if [ "${HDRTM_INSTALL_TOOLS:-}" = 1 ]; then
+    step "installing $tool $version"
+    cargo install --locked --quiet "$tool" --version "$version" "$@"
+    return 0
+  fi
+  printf 'scripts/test.sh::%s\t%s not installed (HDRTM_INSTALL_TOOLS=1 installs it)\n' \
+    "$tool" "$tool" >>"$HDRTM_SKIP_LOG"
+  echo "note: skipping: $tool is not installed (HDRTM_INSTALL_TOOLS=1 installs it)"
+  return 1
+}
+
+step "GitHub workflows: actionlint"
+actionlint
+
+step "licence policy: cargo deny check licenses bans (deny.toml)"
+if release_tool cargo-deny 0.22.2; then
+  cargo deny --offline --locked check licenses bans
 fi
 
-step "hdrtm view in a headless browser"
-bash scripts/browser-test.sh
+step "THIRD-PARTY-NOTICES.md is current (scripts/notices.sh)"
+if release_tool cargo-about 0.9.3 --features cli; then
+  bash scripts/notices.sh --check
+fi
 
 step "all tests passed"

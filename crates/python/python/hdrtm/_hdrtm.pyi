@@ -16,6 +16,7 @@ __all__ = [
     "LimitError",
     "Params",
     "__version__",
+    "_run_cli",
     "estimate",
     "estimate_file",
     "filter_estimates",
@@ -253,3 +254,4 @@ def filter_estimates(
     time_constant: float = 0.5,
     filter: Literal["zero-lag", "causal"] = "zero-lag",
 ) -> list[Estimate]: ...
+def _run_cli(argv: Sequence[str | bytes | PathLike[str]]) -> int: ...
