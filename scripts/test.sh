@@ -105,8 +105,12 @@ step "GitHub workflows: actionlint"
 actionlint
 
 step "licence policy: cargo deny check licenses bans (deny.toml)"
-if release_tool cargo-deny 0.22.2; then
+if command -v cargo-deny >/dev/null 2>&1 || [ "${HDRTM_INSTALL_TOOLS:-}" = 1 ]; then
+  release_tool cargo-deny 0.22.2
   cargo deny --offline --locked check licenses bans
+else
+  # Without cargo-deny, the same allow list over cargo metadata (scripts/licence-policy.py).
+  python3 scripts/licence-policy.py
 fi
 
 step "THIRD-PARTY-NOTICES.md is current (scripts/notices.sh)"
