@@ -16,7 +16,6 @@ import json
 import re
 import subprocess
 import sys
-import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -24,6 +23,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def allowed(expr: str, allow: set[str]) -> bool:
     """Whether the SPDX expression `expr` can be satisfied with licences of `allow`."""
+
     # Parenthesised groups are flattened: hdrtm's dependencies use at most one level, as in
     # "(MIT OR Apache-2.0) AND Unicode-3.0"; evaluate that level first.
     def evaluate(e: str) -> bool:
@@ -43,8 +43,15 @@ def allowed(expr: str, allow: set[str]) -> bool:
 
 
 def main() -> int:
-    policy = tomllib.loads((ROOT / "deny.toml").read_text())
-    allow = set(policy["licenses"]["allow"])
+    # The `allow = [...]` list of deny.toml's [licenses] table (read with a pattern, not
+    # tomllib, which Python < 3.11 lacks).
+    toml = (ROOT / "deny.toml").read_text()
+    table = toml.split("[licenses]", 1)[1].split("\n[", 1)[0]
+    listed = re.search(r"allow\s*=\s*\[(.*?)\]", table, re.S)
+    if not listed:
+        print("licence policy: deny.toml has no [licenses] allow list", file=sys.stderr)
+        return 1
+    allow = set(re.findall(r'"([^"]+)"', listed.group(1)))
     meta = json.loads(
         subprocess.run(
             ["cargo", "metadata", "--format-version", "1", "--locked", "--offline"],
