@@ -246,7 +246,8 @@ mod tests {
         // a few time constants cannot pass: the smoothing itself biases a quadratic by
         // c·σ², σ² = 2(1 − α)/α² ≈ 288 frames² here (23 % of the range over 36 frames).
         let n = 200;
-        let shapes: [(&str, fn(f64) -> f64); 4] = [
+        type Shape = (&'static str, fn(f64) -> f64);
+        let shapes: [Shape; 4] = [
             ("linear", |u| u),
             ("quadratic", |u| u * u),
             ("smoothstep", |u| u * u * (3.0 - 2.0 * u)),
