@@ -241,10 +241,11 @@ mod tests {
     #[test]
     fn zero_lag_follows_trends_to_both_ends() {
         // ln Lwa trends over 200 frames (8.3 s at 24 fps), rising and falling, linear and
-        // curved: each frame within 2 % of the range, the ends included. (Without the padding
-        // the ends miss by up to 16 %, with scipy's odd padding by up to 9 %.) A trend curved within
-        // a few time constants cannot pass: the smoothing itself biases a quadratic by
-        // c·σ², σ² = 2(1 − α)/α² ≈ 288 frames² here (23 % of the range over 36 frames).
+        // curved: each frame within 2 % of the range, the ends included. (Without the
+        // padding the ends miss by up to 12 %, with scipy's odd padding by up to 7 %.) A trend
+        // curved within a few time constants cannot pass: the smoothing itself biases a
+        // quadratic by c·σ², σ² = 2(1 − α)/α² ≈ 288 frames² here (23 % of the range over 36
+        // frames).
         let n = 200;
         type Shape = (&'static str, fn(f64) -> f64);
         let shapes: [Shape; 4] = [
