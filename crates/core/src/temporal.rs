@@ -65,7 +65,7 @@ impl TemporalFilter {
     /// Filters one series of values.
     ///
     /// The zero-lag filter runs over the series padded at both ends with its local trend (see
-    /// [`pad_with_trend`]), then drops the padding: without it, the forward pass starts at the
+    /// `pad_with_trend`), then drops the padding: without it, the forward pass starts at the
     /// first value and the backward pass at the forward pass's lagging last value, so a series
     /// that rises or falls at an end comes out up to a fifth of its range off there.
     pub fn filter(&self, x: &[f64]) -> Vec<f64> {
