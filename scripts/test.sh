@@ -118,4 +118,14 @@ if release_tool cargo-about 0.9.3 --features cli; then
   bash scripts/notices.sh --check
 fi
 
+if [ -f scripts/python-test.sh ]; then
+  step "Python package"
+  bash scripts/python-test.sh
+  step "the wheel without a toolchain"
+  bash scripts/wheel-test.sh
+fi
+
+step "hdrtm view in a headless browser"
+bash scripts/browser-test.sh
+
 step "all tests passed"
