@@ -78,7 +78,8 @@ impl OutputSpace {
         }
     }
 
-    /// The ICC profile (v4, encoded by `moxcms`), made once per space.
+    /// The ICC profile (v4, encoded by `moxcms`, dated [`PROFILE_DATE`]), made once per
+    /// space.
     pub fn icc_profile(self) -> &'static [u8] {
         static PROFILES: [OnceLock<Vec<u8>>; 3] =
             [OnceLock::new(), OnceLock::new(), OnceLock::new()];
@@ -91,7 +92,26 @@ impl OutputSpace {
             };
             // The built-in profiles always encode; an empty profile would only leave the
             // output untagged, and the tests read every profile back.
-            profile.encode().unwrap_or_default()
+            let mut icc = profile.encode().unwrap_or_default();
+            // moxcms's encoder writes the time of the call into the header (bytes 24..36,
+            // whatever the profile's own date says); the fixed date keeps every output
+            // reproducible, the same input giving the same bytes run after run. The header's
+            // profile ID is left zero by moxcms, so no checksum covers the date.
+            if icc.len() >= 36 {
+                let d = PROFILE_DATE;
+                let fields = [
+                    d.year,
+                    d.month,
+                    d.day_of_the_month,
+                    d.hours,
+                    d.minutes,
+                    d.seconds,
+                ];
+                for (i, v) in fields.iter().enumerate() {
+                    icc[24 + 2 * i..26 + 2 * i].copy_from_slice(&v.to_be_bytes());
+                }
+            }
+            icc
         })
     }
 
@@ -123,6 +143,17 @@ impl OutputSpace {
         color::mul(&from_xyz, &to_xyz)
     }
 }
+
+/// The creation date written into every embedded ICC profile: fixed, so that outputs are
+/// reproducible.
+pub const PROFILE_DATE: moxcms::ColorDateTime = moxcms::ColorDateTime {
+    year: 2026,
+    month: 1,
+    day_of_the_month: 1,
+    hours: 0,
+    minutes: 0,
+    seconds: 0,
+};
 
 /// The sRGB encode (IEC 61966-2-1), the same formula as hdrtm-core's.
 fn srgb_encode(v: f64) -> f64 {
@@ -282,5 +313,17 @@ mod tests {
             assert_eq!(OutputSpace::from_name(s.name()), Some(s));
         }
         assert_eq!(OutputSpace::from_name("adobe-rgb"), None);
+    }
+
+    #[test]
+    fn profiles_carry_the_fixed_date_not_the_time_of_the_run() {
+        // ICC header bytes 24..36: year, month, day, hours, minutes, seconds (u16 big-endian).
+        for s in OutputSpace::ALL {
+            let d: Vec<u16> = s.icc_profile()[24..36]
+                .chunks_exact(2)
+                .map(|b| u16::from_be_bytes([b[0], b[1]]))
+                .collect();
+            assert_eq!(d, vec![2026, 1, 1, 0, 0, 0], "{s:?}");
+        }
     }
 }
