@@ -252,7 +252,7 @@ def test_write_ldr(tmp_path, scene: np.ndarray) -> None:  # type: ignore[no-unty
     np.testing.assert_array_equal(pixels, u16)
     hdrtm.write(tmp_path / "a.jpg", hdrtm.tonemap(scene), quality=80)
     assert (tmp_path / "a.jpg").read_bytes()[:2] == b"\xff\xd8"
-    with pytest.raises(ValueError, match="floating-point samples go to .exr"):
+    with pytest.raises(ValueError, match=r"floating-point samples go to \.exr"):
         hdrtm.write(tmp_path / "b.png", scene)
     with pytest.raises(ValueError, match="uint8"):
         hdrtm.write(tmp_path / "b.exr", hdrtm.tonemap(scene))
