@@ -227,15 +227,7 @@ impl Mapper {
 
     /// The specification of one pixel, in `f64`: linear display RGB, clipped to [0, 1].
     pub fn reference_pixel(&self, rgb: [f32; 3]) -> [f64; 3] {
-        let c = rgb.map(|c| f64::from(sanitize(c)));
-        let [wr, wg, wb] = self.weights;
-        let lw = wr * c[0] + wg * c[1] + wb * c[2];
-        if lw <= 0.0 {
-            return [0.0; 3];
-        }
-        // Capped so that a zero colour ratio gives 0, never ∞ · 0 (anything above 1 clips).
-        let ldf = self.display_luminance(self.scale * lw).min(f64::MAX);
-        c.map(|ci| (ldf * (ci / lw).powf(self.saturation)).clamp(0.0, 1.0))
+        self.unclipped_pixel(rgb).map(|v| v.clamp(0.0, 1.0))
     }
 
     /// [`Mapper::reference_pixel`] before clipping: the display values the operator gives
@@ -248,6 +240,7 @@ impl Mapper {
         if lw <= 0.0 {
             return [0.0; 3];
         }
+        // Capped so that a zero colour ratio gives 0, never ∞ · 0.
         let ldf = self.display_luminance(self.scale * lw).min(f64::MAX);
         c.map(|ci| ldf * (ci / lw).powf(self.saturation))
     }
