@@ -17,6 +17,7 @@ fn num(v: f64) -> String {
 /// or "streamed in N passes" (only the sampled rows when nothing is written).
 pub fn reading(r: &Report) -> String {
     match (r.streamed, r.passes) {
+        _ if r.held_half => "decoded once, held as f16".to_string(),
         (false, _) => "decoded into memory".to_string(),
         (true, 1) => "streamed in one pass".to_string(),
         (true, 2) => "streamed in two passes".to_string(),
@@ -216,6 +217,7 @@ pub fn json(r: &Report) -> Value {
         "output": r.output,
         "streamed": r.streamed,
         "passes": r.passes,
+        "held_half": r.held_half,
         "params": r.params,
         "estimate": r.estimate,
         "pixels": r.pixels.map(|p| json!({"nonfinite": p.nonfinite, "negative": p.negative})),

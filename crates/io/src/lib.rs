@@ -55,9 +55,22 @@ pub struct ImageInfo {
     /// Human-readable facts about the file worth showing with `--verbose` (compression,
     /// orientation, the part or layer chosen, ...), as `(key, value)` pairs.
     pub notes: Vec<(String, String)>,
+    /// Whether decoding costs much more than holding the result: OpenEXR whose compression
+    /// goes through a general decoder (PIZ, PXR24, B44, DWA) and whose every value is exactly
+    /// a binary16 (half channels, no colour conversion). A two-pass tool then decodes once
+    /// and holds the rows as `f16` (lossless, half the bytes of `f32`) when they fit its
+    /// memory budget, instead of decoding twice ([`ImageInfo::half_bytes`]).
+    pub decode_once: bool,
 }
 
 impl ImageInfo {
+    /// Bytes of the whole image held as `f16`.
+    pub fn half_bytes(&self) -> u64 {
+        (self.row_len() as u64)
+            .saturating_mul(self.height as u64)
+            .saturating_mul(2)
+    }
+
     /// Number of `f32` values in one decoded row.
     pub fn row_len(&self) -> usize {
         self.width * self.channels

@@ -247,6 +247,7 @@ impl<R: Read + Seek + Send> PfmReader<R> {
                 luminance_scale: None,
                 streaming: true,
                 notes,
+                decode_once: false,
             },
             src: reader,
             header,

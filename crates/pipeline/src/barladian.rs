@@ -3,6 +3,8 @@
 
 use crate::{Error, Job, Progress, Report, Result};
 use hdrtm_core::{ImageView, Mapped, Mapper, OutputBuf, RowStats, Sampler};
+use half::f16;
+use half::slice::HalfFloatSliceExt;
 use hdrtm_io::{ImageInfo, Row, RowReader, RowWriter};
 use rayon::prelude::*;
 use std::sync::mpsc;
@@ -87,6 +89,15 @@ pub(crate) fn run(
             && job
                 .stream
                 .map_or(info.prefers_streaming(), |s| s && info.streaming);
+    // Costly decoders (OpenEXR PIZ, B44, DWA, ...) decode once: pass 1 reads every row and
+    // holds the image as f16, exact for their half data, when it fits the budget. Not when
+    // streaming is asked for: memory then stays independent of the image size.
+    let held_half = streamed
+        && job.stream.is_none()
+        && job.output.is_some()
+        && job.estimate.is_none()
+        && info.decode_once
+        && info.half_bytes() <= HALF_BUDGET;
     let ctx = |e| Error::core(&job.input, e);
     let n = check_blocks(&job, width, height)?;
     let mut sampler =
@@ -99,8 +110,24 @@ pub(crate) fn run(
     // Pass 1 (or the only read, in memory).
     let row_len = info.row_len();
     let mut image: Vec<f32> = Vec::new();
+    let mut half: Vec<f16> = Vec::new();
     if streamed && job.estimate.is_some() {
         // Nothing to estimate: pass 1 is not needed.
+    } else if held_half {
+        job.open.limits.check_alloc(&job.input, info.half_bytes())?;
+        half = vec![f16::ZERO; row_len * height];
+        let mut row = vec![0f32; row_len];
+        for (y, dst) in half.chunks_exact_mut(row_len).enumerate() {
+            reader.read_row(&mut row)?;
+            if sampler.wants_row(y) {
+                sampler.push_row(y, &row, sc).map_err(ctx)?;
+            }
+            dst.convert_from_f32_slice(&row);
+            if y % 64 == 0 {
+                at(y as u64);
+            }
+        }
+        at(height as u64);
     } else if streamed {
         let mut row = vec![0f32; row_len];
         let last = sampler.grid().row_indices().last().unwrap_or(0);
@@ -173,7 +200,9 @@ pub(crate) fn run(
         let dc = if job.keep_alpha && sc == 4 { 4 } else { 3 };
         let writer =
             hdrtm_io::create_writer(out_path, width / n, height / n, dc, &job.out_options)?;
-        let source = if streamed {
+        let source = if held_half {
+            Source::Half(&half)
+        } else if streamed {
             let reader = crate::input::open(&job.input, &job.open)?;
             check_same(&info, reader.info())?;
             Source::Stream(reader)
@@ -198,8 +227,13 @@ pub(crate) fn run(
         operator_params: Vec::new(),
         op_settings: job.op_params,
         output: job.output,
-        streamed,
-        passes: if streamed { passes as usize } else { 1 },
+        streamed: streamed && !held_half,
+        passes: if streamed && !held_half {
+            passes as usize
+        } else {
+            1
+        },
+        held_half,
         params: job.params,
         estimate,
         pixels: stats,
@@ -215,7 +249,13 @@ enum Source<'a> {
     Memory(&'a [f32]),
     /// A second reader over the file.
     Stream(Box<dyn RowReader>),
+    /// The image decoded in pass 1, held as `f16` (exact: the file's own half values).
+    Half(&'a [f16]),
 }
+
+/// The most a costly decoder's image is held as `f16` instead of being decoded twice: a
+/// 3600 × 2060 RGB picture takes 44 MB; larger ones stream.
+pub const HALF_BUDGET: u64 = 64 << 20;
 
 /// Blocks of rows in flight between the stages.
 const IN_FLIGHT: usize = 3;
@@ -270,11 +310,12 @@ fn map_and_write(
         let (free_in, free_in_rx) = mpsc::channel::<Vec<f32>>();
         let memory = match source {
             Source::Memory(image) => Some(image),
-            Source::Stream(mut reader) => {
+            source => {
+                let mut source = source;
                 let blocks = blocks.clone();
                 scope.spawn(move || {
                     let mut spare = IN_FLIGHT;
-                    for &(_, rows) in &blocks {
+                    for &(y, rows) in &blocks {
                         let mut buf = if spare > 0 {
                             spare -= 1;
                             vec![0f32; block_rows * row_in]
@@ -284,9 +325,18 @@ fn map_and_write(
                                 Err(_) => return,
                             }
                         };
-                        let read = buf[..rows * row_in]
-                            .chunks_exact_mut(row_in)
-                            .try_for_each(|r| reader.read_row(r));
+                        let read = match &mut source {
+                            Source::Stream(reader) => buf[..rows * row_in]
+                                .chunks_exact_mut(row_in)
+                                .try_for_each(|r| reader.read_row(r)),
+                            Source::Half(h) => {
+                                let at = y * row_in;
+                                h[at..at + rows * row_in]
+                                    .convert_to_f32_slice(&mut buf[..rows * row_in]);
+                                Ok(())
+                            }
+                            Source::Memory(_) => unreachable!("served by the mapping thread"),
+                        };
                         let failed = read.is_err();
                         if to_mapper.send(read.map(|()| (buf, rows))).is_err() || failed {
                             return;

@@ -93,6 +93,9 @@ pub struct Report {
     /// Passes over the file (1 in memory; 2 streamed, or 1 with a given estimate; more for
     /// some other operators).
     pub passes: usize,
+    /// Whether pass 1 decoded the whole file once and pass 2 mapped the image held as `f16`
+    /// ([`hdrtm_io::ImageInfo::decode_once`]).
+    pub held_half: bool,
     pub params: Params,
     /// The default operator's estimate (made for reports with the other operators too).
     pub estimate: Estimate,

@@ -50,6 +50,57 @@ fn memory_and_streaming_write_the_same_bytes_for_every_operator() {
     }
 }
 
+/// Writes a `w × h` half-float OpenEXR with `compression` (the exr crate, as other tools do),
+/// fine texture over five decades.
+fn exr_scene(dir: &Path, w: usize, h: usize, compression: exr::compression::Compression) -> PathBuf {
+    use exr::prelude::*;
+    let path = dir.join(format!("scene-{w}x{h}-{compression:?}.exr"));
+    let encoding = Encoding {
+        compression,
+        blocks: Blocks::ScanLines,
+        line_order: LineOrder::Increasing,
+    };
+    let channels = SpecificChannels::rgb(|p: Vec2<usize>| {
+        let (x, y) = (p.x() as f32, p.y() as f32);
+        let l = ((x / w as f32) * 11.0 - 5.0).exp() * (1.0 + 0.3 * (x * 0.7 + y * 1.3).sin());
+        (
+            f16::from_f32(l),
+            f16::from_f32(l * 0.7),
+            f16::from_f32(l * (0.3 + 0.1 * ((p.x() + p.y()) % 7) as f32)),
+        )
+    });
+    Image::from_encoded_channels((w, h), encoding, channels)
+        .write()
+        .to_file(&path)
+        .unwrap();
+    path
+}
+
+#[test]
+fn a_costly_half_exr_is_decoded_once_and_maps_to_the_same_bytes_as_streaming() {
+    use exr::compression::Compression;
+    let dir = tempfile::tempdir().unwrap();
+    // Above the 2-megapixel streaming threshold, under the f16 budget.
+    let (w, h) = (1600, 1400);
+    for compression in [Compression::PIZ, Compression::B44, Compression::ZIP16] {
+        let src = exr_scene(dir.path(), w, h, compression);
+        let (once, twice) = (dir.path().join("once.png"), dir.path().join("twice.png"));
+        let auto = hdrtm_pipeline::run(job(&src, &once)).unwrap();
+        let mut j = job(&src, &twice);
+        j.stream = Some(true);
+        let streamed = hdrtm_pipeline::run(j).unwrap();
+        // ZIP's own fast path is cheap: it streams and decodes twice.
+        let costly = compression != Compression::ZIP16;
+        assert_eq!(auto.held_half, costly, "{compression:?}");
+        assert_eq!(auto.streamed, !costly, "{compression:?}");
+        assert!(!streamed.held_half && streamed.streamed && streamed.passes == 2);
+        assert_eq!(auto.estimate, streamed.estimate, "{compression:?}");
+        assert_eq!(auto.pixels, streamed.pixels, "{compression:?}");
+        let (a, b) = (std::fs::read(&once).unwrap(), std::fs::read(&twice).unwrap());
+        assert!(a == b, "{compression:?}: the held image maps to other bytes");
+    }
+}
+
 #[test]
 fn a_reapplied_estimate_gives_the_same_bytes_in_one_streamed_pass() {
     let dir = tempfile::tempdir().unwrap();

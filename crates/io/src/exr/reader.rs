@@ -6,7 +6,8 @@ use super::select::{part_name, select, LayerChannels, Mode};
 use super::{color, fast, map_exr_error, ExrReader, Primaries, BATCH_LINES};
 use crate::{Error, ImageInfo, InputFormat, OpenOptions, Result, RowReader};
 use exr::math::Vec2;
-use exr::meta::attribute::{IntegerBounds, LineOrder};
+use exr::compression::Compression;
+use exr::meta::attribute::{IntegerBounds, LineOrder, SampleType};
 use exr::meta::header::Header;
 use exr::meta::{BlockDescription, MetaData};
 use std::collections::VecDeque;
@@ -272,6 +273,15 @@ impl<R: Read + Seek> ExrReader<R> {
         let offsets =
             chunk::read_offsets(path, &mut src, &meta, part, headers_end, &options.limits)?;
 
+        let fast = fast_layout(header, &chosen, mode, alpha, channels, matrix);
+        let all_half = chosen
+            .slots
+            .iter()
+            .all(|&c| header.channels.list[c].sample_type == SampleType::F16);
+        let costly = !matches!(
+            header.compression,
+            Compression::Uncompressed | Compression::RLE | Compression::ZIP1 | Compression::ZIP16
+        );
         let info = ImageInfo {
             path: path.to_path_buf(),
             format: InputFormat::Exr,
@@ -281,9 +291,9 @@ impl<R: Read + Seek> ExrReader<R> {
             luminance_scale,
             streaming: true,
             notes,
+            decode_once: fast.is_some() && matrix.is_none() && all_half && costly,
         };
         let scratch = vec![vec![0.0f32; width]; chosen.slots.len()];
-        let fast = fast_layout(header, &chosen, mode, alpha, channels, matrix);
         let LayerChannels {
             slots, sampling, ..
         } = chosen;

@@ -132,6 +132,7 @@ impl<R: Read + Send> RgbeReader<R> {
                 luminance_scale: header.exposure.map(|e| 179.0 / e),
                 streaming: image.is_none(),
                 notes,
+                decode_once: false,
             },
             src,
             orientation: o,
