@@ -45,7 +45,7 @@ def rgbe(img: np.ndarray) -> np.ndarray:
     m = img.max(axis=-1)
     mant, exp = np.frexp(m)
     scale = np.where(m > 1e-32, mant * 256.0 / np.maximum(m, 1e-38), 0.0)
-    out = np.zeros(img.shape[:2] + (4,), np.uint8)
+    out = np.zeros((*img.shape[:2], 4), np.uint8)
     out[..., :3] = np.clip(img * scale[..., None], 0, 255).astype(np.uint8)
     out[..., 3] = np.where(m > 1e-32, exp + 128, 0).astype(np.uint8)
     return out

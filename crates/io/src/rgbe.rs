@@ -77,6 +77,19 @@ impl<R: Read> Src<R> {
         Ok(Some(b))
     }
 
+    /// The bytes read from the file but not consumed yet (perhaps none).
+    #[inline]
+    fn buffered(&self) -> &[u8] {
+        &self.buf[self.pos..self.end]
+    }
+
+    /// Consumes `n` of the [`Src::buffered`] bytes.
+    #[inline]
+    fn consume(&mut self, n: usize) {
+        debug_assert!(n <= self.end - self.pos);
+        self.pos += n;
+    }
+
     /// Fills `dst`; `false` if the file ends first.
     #[inline]
     fn read_exact(&mut self, dst: &mut [u8]) -> io::Result<bool> {

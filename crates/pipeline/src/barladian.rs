@@ -2,9 +2,9 @@
 //! (pass 1), map and write (pass 2, decoding, mapping and encoding overlapped).
 
 use crate::{Error, Job, Progress, Report, Result};
-use hdrtm_core::{ImageView, Mapped, Mapper, OutputBuf, RowStats, Sampler};
 use half::f16;
 use half::slice::HalfFloatSliceExt;
+use hdrtm_core::{ImageView, Mapped, Mapper, OutputBuf, RowStats, Sampler};
 use hdrtm_io::{ImageInfo, Row, RowReader, RowWriter};
 use rayon::prelude::*;
 use std::sync::mpsc;

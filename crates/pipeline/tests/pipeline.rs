@@ -52,7 +52,12 @@ fn memory_and_streaming_write_the_same_bytes_for_every_operator() {
 
 /// Writes a `w × h` half-float OpenEXR with `compression` (the exr crate, as other tools do),
 /// fine texture over five decades.
-fn exr_scene(dir: &Path, w: usize, h: usize, compression: exr::compression::Compression) -> PathBuf {
+fn exr_scene(
+    dir: &Path,
+    w: usize,
+    h: usize,
+    compression: exr::compression::Compression,
+) -> PathBuf {
     use exr::prelude::*;
     let path = dir.join(format!("scene-{w}x{h}-{compression:?}.exr"));
     let encoding = Encoding {
@@ -96,8 +101,14 @@ fn a_costly_half_exr_is_decoded_once_and_maps_to_the_same_bytes_as_streaming() {
         assert!(!streamed.held_half && streamed.streamed && streamed.passes == 2);
         assert_eq!(auto.estimate, streamed.estimate, "{compression:?}");
         assert_eq!(auto.pixels, streamed.pixels, "{compression:?}");
-        let (a, b) = (std::fs::read(&once).unwrap(), std::fs::read(&twice).unwrap());
-        assert!(a == b, "{compression:?}: the held image maps to other bytes");
+        let (a, b) = (
+            std::fs::read(&once).unwrap(),
+            std::fs::read(&twice).unwrap(),
+        );
+        assert!(
+            a == b,
+            "{compression:?}: the held image maps to other bytes"
+        );
     }
 }
 

@@ -159,6 +159,29 @@ impl<R: Read> ScanDecoder<'_, R> {
             if x == len {
                 return Ok(());
             }
+            // Flat pixels already in the buffer are transposed in one tight loop (a flat file
+            // is mostly that); a repeat, or the buffer's end, goes back to the pixel loop.
+            let avail = self.src.buffered();
+            let bulk = avail.len().min((len - x) * 4) / 4 * 4;
+            let mut used = 0;
+            for q in avail[..bulk].chunks_exact(4) {
+                if q[0] == 1 && q[1] == 1 && q[2] == 1 {
+                    break;
+                }
+                r[x] = q[0];
+                g[x] = q[1];
+                b[x] = q[2];
+                e[x] = q[3];
+                x += 1;
+                used += 4;
+            }
+            if used > 0 {
+                self.src.consume(used);
+                shift = 0;
+                if x == len {
+                    return Ok(());
+                }
+            }
             at = self.src.offset();
             self.fill(&mut px)?;
         }
@@ -265,6 +288,46 @@ mod tests {
         for x in 0..300 {
             let want = if x < 260 { fa } else { fb };
             assert_eq!(&data[3 * x..3 * x + 3], &want, "x={x}");
+        }
+    }
+
+    #[test]
+    fn flat_pixels_and_repeats_decode_across_buffer_ends() {
+        // 1000 × 100 flat pixels (400 kB: the 256 kB buffer ends mid-pixel) with single and
+        // consecutive old-style repeats at irregular places, against a pixel-by-pixel model.
+        let (w, h) = (1000usize, 100usize);
+        let mut d = Vec::new();
+        let mut want = Vec::with_capacity(w * h);
+        let mut seed = 12345u32;
+        let mut next = || {
+            seed = seed.wrapping_mul(1_103_515_245).wrapping_add(12345);
+            (seed >> 16) as u8
+        };
+        for _ in 0..h {
+            let (mut x, mut after_repeat) = (0, false);
+            while x < w {
+                let r = next();
+                // A repeat right after a repeat would shift its count: a flat pixel between.
+                if x > 0 && r < 20 && w - x >= 3 && !after_repeat {
+                    after_repeat = true;
+                    // 1,1,1,2 then 1,1,1,0: 2 + (0 << 8) repeats of the previous pixel.
+                    d.extend([1, 1, 1, 2, 1, 1, 1, 0]);
+                    let prev = *want.last().unwrap();
+                    want.extend([prev, prev]);
+                    x += 2;
+                } else {
+                    // Never 1,1,1 (a repeat): the red byte is at least 2.
+                    let px = [r.max(2), next(), next(), 120 + next() % 16];
+                    d.extend(px);
+                    want.push(px);
+                    x += 1;
+                    after_repeat = false;
+                }
+            }
+        }
+        let (_, data) = decode(&file(&format!("-Y {h} +X {w}"), &d)).unwrap();
+        for (i, px) in want.iter().enumerate() {
+            assert_eq!(&data[3 * i..3 * i + 3], &rgbe_to_rgb(*px), "pixel {i}");
         }
     }
 
