@@ -8,9 +8,11 @@ own Python bindings (PyPI `OpenEXR`) or by the Radiance encoder below, never by 
 benchmark reads files hdrtm did not make.
 
 Usage: bench/matrix.py OUT_DIR [SOURCE.exr] [WIDTH HEIGHT]
+       bench/matrix.py --sequence N OUT_DIR [SOURCE.exr]
 Writes OUT_DIR/photo_<container>.{hdr,pfm,exr}: rgbe-rle, rgbe-flat, rgbe-oldrle, pfm,
 exr-half-piz, exr-half-zip, exr-float-zip, exr-half-zips, exr-half-tiled (PIZ, 64x64 tiles),
-exr-half-b44, exr-half-dwaa.
+exr-half-b44, exr-half-dwaa. With --sequence: OUT_DIR/seq_0000.exr ... N frames of 1920 x 1080,
+half PIZ, a window panned 8 pixels a frame over the tiled photograph.
 """
 
 from __future__ import annotations
@@ -126,17 +128,28 @@ def write_exr(path: Path, img: np.ndarray, comp, half: bool, tiled: bool = False
         f.write(str(path))
 
 
+def sequence(frames: int, out: Path, src: Path) -> int:
+    out.mkdir(parents=True, exist_ok=True)
+    w, h = 1920, 1080
+    img = tile(load(src), w + 8 * frames, h)
+    for i in range(frames):
+        frame = np.ascontiguousarray(img[:, 8 * i : 8 * i + w])
+        write_exr(out / f"seq_{i:04d}.exr", frame, OpenEXR.PIZ_COMPRESSION, True)
+    print(f"{frames} frames of {w}x{h} in {out}")
+    return 0
+
+
 def main() -> int:
     if len(sys.argv) < 2:
         print(__doc__, file=sys.stderr)
         return 2
-    out = Path(sys.argv[1])
     root = Path(__file__).resolve().parent.parent
-    src = (
-        Path(sys.argv[2])
-        if len(sys.argv) > 2
-        else root / "../shared/hdr/openexr-images/Tiles_GoldenGate.exr"
-    )
+    default_src = root / "../shared/hdr/openexr-images/Tiles_GoldenGate.exr"
+    if sys.argv[1] == "--sequence":
+        src = Path(sys.argv[4]) if len(sys.argv) > 4 else default_src
+        return sequence(int(sys.argv[2]), Path(sys.argv[3]), src)
+    out = Path(sys.argv[1])
+    src = Path(sys.argv[2]) if len(sys.argv) > 2 else default_src
     width, height = (int(sys.argv[3]), int(sys.argv[4])) if len(sys.argv) > 4 else (3600, 2060)
     out.mkdir(parents=True, exist_ok=True)
     img = tile(load(src), width, height)
