@@ -215,6 +215,11 @@ impl Mapper {
         })
     }
 
+    /// The luminance scale `k` (cd/m² per unit of the input's luminance, eq. 5).
+    pub fn luminance_scale(&self) -> f64 {
+        self.scale
+    }
+
     /// The curve of eq. 1–4.
     pub fn curve(&self) -> &Curve {
         &self.curve

@@ -270,6 +270,26 @@ pub fn create_writer(
         )
     })?;
     crate::check_output_shape(path, width, height, channels)?;
+    // The HDR spaces need the bits: 16-bit PNG, whatever `bit_depth` says.
+    let hdr_options;
+    let options = if options.space.hdr_peak().is_some() {
+        if format != OutputFormat::Png {
+            return Err(Error::usage(
+                path,
+                format!(
+                    "--output-space {} writes 16-bit PNG: name the output .png",
+                    options.space.name()
+                ),
+            ));
+        }
+        hdr_options = OutputOptions {
+            bit_depth: 16,
+            ..*options
+        };
+        &hdr_options
+    } else {
+        options
+    };
     // sRGB is encoded by the mapping itself (its fast table); other spaces take linear rows.
     let wide = |w: Box<dyn RowWriter>| -> Box<dyn RowWriter> {
         match options.space {

@@ -19,6 +19,13 @@ pub enum OutputSpace {
     DisplayP3,
     /// ITU-R BT.2020 primaries, D65, the BT.709/BT.2020 transfer function (SDR).
     Rec2020,
+    /// ITU-R BT.2100 PQ (SMPTE ST 2084): BT.2020 primaries, absolute luminance up to
+    /// 10 000 cd/m². 16-bit PNG only; the rows are linear luminance over 10 000 cd/m².
+    Rec2100Pq,
+    /// ITU-R BT.2100 HLG: BT.2020 primaries, the hybrid log-gamma OETF after the inverse of
+    /// the OOTF of a 1000 cd/m² display (γ = 1.2). 16-bit PNG only; the rows are
+    /// display-linear luminance over 1000 cd/m².
+    Rec2100Hlg,
 }
 
 /// DCI-P3 primaries with a D65 white (SMPTE EG 432-1, Display P3).
@@ -39,10 +46,12 @@ pub const REC2020: Primaries = Primaries {
 
 impl OutputSpace {
     /// Every space, in the order `--output-space` lists them.
-    pub const ALL: [OutputSpace; 3] = [
+    pub const ALL: [OutputSpace; 5] = [
         OutputSpace::Srgb,
         OutputSpace::DisplayP3,
         OutputSpace::Rec2020,
+        OutputSpace::Rec2100Pq,
+        OutputSpace::Rec2100Hlg,
     ];
 
     /// The command-line name: `srgb`, `display-p3`, `rec2020`.
@@ -51,6 +60,19 @@ impl OutputSpace {
             OutputSpace::Srgb => "srgb",
             OutputSpace::DisplayP3 => "display-p3",
             OutputSpace::Rec2020 => "rec2020",
+            OutputSpace::Rec2100Pq => "rec2100-pq",
+            OutputSpace::Rec2100Hlg => "rec2100-hlg",
+        }
+    }
+
+    /// For the HDR spaces (`rec2100-pq`, `rec2100-hlg`), the luminance in cd/m² that a row
+    /// value of 1 stands for (10 000 for PQ, the 1000 cd/m² nominal display for HLG); `None`
+    /// for the SDR spaces, whose 1 is display white.
+    pub fn hdr_peak(self) -> Option<f64> {
+        match self {
+            OutputSpace::Rec2100Pq => Some(10_000.0),
+            OutputSpace::Rec2100Hlg => Some(1000.0),
+            _ => None,
         }
     }
 
@@ -64,7 +86,7 @@ impl OutputSpace {
         match self {
             OutputSpace::Srgb => color::REC709,
             OutputSpace::DisplayP3 => DISPLAY_P3,
-            OutputSpace::Rec2020 => REC2020,
+            OutputSpace::Rec2020 | OutputSpace::Rec2100Pq | OutputSpace::Rec2100Hlg => REC2020,
         }
     }
 
@@ -75,20 +97,29 @@ impl OutputSpace {
             OutputSpace::Srgb => [1, 13, 0, 1],
             OutputSpace::DisplayP3 => [12, 13, 0, 1],
             OutputSpace::Rec2020 => [9, 1, 0, 1],
+            OutputSpace::Rec2100Pq => [9, 16, 0, 1],
+            OutputSpace::Rec2100Hlg => [9, 18, 0, 1],
         }
     }
 
     /// The ICC profile (v4, encoded by `moxcms`, dated [`PROFILE_DATE`]), made once per
     /// space.
     pub fn icc_profile(self) -> &'static [u8] {
-        static PROFILES: [OnceLock<Vec<u8>>; 3] =
-            [OnceLock::new(), OnceLock::new(), OnceLock::new()];
+        static PROFILES: [OnceLock<Vec<u8>>; 5] = [
+            OnceLock::new(),
+            OnceLock::new(),
+            OnceLock::new(),
+            OnceLock::new(),
+            OnceLock::new(),
+        ];
         let i = self as usize;
         PROFILES[i].get_or_init(|| {
             let profile = match self {
                 OutputSpace::Srgb => moxcms::ColorProfile::new_srgb(),
                 OutputSpace::DisplayP3 => moxcms::ColorProfile::new_display_p3(),
                 OutputSpace::Rec2020 => moxcms::ColorProfile::new_bt2020(),
+                OutputSpace::Rec2100Pq => moxcms::ColorProfile::new_bt2020_pq(),
+                OutputSpace::Rec2100Hlg => moxcms::ColorProfile::new_bt2020_hlg(),
             };
             // The built-in profiles always encode; an empty profile would only leave the
             // output untagged, and the tests read every profile back.
@@ -115,11 +146,14 @@ impl OutputSpace {
         })
     }
 
-    /// The transfer function (display-referred encode) of a linear value in [0, 1].
+    /// The transfer function (display-referred encode) of a linear value in [0, 1]; for
+    /// HLG the OETF of a scene-linear value (see [`OutputSpace::encode_pixel`]).
     pub fn encode(self, v: f64) -> f64 {
         let v = v.clamp(0.0, 1.0);
         match self {
             OutputSpace::Srgb | OutputSpace::DisplayP3 => srgb_encode(v),
+            OutputSpace::Rec2100Pq => pq_encode(v),
+            OutputSpace::Rec2100Hlg => hlg_oetf(v),
             OutputSpace::Rec2020 => {
                 // BT.2020 table 4 (the BT.709 curve with 64-bit α and β, as moxcms's profile).
                 const ALPHA: f64 = 1.099_296_826_809_44;
@@ -141,6 +175,56 @@ impl OutputSpace {
             .and_then(|m| color::invert(&m))
             .expect("the output primaries are not degenerate");
         color::mul(&from_xyz, &to_xyz)
+    }
+}
+
+/// BT.2020 luminance weights (BT.2100 table 5), for HLG's OOTF.
+const REC2020_Y: [f64; 3] = [0.2627, 0.6780, 0.0593];
+/// HLG's system gamma on its 1000 cd/m² nominal display (BT.2100 table 5).
+const HLG_GAMMA: f64 = 1.2;
+
+/// SMPTE ST 2084 (BT.2100 table 4) inverse EOTF: `y` is luminance over 10 000 cd/m².
+/// By hand because moxcms keeps its transfer functions private.
+pub fn pq_encode(y: f64) -> f64 {
+    const M1: f64 = 2610.0 / 16384.0;
+    const M2: f64 = 2523.0 / 4096.0 * 128.0;
+    const C1: f64 = 3424.0 / 4096.0;
+    const C2: f64 = 2413.0 / 4096.0 * 32.0;
+    const C3: f64 = 2392.0 / 4096.0 * 32.0;
+    let p = y.clamp(0.0, 1.0).powf(M1);
+    ((C1 + C2 * p) / (1.0 + C3 * p)).powf(M2)
+}
+
+/// The HLG OETF (BT.2100 table 5) of a scene-linear value in [0, 1].
+pub fn hlg_oetf(e: f64) -> f64 {
+    const A: f64 = 0.178_832_77;
+    const B: f64 = 1.0 - 4.0 * A;
+    // c = 0.5 − a·ln(4a).
+    const C: f64 = 0.559_910_729_529_562_3;
+    let e = e.clamp(0.0, 1.0);
+    if e <= 1.0 / 12.0 {
+        (3.0 * e).sqrt()
+    } else {
+        A * (12.0 * e - B).ln() + C
+    }
+}
+
+impl OutputSpace {
+    /// Encodes one pixel of linear RGB in this space's primaries (in [0, 1]). For HLG the
+    /// values are display light over 1000 cd/m²: the inverse OOTF (BT.2100 table 5,
+    /// `E = F_D · Y_D^((1 − γ)/γ)`) brings them to scene light before the OETF, so that a
+    /// 1000 cd/m² HLG display shows them at the luminance given.
+    pub fn encode_pixel(self, c: [f64; 3]) -> [f64; 3] {
+        let c = c.map(|v| v.clamp(0.0, 1.0));
+        if self != OutputSpace::Rec2100Hlg {
+            return c.map(|v| self.encode(v));
+        }
+        let y = REC2020_Y[0] * c[0] + REC2020_Y[1] * c[1] + REC2020_Y[2] * c[2];
+        if y <= 0.0 {
+            return [0.0; 3];
+        }
+        let gain = y.powf((1.0 - HLG_GAMMA) / HLG_GAMMA);
+        c.map(|v| hlg_oetf(v * gain))
     }
 }
 
@@ -202,10 +286,9 @@ impl SpaceWriter {
     fn pixel(&self, p: &[f32]) -> [f64; 3] {
         let c = [p[0], p[1], p[2]].map(|v| if v.is_finite() { v } else { 0.0 });
         let m = &self.matrix;
-        [0, 1, 2].map(|i| {
-            let v = m[i][0] * c[0] + m[i][1] * c[1] + m[i][2] * c[2];
-            self.space.encode(f64::from(v))
-        })
+        self.space.encode_pixel(
+            [0, 1, 2].map(|i| f64::from(m[i][0] * c[0] + m[i][1] * c[1] + m[i][2] * c[2])),
+        )
     }
 }
 
@@ -302,6 +385,23 @@ mod tests {
         assert!((OutputSpace::Rec2020.encode(0.5) - 0.705_436).abs() < 1e-5);
         assert!((OutputSpace::Rec2020.encode(0.01) - 0.045).abs() < 1e-12);
         assert_eq!(OutputSpace::Rec2020.encode(1.0), 1.0);
+    }
+
+    #[test]
+    fn pq_and_hlg_at_worked_points() {
+        // PQ: 0 → c1^m2 = 0.8359375^78.84375 = 7.3e-7; 1 (10 000 cd/m²) → 1; 100 cd/m²
+        // (0.01) → 0.50808 and 203 cd/m² → 0.58069 (BT.2408 table 1: 58 %).
+        assert!(pq_encode(0.0) < 1e-6);
+        assert!((pq_encode(1.0) - 1.0).abs() < 1e-12);
+        assert!((pq_encode(0.01) - 0.508_078).abs() < 1e-5);
+        assert!((pq_encode(0.0203) - 0.580_689).abs() < 1e-4);
+        // HLG: 1/12 → √(1/4) = 0.5 on both branches; 1 → a·ln(12 − b) + c = 1.0000.
+        assert!((hlg_oetf(1.0 / 12.0) - 0.5).abs() < 1e-7);
+        assert!((hlg_oetf(1.0) - 1.0).abs() < 1e-7);
+        // BT.2408: 203 cd/m² white on a 1000 cd/m² display is HLG 75 %: the inverse OOTF
+        // gives E = 0.203^(1/1.2) = 0.26470, and the OETF 0.7498.
+        let w = OutputSpace::Rec2100Hlg.encode_pixel([0.203; 3]);
+        assert!(w.iter().all(|v| (v - 0.75).abs() < 1e-3), "{w:?}");
     }
 
     #[test]

@@ -155,7 +155,7 @@ pub(crate) fn run(
         let (bytes, report, s) = crate::gainmap::encode(
             out_path,
             &mapper,
-            job.params.luminance_weights,
+            &job.params,
             &image,
             (width, height, sc),
             job.out_options.jpeg_quality,

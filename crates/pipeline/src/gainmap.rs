@@ -1,18 +1,23 @@
 //! The gain-map JPEG (`--gain-map`): the default operator's SDR rendition as the primary and
 //! a gain map to its HDR rendition.
 //!
-//! The HDR rendition is the same operator and estimate carried to a display whose white is
-//! `H = 2^h` times SDR white: each pixel's unclipped display luminance `Y` (eq. 1 and 6
-//! before the clip, [`Mapper::unclipped_pixel`]) is kept below SDR white and rolled off above
-//! it in stops, `log2 f(Y) = h · (1 − e^(−log2(Y) / h))`, which is continuous with slope 1 at
-//! `Y = 1`, strictly increasing, and below `H`: what the SDR rendition clips keeps its order
-//! and its detail (a roll-off in stops spreads the many stops above white over the headroom,
-//! where a linear one would flatten them against `H`). The default headroom is `log2` of the 99.9th percentile of `Y`,
-//! bounded to 1–3 stops (3 stops: 8× SDR white, about what current HDR phone and laptop
-//! displays show over a 203 cd/m² SDR white).
+//! The HDR rendition (shared with the `rec2100-pq`/`rec2100-hlg` outputs) is the same
+//! operator and estimate carried to a display whose white is `H = 2^h` times SDR white
+//! ([`HdrRendition`]): below a knee at half SDR white it is the SDR rendition itself (each
+//! pixel's display luminance `Y` of eq. 1 and 6, so the gain there is 1), and above the knee
+//! its luminance in stops follows `g(s) = t · (1 − e^(−κs)) / (1 − e^(−κ·sₚ))` of the scene's
+//! stops `s` above the knee: continuous with the SDR curve in value and slope at the knee,
+//! strictly increasing (what the SDR rendition clips or compresses keeps its order and its
+//! detail), and reaching `Ldwt · H` (0.98 H) at the scene's brightest pixel (`s = sₚ`,
+//! `t = log2(0.98 H / knee)`). κ follows from the slope; negative κ stretches a scene
+//! whose SDR curve is compressed (a plain `x/(1 + x)`, `W = ∞`), positive κ compresses one
+//! whose stops would overshoot. The default headroom is `log2 T(L₉₉.₉)`, how far the
+//! uncompressed curve (eq. 1) puts the 99.9th percentile of the pixels' luminance above
+//! SDR white, bounded to 1–3 stops (3 stops: 8× SDR white, about what current HDR phone and
+//! laptop displays show over a 203 cd/m² SDR white).
 
 use crate::{Error, Result};
-use hdrtm_core::{srgb, Mapper, OutputBuf, RowStats};
+use hdrtm_core::{srgb, Mapper, OutputBuf, Params, RowStats};
 use hdrtm_io::gainmap::GainMapMetadata;
 use rayon::prelude::*;
 use std::path::Path;
@@ -38,25 +43,167 @@ pub const DEFAULT_HEADROOM: (f64, f64) = (1.0, 3.0);
 /// The offsets added before the ratios (ISO 21496-1's and Adobe's usual 1/64).
 const OFFSET: f64 = 1.0 / 64.0;
 
-/// The roll-off above SDR white onto a white `h` stops brighter (h > 0).
-fn roll_off(y: f64, h: f64) -> f64 {
-    if y <= 1.0 {
-        y
+/// The default headroom in stops: `log2 t` for the curve's value `t` at the 99.9th
+/// percentile of the pixels' luminance, bounded to [`DEFAULT_HEADROOM`].
+fn scene_headroom(t999: f64) -> f64 {
+    if t999 > 0.0 {
+        t999.log2().clamp(DEFAULT_HEADROOM.0, DEFAULT_HEADROOM.1)
     } else {
-        (h * -(-y.log2() / h).exp_m1()).exp2()
+        DEFAULT_HEADROOM.0
     }
 }
 
-/// The default headroom: log2 of the 99.9th percentile of the unclipped luminance, bounded.
-fn scene_headroom(mut lum: Vec<f32>) -> f64 {
-    if lum.is_empty() {
-        return DEFAULT_HEADROOM.0;
+/// The 99.9th percentile of `values` (0 for none).
+fn percentile_999(mut values: Vec<f32>) -> f64 {
+    if values.is_empty() {
+        return 0.0;
     }
-    let k = ((lum.len() - 1) as f64 * 0.999) as usize;
-    let (_, v, _) = lum.select_nth_unstable_by(k, f32::total_cmp);
+    let k = ((values.len() - 1) as f64 * 0.999) as usize;
+    let (_, v, _) = values.select_nth_unstable_by(k, f32::total_cmp);
     f64::from(*v)
-        .log2()
-        .clamp(DEFAULT_HEADROOM.0, DEFAULT_HEADROOM.1)
+}
+
+/// The knee: below half SDR white the HDR rendition is the SDR one.
+const KNEE: f64 = 0.5;
+
+/// The HDR rendition of one image: see the module documentation.
+#[derive(Debug, Clone)]
+pub(crate) struct HdrRendition<'a> {
+    mapper: &'a Mapper,
+    weights: [f64; 3],
+    /// The headroom in stops.
+    pub headroom: f64,
+    /// The knee's input luminance (before `k`); `None`: the scene never reaches the knee,
+    /// and the HDR rendition is the SDR one unclipped.
+    knee: Option<f64>,
+    /// `t`, `κ` and `sₚ` of `g`.
+    stops: f64,
+    kappa: f64,
+    span: f64,
+}
+
+impl<'a> HdrRendition<'a> {
+    /// The rendition for `image` (`sc` channels a pixel) with `headroom` stops (`None`:
+    /// from the scene), fitted to the image's brightest pixel.
+    pub(crate) fn new(
+        mapper: &'a Mapper,
+        params: &Params,
+        image: &[f32],
+        sc: usize,
+        headroom: Option<f64>,
+    ) -> Self {
+        let weights = params.luminance_weights;
+        let input: Vec<f32> = image
+            .par_chunks(sc)
+            .map(|p| input_luminance(weights, p) as f32)
+            .collect();
+        let k = mapper.luminance_scale();
+        let peak = f64::from(input.par_iter().copied().reduce(|| 0.0, f32::max));
+        let headroom = headroom.unwrap_or_else(|| {
+            scene_headroom(mapper.curve().apply(k * percentile_999(input)))
+        });
+        let y = |l: f64| mapper.display_luminance(k * l);
+        let mut r = HdrRendition {
+            mapper,
+            weights,
+            headroom,
+            knee: None,
+            stops: 0.0,
+            kappa: 0.0,
+            span: 0.0,
+        };
+        if !(peak > 0.0 && y(peak) > KNEE) {
+            return r;
+        }
+        // The knee by bisection in stops of input luminance (Y is increasing in L).
+        let (mut lo, mut hi) = (peak.log2() - 200.0, peak.log2());
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if y(mid.exp2()) > KNEE {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        let knee = hi.exp2();
+        let span = (peak / knee).log2();
+        // The SDR curve's slope at the knee, in stops per stop.
+        let d = 1e-4;
+        let slope = (y((hi + d).exp2()) / y((hi - d).exp2())).log2() / (2.0 * d);
+        let stops = (params.white_display * headroom.exp2() / KNEE).log2();
+        if !(span > 1e-6 && slope.is_finite() && slope > 0.0 && stops > 0.0) {
+            return r;
+        }
+        r.knee = Some(knee);
+        r.stops = stops;
+        r.span = span;
+        r.kappa = solve_kappa(stops / (slope * span)) / span;
+        r
+    }
+
+    /// The HDR rendition of one pixel: linear display RGB in units of SDR white, each
+    /// component clipped to [0, 2^headroom].
+    pub(crate) fn pixel(&self, p: &[f32]) -> [f64; 3] {
+        let c = self.mapper.unclipped_pixel([p[0], p[1], p[2]]);
+        let top = self.headroom.exp2();
+        let Some(knee) = self.knee else {
+            return c.map(|v| v.clamp(0.0, top));
+        };
+        let lw = input_luminance(self.weights, p);
+        let y = self.mapper.display_luminance(self.mapper.luminance_scale() * lw);
+        if !(y > KNEE) {
+            return c.map(|v| v.clamp(0.0, top));
+        }
+        let s = (lw / knee).log2().max(0.0);
+        let g = if self.kappa.abs() * self.span < 1e-9 {
+            self.stops * s / self.span
+        } else {
+            self.stops * (-self.kappa * s).exp_m1() / (-self.kappa * self.span).exp_m1()
+        };
+        let gain = KNEE * g.exp2() / y;
+        c.map(|v| (v * gain).clamp(0.0, top))
+    }
+
+    /// [`HdrRendition::pixel`]'s luminance.
+    pub(crate) fn luminance(&self, p: &[f32]) -> f64 {
+        let c = self.pixel(p);
+        self.weights[0] * c[0] + self.weights[1] * c[1] + self.weights[2] * c[2]
+    }
+}
+
+/// The input's luminance of one pixel (before `k`), non-finite and negative components as
+/// 0, as the mapping treats them.
+fn input_luminance(w: [f64; 3], p: &[f32]) -> f64 {
+    let c = [p[0], p[1], p[2]].map(|v| {
+        if v > 0.0 && v.is_finite() {
+            f64::from(v)
+        } else {
+            0.0
+        }
+    });
+    w[0] * c[0] + w[1] * c[1] + w[2] * c[2]
+}
+
+/// `u` with `(1 − e^(−u)) / u = r` (r > 0; `u = 0` at `r = 1`): the left side falls
+/// strictly from +∞ to 0 over the reals, so bisection finds the one root.
+fn solve_kappa(r: f64) -> f64 {
+    let psi = |u: f64| {
+        if u.abs() < 1e-12 {
+            1.0
+        } else {
+            -(-u).exp_m1() / u
+        }
+    };
+    let (mut lo, mut hi) = (-700.0f64, (2.0 / r).max(1.0) + 1.0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if psi(mid) > r {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
 }
 
 /// Maps `image` (`width × height × sc`, in memory) to the SDR rendition and its gain map and
@@ -65,7 +212,7 @@ fn scene_headroom(mut lum: Vec<f32>) -> f64 {
 pub(crate) fn encode(
     path: &Path,
     mapper: &Mapper,
-    weights: [f64; 3],
+    params: &Params,
     image: &[f32],
     (width, height, sc): (usize, usize, usize),
     quality: u8,
@@ -87,25 +234,20 @@ pub(crate) fn encode(
             Ok(a)
         })
         .map_err(|e| Error::core(path, e))?;
+    let weights = params.luminance_weights;
     let luminance = |c: [f64; 3]| weights[0] * c[0] + weights[1] * c[1] + weights[2] * c[2];
-    let unclipped: Vec<f32> = image
-        .par_chunks(sc)
-        .map(|p| luminance(mapper.unclipped_pixel([p[0], p[1], p[2]])) as f32)
-        .collect();
-    let headroom = match settings.headroom {
-        Some(h) => h,
-        None => scene_headroom(unclipped.clone()),
-    };
+    let hdr = HdrRendition::new(mapper, params, image, sc, settings.headroom);
+    let headroom = hdr.headroom;
+    let y_hdr: Vec<f64> = image.par_chunks(sc).map(|p| hdr.luminance(p)).collect();
     let decode: Vec<f64> = (0..=255u8)
         .map(|c| srgb::decode(f64::from(c) / 255.0))
         .collect();
     // log2 boost per pixel: HDR luminance over the decoded SDR's.
-    let boost: Vec<f32> = unclipped
+    let boost: Vec<f32> = y_hdr
         .par_iter()
         .zip(sdr.par_chunks(3))
-        .map(|(&y, c)| {
+        .map(|(&yhdr, c)| {
             let ysdr = luminance([0, 1, 2].map(|k| decode[usize::from(c[k])]));
-            let yhdr = roll_off(f64::from(y), headroom);
             ((yhdr + OFFSET) / (ysdr + OFFSET)).log2() as f32
         })
         .collect();
@@ -153,28 +295,75 @@ mod tests {
     use super::*;
 
     #[test]
-    fn roll_off_is_continuous_increasing_and_bounded() {
-        let h = 2.0;
-        assert_eq!(roll_off(0.5, h), 0.5);
-        assert!((roll_off(1.0 + 1e-9, h) - 1.0).abs() < 1e-8);
-        // Slope 1 at white: f(1.001) = 2^(2(1 − e^(−log2(1.001)/2))) = 1.0010001.
-        assert!((roll_off(1.001, h) - 1.001).abs() < 1e-6);
-        // Y = 4 (2 stops): 2^(2(1 − e^(−1))) = 2^1.26424 = 2.40201.
-        assert!((roll_off(4.0, h) - 2.402_008).abs() < 1e-5);
-        let mut last = 0.0;
-        for i in 1..4000 {
-            // Y from 0.001 to 10^6 by 0.1 % steps in log.
-            let y = roll_off(10f64.powf(f64::from(i) * 0.00225 - 3.0), h);
-            assert!(y > last, "{i}");
-            assert!(y < 4.0);
-            last = y;
+    fn kappa_solves_its_equation() {
+        // (1 − e^(−u))/u = 0.5 at u = 1.593624 (and 2 at u = −1.256431), by a separate root
+        // finder (scipy's brentq); 1 at u = 0.
+        assert!((solve_kappa(0.5) - 1.593_624_26).abs() < 1e-7);
+        assert!((solve_kappa(2.0) + 1.256_431_21).abs() < 1e-7);
+        assert!(solve_kappa(1.0).abs() < 1e-9);
+    }
+
+    /// A grey ramp over 8 decades (the operator's white near its top, W = ∞), its mapper.
+    fn ramp() -> (Vec<f32>, Mapper, Params) {
+        let image: Vec<f32> = (0..800)
+            .flat_map(|i| [10f32.powf(i as f32 / 100.0 - 4.0); 3])
+            .collect();
+        let params = Params::default();
+        let view = hdrtm_core::ImageView::new(&image, 800, 1, 3).unwrap();
+        let e = hdrtm_core::estimate(&view, &params, None).unwrap();
+        let m = Mapper::new(&e, &params).unwrap();
+        (image, m, params)
+    }
+
+    #[test]
+    fn the_hdr_rendition_is_the_sdr_one_below_the_knee_and_fills_the_headroom() {
+        let (image, m, params) = ramp();
+        for h in [1.0, 2.0, 3.0] {
+            let r = HdrRendition::new(&m, &params, &image, 3, Some(h));
+            let y: Vec<f64> = image.chunks(3).map(|p| r.luminance(p)).collect();
+            let mut below = 0;
+            for (p, &yh) in image.chunks(3).zip(&y) {
+                let ys = m.display_luminance(179.0 * f64::from(p[0]));
+                if ys <= KNEE {
+                    assert!((yh - ys).abs() <= 1e-12 * ys, "{h}");
+                    below += 1;
+                }
+            }
+            assert!(below > 100);
+            // Strictly increasing, and the brightest pixel at 0.98 · 2^h.
+            assert!(y.windows(2).all(|w| w[1] > w[0]), "{h}");
+            let peak = y[799];
+            assert!((peak - 0.98 * h.exp2()).abs() < 1e-9 * peak, "{h}: {peak}");
+            // Continuous at the knee: the first pixels above it are within 1 % of the SDR
+            // curve (steps of 2.3 % in luminance along the ramp).
+            let first = y.iter().position(|&v| v > KNEE).unwrap();
+            let ys = m.display_luminance(179.0 * f64::from(image[3 * first]));
+            assert!((y[first] / ys - 1.0).abs() < 0.01, "{h}");
+        }
+        // The default: T(L₉₉.₉) is far above SDR white here, so 3 stops.
+        assert_eq!(HdrRendition::new(&m, &params, &image, 3, None).headroom, 3.0);
+    }
+
+    #[test]
+    fn a_scene_below_the_knee_keeps_its_sdr_rendition() {
+        let (image, m, params) = ramp();
+        let dim: Vec<f32> = image.iter().map(|v| v.min(1e-3)).collect();
+        let r = HdrRendition::new(&m, &params, &dim, 3, Some(2.0));
+        for p in dim.chunks(3) {
+            let want = m.unclipped_pixel([p[0], p[1], p[2]]);
+            assert!(want[0] <= KNEE);
+            assert_eq!(r.pixel(p), want);
         }
     }
 
     #[test]
     fn scene_headroom_is_bounded() {
-        assert_eq!(scene_headroom(vec![0.5; 100]), 1.0);
-        assert_eq!(scene_headroom(vec![100.0; 100]), 3.0);
-        assert!((scene_headroom(vec![4.0; 100]) - 2.0).abs() < 1e-6);
+        assert_eq!(scene_headroom(0.5), 1.0);
+        assert_eq!(scene_headroom(0.0), 1.0);
+        assert_eq!(scene_headroom(100.0), 3.0);
+        assert!((scene_headroom(4.0) - 2.0).abs() < 1e-12);
+        // Rank ⌊0.999 · 1999⌋ = 1997 of 0..2000: the value 1997.
+        let v: Vec<f32> = (0..2000).rev().map(|i| i as f32).collect();
+        assert_eq!(percentile_999(v), 1997.0);
     }
 }
