@@ -126,9 +126,10 @@ pub struct Common {
     #[arg(long)]
     pub gain_map: bool,
 
-    /// With --gain-map: the HDR rendition's headroom in stops above SDR white, 0.5 to 6
-    /// (default: from the scene, 1 to 3 stops; see the README).
-    #[arg(long, value_name = "STOPS", requires = "gain_map", value_parser = parse_headroom)]
+    /// With --gain-map or --output-space rec2100-pq|rec2100-hlg: the HDR rendition's
+    /// headroom in stops above SDR white, 0.5 to 6 (default: from the scene, 1 to 3 stops;
+    /// HLG at most 2.3; see the README).
+    #[arg(long, value_name = "STOPS", value_parser = parse_headroom)]
     pub hdr_headroom: Option<f64>,
 
     /// How inputs whose white point is not D65 (OpenEXR chromaticities) are brought to
@@ -186,6 +187,12 @@ pub enum SpaceArg {
     DisplayP3,
     /// ITU-R BT.2020 primaries with the BT.709 transfer function (SDR).
     Rec2020,
+    /// HDR: ITU-R BT.2100 PQ, 16-bit PNG, SDR white at 203 cd/m².
+    #[value(name = "rec2100-pq")]
+    Rec2100Pq,
+    /// HDR: ITU-R BT.2100 HLG, 16-bit PNG, SDR white at HLG 75 %.
+    #[value(name = "rec2100-hlg")]
+    Rec2100Hlg,
 }
 
 impl SpaceArg {
@@ -195,6 +202,8 @@ impl SpaceArg {
             SpaceArg::Srgb => hdrtm_io::OutputSpace::Srgb,
             SpaceArg::DisplayP3 => hdrtm_io::OutputSpace::DisplayP3,
             SpaceArg::Rec2020 => hdrtm_io::OutputSpace::Rec2020,
+            SpaceArg::Rec2100Pq => hdrtm_io::OutputSpace::Rec2100Pq,
+            SpaceArg::Rec2100Hlg => hdrtm_io::OutputSpace::Rec2100Hlg,
         }
     }
 }

@@ -18,6 +18,7 @@ pub struct Setup {
     pub stream: Option<bool>,
     pub keep_alpha: bool,
     pub gain_map: Option<hdrtm_pipeline::GainMap>,
+    pub hdr_headroom: Option<f64>,
     pub supersample: usize,
     pub operator: hdrtm_core::operators::Operator,
     pub op_params: hdrtm_core::operators::OperatorParams,
@@ -47,6 +48,12 @@ impl Setup {
             Ok(l) => l.unwrap_or_default(),
             Err(e) => return Err(format!("--limits: {e}")),
         };
+        let hdr_space = c.output_space.space().hdr_peak().is_some();
+        if c.hdr_headroom.is_some() && !c.gain_map && !hdr_space {
+            return Err(
+                "--hdr-headroom needs --gain-map or --output-space rec2100-pq|rec2100-hlg".into(),
+            );
+        }
         Ok(Setup {
             params,
             open: hdrtm_io::OpenOptions {
@@ -82,6 +89,7 @@ impl Setup {
             gain_map: c.gain_map.then_some(hdrtm_pipeline::GainMap {
                 headroom: c.hdr_headroom,
             }),
+            hdr_headroom: c.hdr_headroom.filter(|_| hdr_space),
             supersample: c.supersample as usize,
             operator: c.operator,
             op_params,
@@ -110,6 +118,7 @@ impl Setup {
         job.stream = self.stream;
         job.keep_alpha = self.keep_alpha;
         job.gain_map = self.gain_map;
+        job.hdr_headroom = self.hdr_headroom;
         job.supersample = self.supersample;
         job.operator = self.operator;
         job.op_params = self.op_params;

@@ -81,9 +81,23 @@ pub(crate) fn run(
     if let Some(out) = job.output.as_deref().filter(|_| job.gain_map.is_some()) {
         check_gain_map(&job, out)?;
     }
-    // A gain map is made from the whole image in memory (JPEG is buffered whole anyway).
+    let hdr_space = job.out_options.space.hdr_peak().is_some();
+    if let Some(out) = job.output.as_deref().filter(|_| hdr_space) {
+        if job.supersample > 1 {
+            return Err(Error::usage(
+                out,
+                format!(
+                    "--output-space {} does not take --supersample",
+                    job.out_options.space.name()
+                ),
+            ));
+        }
+    }
+    // A gain map or an HDR output is made from the whole image in memory (its rendition is
+    // fitted to the brightest pixel; JPEG is buffered whole anyway).
     let streamed = job.output.is_none()
         || job.gain_map.is_none()
+            && !hdr_space
             && job
                 .stream
                 .map_or(info.prefers_streaming(), |s| s && info.streaming);
@@ -168,6 +182,21 @@ pub(crate) fn run(
         at(total);
         stats = Some(s);
         gain_map = Some(report);
+    } else if let (Some(out_path), true) = (&job.output, hdr_space) {
+        let mapper = Mapper::new(&estimate, &job.params).map_err(ctx)?;
+        let dc = if job.keep_alpha && sc == 4 { 4 } else { 3 };
+        let writer = hdrtm_io::create_writer(out_path, width, height, dc, &job.out_options)?;
+        stats = Some(crate::gainmap::write_hdr(
+            &mapper,
+            &job.params,
+            &image,
+            (width, height, sc),
+            dc,
+            job.out_options.space,
+            job.hdr_headroom,
+            writer,
+        )?);
+        at(total);
     } else if let Some(out_path) = &job.output {
         let mapper = Mapper::new(&estimate, &job.params).map_err(ctx)?;
         let dc = if job.keep_alpha && sc == 4 { 4 } else { 3 };

@@ -63,6 +63,62 @@ fn percentile_999(mut values: Vec<f32>) -> f64 {
     f64::from(*v)
 }
 
+/// The luminance of SDR white in the HDR file outputs (ITU-R BT.2408's reference white).
+pub const SDR_WHITE_CD_M2: f64 = 203.0;
+
+/// Writes the HDR rendition to an HDR output space's writer (`rec2100-pq`: absolute
+/// luminance, SDR white at [`SDR_WHITE_CD_M2`]; `rec2100-hlg`: the same on its 1000 cd/m²
+/// nominal display, the headroom at most `log2(1000 / 203)` = 2.3 stops). `writer` takes
+/// linear Rec. 709 rows over the space's [`OutputSpace::hdr_peak`].
+///
+/// [`OutputSpace::hdr_peak`]: hdrtm_io::OutputSpace::hdr_peak
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn write_hdr(
+    mapper: &Mapper,
+    params: &Params,
+    image: &[f32],
+    (width, height, sc): (usize, usize, usize),
+    dc: usize,
+    space: hdrtm_io::OutputSpace,
+    headroom: Option<f64>,
+    mut writer: Box<dyn hdrtm_io::RowWriter>,
+) -> Result<RowStats> {
+    let peak = space.hdr_peak().unwrap_or(SDR_WHITE_CD_M2);
+    let cap = (peak / SDR_WHITE_CD_M2).log2();
+    let mut hdr = HdrRendition::new(mapper, params, image, sc, headroom);
+    if hdr.headroom > cap {
+        hdr = HdrRendition::new(mapper, params, image, sc, Some(cap));
+    }
+    let scale = SDR_WHITE_CD_M2 / peak;
+    let mut stats = RowStats::default();
+    let mut row = vec![0f32; width * dc];
+    for src in image.chunks_exact(width * sc).take(height) {
+        let out: Vec<(RowStats, [f32; 4])> = src
+            .par_chunks(sc)
+            .map(|p| {
+                let s = RowStats {
+                    nonfinite: u64::from(p[..3].iter().any(|c| !c.is_finite())),
+                    negative: u64::from(p[..3].iter().any(|&c| c < 0.0)),
+                };
+                let c = hdr.pixel(p).map(|v| (v * scale) as f32);
+                let a = if sc == 4 && p[3].is_finite() {
+                    p[3].clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
+                (s, [c[0], c[1], c[2], a])
+            })
+            .collect();
+        for (d, (s, v)) in row.chunks_exact_mut(dc).zip(out) {
+            stats += s;
+            d.copy_from_slice(&v[..dc]);
+        }
+        writer.write_row(hdrtm_io::Row::F32(&row))?;
+    }
+    writer.finish()?;
+    Ok(stats)
+}
+
 /// The knee: below half SDR white the HDR rendition is the SDR one.
 const KNEE: f64 = 0.5;
 

@@ -18,7 +18,7 @@ pub mod other_operators;
 mod params_file;
 
 pub use error::{Error, Result};
-pub use gainmap::{GainMap, GainMapReport, DEFAULT_HEADROOM};
+pub use gainmap::{GainMap, GainMapReport, DEFAULT_HEADROOM, SDR_WHITE_CD_M2};
 pub use memory::{map_image, write_image, MappedImage, Mapping};
 pub use params_file::{parse_params, read_bounded, read_params_file, MAX_PARAMS_FILE};
 
@@ -47,6 +47,10 @@ pub struct Job {
     /// Write a gain-map JPEG (default operator, JPEG output, sRGB, no supersampling); the
     /// input is then decoded into memory.
     pub gain_map: Option<GainMap>,
+    /// With an HDR output space (`rec2100-pq`, `rec2100-hlg`): the HDR rendition's headroom
+    /// in stops above SDR white (`None`: from the scene, as for a gain map). Such outputs
+    /// are made from the whole image in memory.
+    pub hdr_headroom: Option<f64>,
     /// Subpixels per output pixel along each axis (1: none; default operator only).
     pub supersample: usize,
     /// The operator: anything but the default goes through [`other_operators`].
@@ -70,6 +74,7 @@ impl Job {
             stream: None,
             keep_alpha: false,
             gain_map: None,
+            hdr_headroom: None,
             supersample: 1,
             operator: Operator::Barladian2005,
             op_params: OperatorParams::default(),
@@ -124,6 +129,14 @@ pub fn run_with_progress(job: Job, progress: &dyn Fn(Progress)) -> Result<Report
         Err(Error::usage(
             &job.input,
             "--gain-map needs the default operator (barladian2005)",
+        ))
+    } else if job.out_options.space.hdr_peak().is_some() && job.output.is_some() {
+        Err(Error::usage(
+            &job.input,
+            format!(
+                "--output-space {} needs the default operator (barladian2005)",
+                job.out_options.space.name()
+            ),
         ))
     } else {
         other_operators::run(job)
