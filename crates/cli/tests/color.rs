@@ -163,7 +163,7 @@ fn gain_map_refusals_leave_nothing() {
         ),
         (
             vec![input, "-o", jpg.to_str().unwrap(), "--hdr-headroom", "2"],
-            "--gain-map",
+            "--gain-map or --output-space rec2100",
         ),
         (
             vec![
@@ -186,4 +186,76 @@ fn gain_map_refusals_leave_nothing() {
         1,
         "only the input"
     );
+}
+
+#[test]
+fn hdr_outputs_are_16_bit_png_with_cicp_and_a_profile() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = ramp(dir.path());
+    let input = src.to_str().unwrap();
+    for (space, transfer) in [("rec2100-pq", 16u8), ("rec2100-hlg", 18)] {
+        let out = dir.path().join(format!("{space}.png"));
+        ok(&[input, "-o", out.to_str().unwrap(), "--output-space", space]);
+        let bytes = std::fs::read(&out).unwrap();
+        let chunks = png_chunks(&bytes);
+        let (icc, cicp, idat) = ["iCCP", "cICP", "IDAT"]
+            .map(|c| chunks.iter().position(|x| x == c).unwrap_or(usize::MAX))
+            .into();
+        assert!(icc < idat && cicp < idat, "{space}: {chunks:?}");
+        let at = find(&bytes, b"cICP").unwrap();
+        assert_eq!(bytes[at + 4..at + 8], [9, transfer, 0, 1], "{space}");
+        // 16 bits whatever --bit-depth says; the ramp's top (far above SDR white) is near
+        // the 8 × 203 cd/m² peak of the default 3 stops: PQ 0.80 (1591 cd/m²), while HLG
+        // caps the headroom at 2.3 stops, its 1000 cd/m² display's peak (HLG 1.0).
+        let (w, h, ch, depth, px) = read_png(&out);
+        assert_eq!((w, h, ch, depth), (48, 16, 3, 16), "{space}");
+        let top = f64::from(*px.iter().max().unwrap()) / 65535.0;
+        let want = if transfer == 16 { 0.80 } else { 1.0 };
+        assert!((top - want).abs() < 0.01, "{space}: {top}");
+    }
+}
+
+#[test]
+fn hdr_output_refusals_leave_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = ramp(dir.path());
+    let input = src.to_str().unwrap();
+    let s = |name: &str| dir.path().join(name).to_string_lossy().into_owned();
+    for (args, says) in [
+        (
+            vec![input.to_owned(), "-o".into(), s("x.jpg")],
+            "writes 16-bit PNG",
+        ),
+        (
+            vec![input.to_owned(), "-o".into(), s("x.exr")],
+            "writes 16-bit PNG",
+        ),
+        (
+            vec![
+                input.to_owned(),
+                "-o".into(),
+                s("x.png"),
+                "--operator".into(),
+                "reinhard2002".into(),
+            ],
+            "default operator",
+        ),
+        (
+            vec![
+                input.to_owned(),
+                "-o".into(),
+                s("x.png"),
+                "--supersample".into(),
+                "2".into(),
+            ],
+            "--supersample",
+        ),
+    ] {
+        let mut a: Vec<&str> = args.iter().map(String::as_str).collect();
+        a.extend(["--output-space", "rec2100-pq"]);
+        let o = hdrtm(&a);
+        assert!(!o.status.success(), "{a:?}");
+        assert!(stderr(&o).contains(says), "{a:?}: {}", stderr(&o));
+    }
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
 }

@@ -155,9 +155,8 @@ impl<'a> HdrRendition<'a> {
             .collect();
         let k = mapper.luminance_scale();
         let peak = f64::from(input.par_iter().copied().reduce(|| 0.0, f32::max));
-        let headroom = headroom.unwrap_or_else(|| {
-            scene_headroom(mapper.curve().apply(k * percentile_999(input)))
-        });
+        let headroom = headroom
+            .unwrap_or_else(|| scene_headroom(mapper.curve().apply(k * percentile_999(input))));
         let y = |l: f64| mapper.display_luminance(k * l);
         let mut r = HdrRendition {
             mapper,
@@ -206,7 +205,9 @@ impl<'a> HdrRendition<'a> {
             return c.map(|v| v.clamp(0.0, top));
         };
         let lw = input_luminance(self.weights, p);
-        let y = self.mapper.display_luminance(self.mapper.luminance_scale() * lw);
+        let y = self
+            .mapper
+            .display_luminance(self.mapper.luminance_scale() * lw);
         if !(y > KNEE) {
             return c.map(|v| v.clamp(0.0, top));
         }
@@ -397,7 +398,10 @@ mod tests {
             assert!((y[first] / ys - 1.0).abs() < 0.01, "{h}");
         }
         // The default: T(L₉₉.₉) is far above SDR white here, so 3 stops.
-        assert_eq!(HdrRendition::new(&m, &params, &image, 3, None).headroom, 3.0);
+        assert_eq!(
+            HdrRendition::new(&m, &params, &image, 3, None).headroom,
+            3.0
+        );
     }
 
     #[test]

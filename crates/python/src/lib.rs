@@ -396,8 +396,9 @@ fn write(
 /// passes. `estimate` maps with exactly that estimate (e.g. from `filter_estimates`).
 ///
 /// `output_space` ('srgb', 'display-p3', 'rec2020') converts and tags PNG and JPEG outputs
-/// (the CLI's `--output-space`); `gain_map=True` writes an Ultra HDR gain-map JPEG
-/// (`--gain-map`, with `hdr_headroom` in stops, default from the scene);
+/// (the CLI's `--output-space`); 'rec2100-pq' and 'rec2100-hlg' write the HDR rendition as
+/// 16-bit PNG; `gain_map=True` writes an Ultra HDR gain-map JPEG (`--gain-map`);
+/// `hdr_headroom` (stops, default from the scene) sets the HDR rendition of either;
 /// `chromatic_adaptation` ('bradford', 'cat02', 'none') adapts an OpenEXR file's white to D65.
 ///
 /// `supersample=N` reads `src` as N×N subpixels per output pixel, as `tonemap` does (the
@@ -458,11 +459,18 @@ fn tonemap_file(
     job.out_options = out_options(bit_depth, quality, png_compression)?;
     job.out_options.space = hdrtm_io::OutputSpace::from_name(output_space).ok_or_else(|| {
         PyValueError::new_err(format!(
-            "output_space = {output_space:?}: expected 'srgb', 'display-p3' or 'rec2020'"
+            "output_space = {output_space:?}: expected 'srgb', 'display-p3', 'rec2020', \
+             'rec2100-pq' or 'rec2100-hlg'"
         ))
     })?;
-    if !gain_map && hdr_headroom.is_some() {
-        return Err(PyValueError::new_err("hdr_headroom needs gain_map=True"));
+    let hdr_space = job.out_options.space.hdr_peak().is_some();
+    if !gain_map && !hdr_space && hdr_headroom.is_some() {
+        return Err(PyValueError::new_err(
+            "hdr_headroom needs gain_map=True or output_space 'rec2100-pq' or 'rec2100-hlg'",
+        ));
+    }
+    if hdr_space {
+        job.hdr_headroom = headroom_arg(hdr_headroom)?;
     }
     job.gain_map = if gain_map {
         Some(hdrtm_pipeline::GainMap {

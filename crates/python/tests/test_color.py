@@ -132,10 +132,10 @@ def test_gain_map_jpeg_is_read_by_libultrahdr(tmp_path: Path) -> None:
     )
     y_sdr = sdr_lin @ weights
 
-    # Where the SDR rendition clips no channel the HDR rendition is the SDR one (8-bit gain
-    # map and JPEG: 6 %). Pixels within 25 levels of a clip are left out: JPEG's error moves
-    # a clipped 255 there to 249, and the gain meant for it then lands on an unclipped code.
-    dark = sdr.max(axis=-1) < 230
+    # Below the knee (half SDR white) the HDR rendition is the SDR one (8-bit gain map and
+    # JPEG: 6 %). Pixels within 25 levels of a clip are left out: JPEG's error moves a
+    # clipped 255 there to 249, and the gain meant for it then lands on an unclipped code.
+    dark = (sdr.max(axis=-1) < 230) & (y_sdr < 0.4)
     assert dark.sum() > 500
     assert np.allclose(y_hdr[dark], y_sdr[dark], rtol=0.06, atol=2e-3)
 
@@ -150,33 +150,130 @@ def test_gain_map_jpeg_is_read_by_libultrahdr(tmp_path: Path) -> None:
         values = y_hdr[row, cols]
         assert np.all(np.diff(values) > -0.02 * values[1:]), values
         # Detail: the clipped columns span from about SDR white to near the 4x peak, and
-        # below 90 % of the peak each is brighter than the last. Above it the roll-off packs
+        # below 90 % of the peak each is brighter than the last. Above it the curve packs
         # the many scene stops left into the last fraction of a stop, where the 8-bit gain
         # codes and the decoder's half floats run out of distinct values (ties, no reversal).
+        # The orange rows' red is clipped at the peak (per channel, as SDR clips at white):
+        # their luminance tops out lower.
         assert values.min() > 0.9
-        assert values.max() > 3.0
-        low = values[values < 0.9 * 4.0]
+        assert values.max() > (3.0 if row < 18 else 2.5)
+        low = values[values < 0.9 * values.max()]
         assert np.all(np.diff(low) > 0), low
         detailed += low.size >= 3
         assert values.max() <= 4.0 * 1.05
     # The grey rows (18 of 24) clip from about SDR white; the orange ones only once their
     # luminance is already near the peak.
     assert detailed >= 18
-    assert y_hdr.max() > 3.0
+    # The design puts the brightest pixel at 0.98 x 2^headroom (3.92 here); the 8-bit map,
+    # JPEG and Rec. 709 weights in place of the operator's leave it within 10 %.
+    assert y_hdr.max() >= 0.9 * 0.98 * 4.0
 
 
 def test_gain_map_default_headroom_and_refusals(tmp_path: Path) -> None:
     src = _ramp_scene(tmp_path)
-    # The estimated white sits near the ramp's top: its 99.9th percentile is under 2 x SDR
-    # white, and the default headroom is the lower bound, 1 stop. With the white 4 decades
-    # down, the top third is far above 8 x SDR white: the upper bound, 3 stops.
-    assert b'hdrgm:HDRCapacityMax="1.000000"' in hdrtm.gain_map_jpeg(src)
-    assert b'hdrgm:HDRCapacityMax="3.000000"' in hdrtm.gain_map_jpeg(src, white=WHITE)
+    # The default headroom is log2 of the curve's T at the 99.9th percentile, bounded to
+    # 1-3 stops: the six-decade ramp reaches far above SDR white (3 stops); a ramp over one
+    # decade stays near it (1 stop); one over two decades lands between (1.59 stops).
+    assert b'hdrgm:HDRCapacityMax="3.000000"' in hdrtm.gain_map_jpeg(src)
+    for decades, stops in [(1.0, b"1.000000"), (2.0, b"1.586570")]:
+        lum = (10 ** (decades * np.linspace(0, 1, 96, dtype=np.float32))).astype(np.float32)
+        flat = tmp_path / "flat.pfm"
+        hdrtm.write(flat, np.ascontiguousarray(np.broadcast_to(lum[None, :, None], (8, 96, 3))))
+        assert b'hdrgm:HDRCapacityMax="' + stops + b'"' in hdrtm.gain_map_jpeg(flat)
     with pytest.raises(ValueError, match="JPEG"):
         hdrtm.tonemap_file(src, tmp_path / "x.png", gain_map=True)
-    with pytest.raises(ValueError, match="hdr_headroom"):
+    with pytest.raises(ValueError, match="hdr_headroom needs gain_map=True or output_space"):
         hdrtm.tonemap_file(src, tmp_path / "x.jpg", hdr_headroom=2.0)
     with pytest.raises(ValueError, match="output_space"):
         hdrtm.tonemap_file(src, tmp_path / "x.jpg", output_space="adobe-rgb")
     assert not (tmp_path / "x.png").exists()
+    assert not (tmp_path / "x.jpg").exists()
+
+
+def test_gain_map_restores_the_highlights_of_a_corpus_scene(corpus: Path) -> None:
+    """Ward's Desk: its SDR rendition compresses the lamp and the glass into the last few
+    levels below white (W = inf); the gain map's HDR rendition spreads them over the default
+    3 stops (8 x SDR white) in the scene's order."""
+    from scipy.stats import spearmanr
+
+    src = corpus / "radiance/Desk_oBA2.hdr"
+    data = hdrtm.gain_map_jpeg(src)
+    assert b'hdrgm:HDRCapacityMax="3.000000"' in data
+    hdr = ultrahdr.ultrahdr_decode(data).astype(np.float64)[..., :3]
+    sdr = np.asarray(Image.open(io.BytesIO(data)).convert("RGB")) / 255
+    sdr_lin = np.where(sdr <= 0.04045, sdr / 12.92, ((sdr + 0.055) / 1.055) ** 2.4)
+    weights = np.array([0.2126, 0.7152, 0.0722])
+    y_hdr, y_sdr = hdr @ weights, sdr_lin @ weights
+    # Peak: the design's 0.98 x 8 = 7.84 (measured 7.55 through the 8-bit map and JPEG).
+    assert y_hdr.max() >= 0.9 * 0.98 * 8
+    # Below the knee the renditions agree (JPEG noise: 99 % of pixels within 10 %).
+    below = y_sdr < 0.4
+    rel = np.abs(y_hdr[below] - y_sdr[below]) / np.maximum(y_sdr[below], 2e-3)
+    assert np.percentile(rel, 99) < 0.10
+    # What SDR packs into its top levels keeps the scene's order in the HDR rendition
+    # (Spearman 0.998 measured; the SDR rendition itself only 0.48 there).
+    scene = np.asarray(hdrtm.read(src)[0], np.float64)[..., :3] @ np.array([0.252, 0.664, 0.084])
+    top = y_sdr > 0.85
+    assert top.sum() > 10_000
+    assert spearmanr(scene[top], y_hdr[top])[0] > 0.99
+    assert spearmanr(scene[top], y_sdr[top])[0] < 0.8
+
+
+def _pq(y: np.ndarray) -> np.ndarray:
+    """SMPTE ST 2084's inverse EOTF of luminance over 10 000 cd/m², by hand."""
+    m1, m2 = 2610 / 16384, 2523 / 4096 * 128
+    c1, c2, c3 = 3424 / 4096, 2413 / 4096 * 32, 2392 / 4096 * 32
+    p = np.clip(y, 0, 1) ** m1
+    return ((c1 + c2 * p) / (1 + c3 * p)) ** m2
+
+
+def _png16(path: Path) -> np.ndarray:
+    import png
+
+    w, h, rows, info = png.Reader(bytes=path.read_bytes()).read()
+    assert info["bitdepth"] == 16
+    return np.vstack([np.asarray(r, np.uint16) for r in rows]).reshape(h, w, 3) / 65535
+
+
+def test_hdr_pngs_follow_st2084_and_hlg_at_203_cd_m2(tmp_path: Path) -> None:
+    """The PQ and HLG PNGs hold the HDR rendition in absolute luminance, SDR white at
+    203 cd/m² (BT.2408). Below the knee the HDR rendition is the SDR one, so there the
+    16-bit Rec. 2020 SDR output, decoded, times 203 cd/m² and encoded by a hand-coded PQ
+    (and colour-science's ST 2084 and BT.2100 HLG), is what the files must hold."""
+    colour = pytest.importorskip("colour")
+    src = _ramp_scene(tmp_path)
+    pq, hlg, sdr = tmp_path / "pq.png", tmp_path / "hlg.png", tmp_path / "sdr.png"
+    hdrtm.tonemap_file(src, pq, output_space="rec2100-pq")
+    hdrtm.tonemap_file(src, hlg, output_space="rec2100-hlg")
+    hdrtm.tonemap_file(src, sdr, output_space="rec2020", bit_depth=16)
+    for path, transfer in [(pq, 16), (hlg, 18)]:
+        data = path.read_bytes()
+        at = data.index(b"cICP")
+        assert data[at + 4 : at + 8] == bytes([9, transfer, 0, 1])
+        with Image.open(path) as im:
+            assert _profile_name(im) == ("Rec.2020 PQ" if transfer == 16 else "Rec.2020 HLG")
+    e_pq, e_hlg, e_sdr = _png16(pq), _png16(hlg), _png16(sdr)
+    # BT.2020's SDR curve (table 4), inverted.
+    a, b = 1.09929682680944, 0.018053968510807
+    lin = np.where(e_sdr < 4.5 * b, e_sdr / 4.5, ((e_sdr + (a - 1)) / a) ** (1 / 0.45))
+    y = lin @ np.array([0.2627, 0.6780, 0.0593])
+    below = (lin.max(axis=-1) < 0.95) & (y < 0.4) & (y > 1e-3)
+    assert below.sum() > 500
+    want = _pq(203 * lin / 10_000)
+    assert np.allclose(want, colour.models.eotf_inverse_ST2084(203 * lin), atol=1e-9)
+    # 16-bit quantisation of both files: within 5e-4 of full scale (33 codes at the dark
+    # end, where PQ is steepest; 1-2 codes above 1 cd/m²).
+    assert np.abs(e_pq - want)[below].max() < 5e-4
+    with np.errstate(invalid="ignore"):  # colour evaluates both branches of its np.where
+        want_hlg = colour.models.eotf_inverse_BT2100_HLG(203 * lin)
+    assert np.abs(e_hlg - want_hlg)[below].max() < 5e-4
+    # Above it, the highlights: PQ decoded by colour-science peaks at 0.98 x 8 x 203 =
+    # 1591 cd/m² (the default 3 stops); HLG's headroom is capped at its 1000 cd/m²
+    # display's peak (signal 1.0). Each row rises along the ramp.
+    nits = colour.models.eotf_ST2084(e_pq) @ np.array([0.2627, 0.6780, 0.0593])
+    assert nits.max() == pytest.approx(0.98 * 8 * 203, rel=0.01)
+    assert np.all(np.diff(nits, axis=1) >= -1e-3 * nits[:, 1:])
+    assert e_hlg.max() == pytest.approx(1.0, abs=1e-4)
+    with pytest.raises(ValueError, match="16-bit PNG"):
+        hdrtm.tonemap_file(src, tmp_path / "x.jpg", output_space="rec2100-pq")
     assert not (tmp_path / "x.jpg").exists()

@@ -221,7 +221,7 @@ def tonemap_file(
     supersample: int = 1,
     operator: str = "barladian2005",
     operator_params: dict[str, float | tuple[float, float] | None] | None = None,
-    output_space: Literal["srgb", "display-p3", "rec2020"] = "srgb",
+    output_space: Literal["srgb", "display-p3", "rec2020", "rec2100-pq", "rec2100-hlg"] = "srgb",
     gain_map: bool = False,
     hdr_headroom: float | None = None,
     chromatic_adaptation: Literal["bradford", "cat02", "none"] = "bradford",
