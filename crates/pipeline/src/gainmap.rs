@@ -208,7 +208,7 @@ impl<'a> HdrRendition<'a> {
         let y = self
             .mapper
             .display_luminance(self.mapper.luminance_scale() * lw);
-        if !(y > KNEE) {
+        if y.is_nan() || y <= KNEE {
             return c.map(|v| v.clamp(0.0, top));
         }
         let s = (lw / knee).log2().max(0.0);
