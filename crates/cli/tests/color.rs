@@ -259,3 +259,41 @@ fn hdr_output_refusals_leave_nothing() {
     }
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
 }
+
+#[test]
+fn float_outputs_say_their_space_or_refuse_another() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = ramp(dir.path());
+    let input = src.to_str().unwrap();
+    let exr = dir.path().join("p3.exr");
+    ok(&[
+        input,
+        "-o",
+        exr.to_str().unwrap(),
+        "--output-space",
+        "display-p3",
+    ]);
+    let bytes = std::fs::read(&exr).unwrap();
+    // The chromaticities attribute: its name, its type and 8 floats, the first Display P3's
+    // red x.
+    let at = find(&bytes, b"chromaticities\0chromaticities\0").unwrap() + 30;
+    let red_x = f32::from_le_bytes(bytes[at + 4..at + 8].try_into().unwrap());
+    assert!((red_x - 0.680).abs() < 1e-6, "{red_x}");
+    for ext in ["pfm", "hdr"] {
+        let out = dir.path().join(format!("x.{ext}"));
+        let o = hdrtm(&[
+            input,
+            "-o",
+            out.to_str().unwrap(),
+            "--output-space",
+            "rec2020",
+        ]);
+        assert!(!o.status.success());
+        assert!(
+            stderr(&o).contains("cannot record another space"),
+            "{}",
+            stderr(&o)
+        );
+        assert!(!out.exists());
+    }
+}

@@ -304,9 +304,25 @@ pub fn create_writer(
         OutputFormat::Jpeg => Ok(wide(Box::new(crate::ldr::JpegWriter::create(
             path, width, height, channels, options,
         )?))),
-        OutputFormat::Exr => Ok(Box::new(crate::exr::ExrWriter::create(
-            path, width, height, channels,
+        OutputFormat::Exr => Ok(Box::new(crate::exr::ExrWriter::create_in(
+            path,
+            width,
+            height,
+            channels,
+            options.space,
         )?)),
+        // PFM and Radiance pictures written here hold linear Rec. 709 and nothing says so
+        // (PFM has no header field for it), so they take no other space.
+        OutputFormat::Pfm | OutputFormat::Rgbe if options.space != crate::OutputSpace::Srgb => {
+            Err(Error::usage(
+                path,
+                format!(
+                    "PFM and Radiance outputs hold linear Rec. 709 and cannot record another \
+                     space: --output-space {} needs .png, .jpg or .exr",
+                    options.space.name()
+                ),
+            ))
+        }
         OutputFormat::Pfm => Ok(Box::new(crate::pfm::PfmWriter::create(
             path, width, height, channels,
         )?)),
@@ -336,19 +352,19 @@ pub const FORMATS: &[FormatSupport] = &[
         name: "Radiance RGBE",
         extensions: "`.hdr` `.pic` `.rgbe`",
         reads: "new-style RLE, flat and old-style RLE scanlines; all 8 orientations; files without `#?RADIANCE`; `EXPOSURE=` (sets `k`); `FORMAT=32-bit_rle_xyze` (converted to RGB with `PRIMARIES=`)",
-        writes: "linear display values, RLE",
+        writes: "linear Rec. 709 display values, RLE (sRGB space only)",
     },
     FormatSupport {
         name: "OpenEXR",
         extensions: "`.exr`",
         reads: "scanline, tiled, mip/rip-mapped (level 0); half, float, uint; NONE, RLE, ZIPS, ZIP, PIZ, PXR24, B44, B44A, DWAA, DWAB; RGB(A), Y, Y/RY/BY (subsampled chroma); multi-part and multi-view (`--exr-part`); `chromaticities` (converted to Rec. 709, the white adapted to D65 by `--chromatic-adaptation`, Bradford by default); `whiteLuminance` (sets `k`); data window ≠ display window",
-        writes: "linear display values, 32-bit float, ZIP",
+        writes: "linear display values, 32-bit float, ZIP; `chromaticities` of `--output-space` (srgb: Rec. 709; display-p3, rec2020: converted to those primaries)",
     },
     FormatSupport {
         name: "PFM",
         extensions: "`.pfm`",
         reads: "`PF` (RGB) and `Pf` (grey), little- and big-endian",
-        writes: "linear display values, `PF` little-endian",
+        writes: "linear Rec. 709 display values, `PF` little-endian (PFM cannot record a space: sRGB only)",
     },
     FormatSupport {
         name: "PNG",

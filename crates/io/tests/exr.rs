@@ -596,3 +596,52 @@ fn a_d50_chart_maps_to_neutral_grey_with_bradford() {
         }
     }
 }
+
+#[test]
+fn the_writer_tags_its_chromaticities_and_converts_to_them() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (w, h) = (6, 2);
+    // Linear Rec. 709 values in [0, 1]: primaries, white, greys and mixtures.
+    let data: Vec<f32> = (0..w * h * 3)
+        .map(|i| ((i * 7919) % 101) as f32 / 100.0)
+        .collect();
+    for space in [
+        hdrtm_io::OutputSpace::Srgb,
+        hdrtm_io::OutputSpace::DisplayP3,
+        hdrtm_io::OutputSpace::Rec2020,
+    ] {
+        let path = tmp.path().join(format!("{}.exr", space.name()));
+        let mut writer: Box<dyn RowWriter> =
+            Box::new(ExrWriter::create_in(&path, w, h, 3, space).unwrap());
+        for row in data.chunks_exact(w * 3) {
+            writer.write_row(Row::F32(row)).unwrap();
+        }
+        writer.finish().unwrap();
+        // The exr crate reads the attribute: the space's primaries and D65.
+        let meta = exr::meta::MetaData::read_from_file(&path, false).unwrap();
+        let c = meta.headers[0].shared_attributes.chromaticities.unwrap();
+        let p = space.primaries();
+        for (got, want) in [
+            (c.red, p.red),
+            (c.green, p.green),
+            (c.blue, p.blue),
+            (c.white, p.white),
+        ] {
+            assert!((f64::from(got.0) - want[0]).abs() < 1e-6, "{space:?}");
+            assert!((f64::from(got.1) - want[1]).abs() < 1e-6, "{space:?}");
+        }
+        // hdrtm's reader converts them back to Rec. 709 (both D65, nothing to adapt): the
+        // values written, to f32 rounding of two 3 × 3 products.
+        let (_, back) = read(&path);
+        for (a, b) in data.iter().zip(&back) {
+            assert!((a - b).abs() < 2e-6, "{space:?}: {a} {b}");
+        }
+        let raw: Vec<f32> = high_level_rgba(&path)
+            .2
+            .iter()
+            .flat_map(|p| [p[0], p[1], p[2]])
+            .collect();
+        let changed = raw.iter().zip(&data).any(|(a, b)| (a - b).abs() > 1e-3);
+        assert_eq!(changed, space != hdrtm_io::OutputSpace::Srgb, "{space:?}");
+    }
+}

@@ -7,7 +7,7 @@ use exr::block::writer::ChunksWriter;
 use exr::block::{BlockIndex, UncompressedBlock};
 use exr::compression::Compression;
 use exr::math::Vec2;
-use exr::meta::attribute::{ChannelDescription, LineOrder, SampleType, Text};
+use exr::meta::attribute::{ChannelDescription, Chromaticities, LineOrder, SampleType, Text};
 use exr::meta::header::Header;
 use exr::meta::BlockDescription;
 use exr::prelude::SmallVec;
@@ -31,6 +31,8 @@ pub struct ExrWriter {
     height: usize,
     channels: usize,
     rows: usize,
+    /// Linear Rec. 709 to the output space's primaries (`None`: Rec. 709 itself).
+    matrix: Option<[[f32; 3]; 3]>,
     sender: Option<SyncSender<Vec<f32>>>,
     worker: Option<JoinHandle<Result<AtomicFile>>>,
 }
@@ -69,8 +71,22 @@ impl Seek for SeekWrite<'_> {
 }
 
 impl ExrWriter {
-    /// Creates the writer; `channels` is 3 (RGB) or 4 (RGBA).
+    /// Creates the writer; `channels` is 3 (RGB) or 4 (RGBA). The file's `chromaticities`
+    /// are Rec. 709's (D65), the values as given.
     pub fn create(path: &Path, width: usize, height: usize, channels: usize) -> Result<Self> {
+        Self::create_in(path, width, height, channels, crate::OutputSpace::Srgb)
+    }
+
+    /// [`ExrWriter::create`] for rows of linear Rec. 709 values that are converted to the
+    /// primaries of `space` (a 3 × 3 matrix, both D65; alpha untouched) and tagged with its
+    /// `chromaticities`. The values stay linear: only the primaries of `space` apply.
+    pub fn create_in(
+        path: &Path,
+        width: usize,
+        height: usize,
+        channels: usize,
+        space: crate::OutputSpace,
+    ) -> Result<Self> {
         crate::check_output_shape(path, width, height, channels)?;
         if i32::try_from(width).is_err() || i32::try_from(height).is_err() {
             return Err(Error::usage(
@@ -93,6 +109,16 @@ impl ExrWriter {
             LineOrder::Increasing,
         );
         header.own_attributes.layer_name = None;
+        let p = space.primaries();
+        let xy = |c: [f64; 2]| Vec2(c[0] as f32, c[1] as f32);
+        header.shared_attributes.chromaticities = Some(Chromaticities {
+            red: xy(p.red),
+            green: xy(p.green),
+            blue: xy(p.blue),
+            white: xy(p.white),
+        });
+        let matrix = (p != crate::color::REC709)
+            .then(|| space.matrix_from_rec709().map(|r| r.map(|v| v as f32)));
         // Channel order in each line of a block: the sorted names above, as interleaved indices.
         let order: Vec<usize> = if channels == 4 {
             vec![3, 2, 1, 0]
@@ -160,6 +186,7 @@ impl ExrWriter {
             height,
             channels,
             rows: 0,
+            matrix,
             sender: Some(sender),
             worker: Some(worker),
         })
@@ -212,8 +239,17 @@ impl RowWriter for ExrWriter {
                 format!("more than {} rows written", self.height),
             ));
         }
+        let mut values = values.to_vec();
+        if let Some(m) = &self.matrix {
+            for px in values.chunks_exact_mut(self.channels) {
+                let c = [px[0], px[1], px[2]];
+                for (i, row) in m.iter().enumerate() {
+                    px[i] = row[0] * c[0] + row[1] * c[1] + row[2] * c[2];
+                }
+            }
+        }
         let sent = match &self.sender {
-            Some(sender) => sender.send(values.to_vec()).is_ok(),
+            Some(sender) => sender.send(values).is_ok(),
             None => false,
         };
         if !sent {
