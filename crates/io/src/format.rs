@@ -97,10 +97,11 @@ fn detect_magic(magic: &[u8], path: &Path) -> Result<InputFormat> {
 /// Opens `path` for streaming, detecting its format.
 pub fn open(path: &Path, options: &OpenOptions) -> Result<Box<dyn RowReader>> {
     match detect_format(path)? {
-        InputFormat::Rgbe => Ok(Box::new(crate::rgbe::RgbeReader::open(
-            path,
-            &options.limits,
-        )?)),
+        InputFormat::Rgbe => {
+            let mut r = crate::rgbe::RgbeReader::open(path, &options.limits)?;
+            r.set_adaptation(options.adaptation);
+            Ok(Box::new(r))
+        }
         InputFormat::Pfm => Ok(Box::new(crate::pfm::PfmReader::open(
             path,
             &options.limits,
@@ -120,11 +121,12 @@ pub fn open_bytes(
     let format = detect_magic(magic, name)?;
     let src = std::io::Cursor::new(std::sync::Arc::clone(&bytes));
     Ok(match format {
-        InputFormat::Rgbe => Box::new(crate::rgbe::RgbeReader::from_reader(
-            src,
-            name.to_path_buf(),
-            &options.limits,
-        )?),
+        InputFormat::Rgbe => {
+            let mut r =
+                crate::rgbe::RgbeReader::from_reader(src, name.to_path_buf(), &options.limits)?;
+            r.set_adaptation(options.adaptation);
+            Box::new(r)
+        }
         InputFormat::Pfm => Box::new(crate::pfm::PfmReader::from_reader(
             src,
             name.to_path_buf(),

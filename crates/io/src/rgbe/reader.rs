@@ -1,6 +1,6 @@
 //! [`RgbeReader`]: header, orientation and colour conversion around the scanline decoder.
 
-use super::color::{apply_matrix, exponent_table, pixel, rgb_to_xyz_matrix, RADIANCE_PRIMARIES};
+use super::color::{apply_matrix, exponent_table, pixel, RADIANCE_PRIMARIES};
 use super::header::{parse_header, Orientation, PixelFormat};
 use super::scanline::ScanDecoder;
 use super::Src;
@@ -26,9 +26,90 @@ pub struct RgbeReader<R = File> {
     /// The whole image, standard orientation, interleaved RGBE (non-streaming only).
     image: Option<Vec<u8>>,
     exp: [f32; 256],
+    /// The file's XYZ or RGB to linear Rec. 709 (`None`: already Rec. 709).
     xyz_to_rgb: Option<[[f32; 3]; 3]>,
+    format: PixelFormat,
+    primaries: Option<[f64; 8]>,
     next_row: usize,
     failed: bool,
+}
+
+/// The matrix from the file's pixels to linear Rec. 709 with the white adapted to D65 by
+/// `adaptation` (as OpenEXR chromaticities are, [`crate::color::to_rec709`]): XYZE through
+/// XYZ, the scene white being `PRIMARIES=`'s (Radiance's equal-energy white without it);
+/// RGBE with `PRIMARIES=` other than Rec. 709's and Radiance's standard ones from those
+/// primaries; `Some(None)` when
+/// nothing is to convert; `None` for degenerate primaries.
+fn to_rec709(
+    format: PixelFormat,
+    primaries: Option<[f64; 8]>,
+    adaptation: crate::color::Adaptation,
+) -> Option<Option<[[f32; 3]; 3]>> {
+    use crate::color::{invert, mul, Primaries};
+    let prims = |p: [f64; 8]| Primaries {
+        red: [p[0], p[1]],
+        green: [p[2], p[3]],
+        blue: [p[4], p[5]],
+        white: [p[6], p[7]],
+    };
+    let m = match (format, primaries) {
+        (PixelFormat::Xyze, p) => {
+            let p = prims(p.unwrap_or(RADIANCE_PRIMARIES));
+            // XYZ → RGB(p) → Rec. 709: the adaptation of p's white, whatever p's primaries.
+            let to_rgb = invert(&crate::color::rgb_to_xyz(&p)?)?;
+            mul(&crate::color::to_rec709(&p, adaptation)?, &to_rgb)
+        }
+        // Radiance's standard primaries, stated or implied, stay as they were read before
+        // (as Rec. 709, as other readers take them): every file without PRIMARIES= is in
+        // them too, and a file that states them means the same.
+        (PixelFormat::Rgbe, Some(p)) if !prims(p).is_rec709() && !is_standard(&p) => {
+            crate::color::to_rec709(&prims(p), adaptation)?
+        }
+        (PixelFormat::Rgbe, _) => return Some(None),
+    };
+    Some(Some(m.map(|row| row.map(|v| v as f32))))
+}
+
+/// Whether `p` are Radiance's standard primaries (to the 4 decimals headers give).
+fn is_standard(p: &[f64; 8]) -> bool {
+    p.iter()
+        .zip(&RADIANCE_PRIMARIES)
+        .all(|(a, b)| (a - b).abs() < 1e-3)
+}
+
+/// What [`to_rec709`] does, for the notes.
+fn conversion_note(
+    format: PixelFormat,
+    primaries: Option<[f64; 8]>,
+    adaptation: crate::color::Adaptation,
+) -> Option<String> {
+    let from = match (format, primaries) {
+        (PixelFormat::Xyze, Some(_)) => "XYZ, the white of the header's PRIMARIES",
+        (PixelFormat::Xyze, None) => "XYZ, Radiance's equal-energy white",
+        (PixelFormat::Rgbe, Some(_)) => "the header's PRIMARIES",
+        (PixelFormat::Rgbe, None) => return None,
+    };
+    to_rec709(format, primaries, adaptation).flatten().map(|_| {
+        format!(
+            "from {from} to Rec. 709 (white to D65: {})",
+            adaptation.name()
+        )
+    })
+}
+
+impl<R> RgbeReader<R> {
+    /// Sets how a white other than D65 (`PRIMARIES=`) is adapted (Bradford by default),
+    /// as `--chromatic-adaptation` does for OpenEXR chromaticities. Call before reading.
+    pub fn set_adaptation(&mut self, adaptation: crate::color::Adaptation) {
+        if let Some(m) = to_rec709(self.format, self.primaries, adaptation) {
+            self.xyz_to_rgb = m;
+        }
+        let note = conversion_note(self.format, self.primaries, adaptation);
+        self.info.notes.retain(|n| n.0 != "colour");
+        if let Some(note) = note {
+            self.info.notes.push(("colour".into(), note));
+        }
+    }
 }
 
 impl RgbeReader<File> {
@@ -63,26 +144,12 @@ impl<R: Read + Send> RgbeReader<R> {
         if let Some(e) = header.exposure {
             notes.push(("EXPOSURE (product)".into(), format!("{e}")));
         }
-        let xyz_to_rgb = match header.format {
-            PixelFormat::Rgbe => None,
-            PixelFormat::Xyze => {
-                let prims = header.primaries.unwrap_or(RADIANCE_PRIMARIES);
-                let m = rgb_to_xyz_matrix(&prims)
-                    .and_then(|m| crate::color::invert(&m))
-                    .ok_or_else(|| {
-                        Error::format(&path, "PRIMARIES= are degenerate (no XYZ→RGB matrix)", None)
-                    })?;
-                notes.push((
-                    "XYZ to RGB".into(),
-                    if header.primaries.is_some() {
-                        "with the header's PRIMARIES".into()
-                    } else {
-                        "with Radiance's standard primaries, equal-energy white".to_string()
-                    },
-                ));
-                Some(m.map(|row| row.map(|v| v as f32)))
-            }
-        };
+        let adaptation = crate::color::Adaptation::default();
+        let xyz_to_rgb = to_rec709(header.format, header.primaries, adaptation)
+            .ok_or_else(|| Error::format(&path, "PRIMARIES= are degenerate", None))?;
+        if let Some(note) = conversion_note(header.format, header.primaries, adaptation) {
+            notes.push(("colour".into(), note));
+        }
         notes.push((
             "orientation".into(),
             match (o.streams(), o.x_decr) {
@@ -139,6 +206,8 @@ impl<R: Read + Send> RgbeReader<R> {
             image,
             exp: exponent_table(),
             xyz_to_rgb,
+            format: header.format,
+            primaries: header.primaries,
             next_row: 0,
             failed: false,
         })
@@ -269,22 +338,54 @@ mod tests {
     }
 
     #[test]
-    fn xyze_is_converted_to_rgb() {
-        // XYZ of RGB (1, 0, 0) in the standard primaries, encoded as XYZE.
-        let m = rgb_to_xyz_matrix(&RADIANCE_PRIMARIES).unwrap();
-        let xyz = [m[0][0] as f32, m[1][0] as f32, m[2][0] as f32];
+    fn xyze_is_converted_to_rec709_with_its_white_adapted() {
+        // XYZ (1, 1, 1), Radiance's equal-energy white, encoded as XYZE (exact in RGBE).
         let mut v = b"#?RADIANCE\nFORMAT=32-bit_rle_xyze\n\n-Y 1 +X 1\n".to_vec();
-        let px = rgb_to_rgbe(xyz);
-        v.extend(px);
+        v.extend([128, 128, 128, 129]);
+        // Bradford (default): the scene white becomes Rec. 709's white, (1, 1, 1) (times
+        // RGBE's half-step decode, 1.0039).
         let (info, data) = decode(&v).unwrap();
-        let exact = rgbe_to_rgb(px);
-        let inv = crate::color::invert(&m).unwrap();
-        for c in 0..3 {
-            let want: f64 = (0..3).map(|k| inv[c][k] * f64::from(exact[k])).sum();
-            assert!((f64::from(data[c]) - want).abs() < 1e-5, "{data:?}");
+        let one = rgbe_to_rgb([128, 128, 128, 129])[0];
+        assert!(data.iter().all(|c| (c - one).abs() < 1e-5), "{data:?}");
+        assert!(info.notes.iter().any(|(k, _)| k == "colour"));
+        // Without adaptation: XYZ (1, 1, 1) in Rec. 709 is the row sums of the published
+        // XYZ → sRGB matrix (IEC 61966-2-1): (1.2048, 0.9484, 0.9087), a pink cast.
+        let mut r =
+            RgbeReader::from_reader(&v[..], PathBuf::from("e"), &Limits::default()).unwrap();
+        r.set_adaptation(crate::color::Adaptation::None);
+        let mut row = [0f32; 3];
+        r.read_row(&mut row).unwrap();
+        for (a, b) in row.iter().zip([1.2048, 0.9484, 0.9087]) {
+            assert!((a / one - b).abs() < 5e-4, "{row:?}");
         }
-        // Roughly red: within RGBE precision of (1, 0, 0).
-        assert!((data[0] - 1.0).abs() < 0.02 && data[1].abs() < 0.02 && data[2].abs() < 0.02);
-        assert!(info.notes.iter().any(|(k, _)| k == "XYZ to RGB"));
+    }
+
+    #[test]
+    fn rgbe_primaries_are_converted_and_a_d50_white_adapted() {
+        // RGB (1, 1, 1) and (1, 0, 0) with D50-white Rec. 709 primaries.
+        let mut v = b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\nPRIMARIES= 0.64 0.33 0.30 0.60 0.15 0.06 0.3457 0.3585\n\n-Y 1 +X 2\n".to_vec();
+        v.extend([128, 128, 128, 129, 128, 0, 0, 129]);
+        let (_, data) = decode(&v).unwrap();
+        // Bradford: the D50 white patch is neutral in Rec. 709.
+        let one = rgbe_to_rgb([128, 128, 128, 129])[0];
+        assert!(data[..3].iter().all(|c| (c - one).abs() < 1e-5), "{data:?}");
+        // Without adaptation it keeps its warm tint (D50 is yellower than D65).
+        let mut r =
+            RgbeReader::from_reader(&v[..], PathBuf::from("d50"), &Limits::default()).unwrap();
+        r.set_adaptation(crate::color::Adaptation::None);
+        let mut row = [0f32; 6];
+        r.read_row(&mut row).unwrap();
+        assert!(row[0] > row[1] && row[1] > row[2] + 0.05, "{row:?}");
+        // Rec. 709 primaries with a D65 white, and Radiance's standard primaries (those of
+        // every file without PRIMARIES=), are left exactly as they are.
+        for p in [
+            "0.64 0.33 0.30 0.60 0.15 0.06 0.3127 0.3290",
+            "0.640 0.330 0.290 0.600 0.150 0.060 0.3333 0.3333",
+        ] {
+            let mut v = format!("#?RADIANCE\nPRIMARIES= {p}\n\n-Y 1 +X 1\n").into_bytes();
+            v.extend([128, 64, 32, 129]);
+            let (_, data) = decode(&v).unwrap();
+            assert_eq!(data, rgbe_to_rgb([128, 64, 32, 129]).to_vec(), "{p}");
+        }
     }
 }
