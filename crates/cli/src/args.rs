@@ -132,8 +132,8 @@ pub struct Common {
     #[arg(long, value_name = "STOPS", value_parser = parse_headroom)]
     pub hdr_headroom: Option<f64>,
 
-    /// How inputs whose white point is not D65 (OpenEXR chromaticities) are brought to
-    /// Rec. 709's D65 white.
+    /// How inputs whose white point is not D65 (OpenEXR chromaticities, RGBE PRIMARIES=)
+    /// are brought to Rec. 709's D65 white.
     #[arg(long, value_enum, default_value_t = AdaptArg::Bradford)]
     pub chromatic_adaptation: AdaptArg,
 

@@ -297,3 +297,45 @@ fn float_outputs_say_their_space_or_refuse_another() {
         assert!(!out.exists());
     }
 }
+
+#[test]
+fn chromatic_adaptation_applies_to_rgbe_primaries() {
+    let dir = tempfile::tempdir().unwrap();
+    // A D50-white RGBE file (Rec. 709 primaries, D50 white): grey patches a stop apart,
+    // flat scanlines (narrower than 8 pixels).
+    let src = dir.path().join("d50.hdr");
+    let mut v = b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\nPRIMARIES= 0.64 0.33 0.30 0.60 0.15 0.06 0.3457 0.3585\n\n-Y 1 +X 6\n".to_vec();
+    for e in [129, 128, 127, 126, 125, 124] {
+        v.extend([128, 128, 128, e]);
+    }
+    std::fs::write(&src, v).unwrap();
+    let input = src.to_str().unwrap();
+    let (bradford, none) = (dir.path().join("b.png"), dir.path().join("n.png"));
+    // A white far above the patches (1 = 179 cd/m²), so that none clips.
+    ok(&[input, "-o", bradford.to_str().unwrap(), "--white", "2000"]);
+    ok(&[
+        input,
+        "-o",
+        none.to_str().unwrap(),
+        "--white",
+        "2000",
+        "--chromatic-adaptation",
+        "none",
+    ]);
+    let (.., b) = read_png(&bradford);
+    let (.., n) = read_png(&none);
+    let mut warm = 0;
+    for (pb, pn) in b.chunks_exact(3).zip(n.chunks_exact(3)) {
+        // Bradford: neutral grey (within one level); none: warm (red over blue) where the
+        // patch is not clipped to white.
+        assert!(
+            pb.iter().max().unwrap() - pb.iter().min().unwrap() <= 1,
+            "{pb:?}"
+        );
+        if pn[0] < 255 {
+            assert!(pn[0] > pn[2] + 5, "{pn:?}");
+            warm += 1;
+        }
+    }
+    assert!(warm >= 4, "{n:?}");
+}

@@ -353,7 +353,7 @@ pub const FORMATS: &[FormatSupport] = &[
     FormatSupport {
         name: "Radiance RGBE",
         extensions: "`.hdr` `.pic` `.rgbe`",
-        reads: "new-style RLE, flat and old-style RLE scanlines; all 8 orientations; files without `#?RADIANCE`; `EXPOSURE=` (sets `k`); `FORMAT=32-bit_rle_xyze` (converted to RGB with `PRIMARIES=`)",
+        reads: "new-style RLE, flat and old-style RLE scanlines; all 8 orientations; files without `#?RADIANCE`; `EXPOSURE=` (sets `k`); `PRIMARIES=` (converted to Rec. 709, the white adapted by `--chromatic-adaptation`; Radiance's standard primaries read as Rec. 709, as before); `FORMAT=32-bit_rle_xyze` (converted to Rec. 709, its white adapted likewise)",
         writes: "linear Rec. 709 display values, RLE (sRGB space only)",
     },
     FormatSupport {

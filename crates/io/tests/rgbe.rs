@@ -108,8 +108,11 @@ fn corpus_decodes_with_manifest_sizes_and_matches_a_simple_decoder() {
         assert_eq!(info.channels, 3);
         assert!(info.streaming, "{}", e.path);
         assert_eq!(data.len(), e.width * e.height * 3);
+        // Converted files (below) may hold colours outside Rec. 709: negative components.
+        let converted = info.notes.iter().any(|n| n.0 == "colour");
         assert!(
-            data.iter().all(|v| v.is_finite() && *v >= 0.0),
+            data.iter()
+                .all(|v| v.is_finite() && (converted || *v >= 0.0)),
             "{}",
             e.path
         );
@@ -125,6 +128,28 @@ fn corpus_decodes_with_manifest_sizes_and_matches_a_simple_decoder() {
             simple_new_rle(&bytes)
         };
         assert_eq!((simple.0, simple.1), (e.width, e.height));
+        // A file whose PRIMARIES= are neither Rec. 709's nor Radiance's standard ones is
+        // converted to Rec. 709 (Bradford): the simple decode through the same matrix, to
+        // f32 rounding.
+        if converted {
+            let p = info.notes.iter().find(|n| n.0 == "PRIMARIES").unwrap();
+            let v: Vec<f64> = p.1.split_whitespace().map(|x| x.parse().unwrap()).collect();
+            let prims = hdrtm_io::color::Primaries {
+                red: [v[0], v[1]],
+                green: [v[2], v[3]],
+                blue: [v[4], v[5]],
+                white: [v[6], v[7]],
+            };
+            let m = hdrtm_io::color::to_rec709(&prims, Default::default()).unwrap();
+            for (a, b) in data.chunks_exact(3).zip(simple.2.chunks_exact(3)) {
+                for (i, row) in m.iter().enumerate() {
+                    let want: f64 = (0..3).map(|k| row[k] * f64::from(b[k])).sum();
+                    let tol = 1e-5 * b.iter().map(|x| f64::from(x.abs())).sum::<f64>();
+                    assert!((f64::from(a[i]) - want).abs() <= tol, "{}", e.path);
+                }
+            }
+            continue;
+        }
         let first_diff = data.iter().zip(&simple.2).position(|(a, b)| a != b);
         assert_eq!(
             first_diff, None,
