@@ -317,7 +317,7 @@ pub fn decode_bytes(bytes: &[u8], limits: &Limits) -> Result<(ImageInfo, Vec<f32
 mod tests {
     use super::super::test_files::decode;
     use super::*;
-    use crate::rgbe::{rgb_to_rgbe, rgbe_to_rgb};
+    use crate::rgbe::rgbe_to_rgb;
 
     #[test]
     fn huge_dimensions_hit_the_limit() {
