@@ -204,14 +204,14 @@ def test_gain_map_restores_the_highlights_of_a_corpus_scene(corpus: Path) -> Non
     sdr_lin = np.where(sdr <= 0.04045, sdr / 12.92, ((sdr + 0.055) / 1.055) ** 2.4)
     weights = np.array([0.2126, 0.7152, 0.0722])
     y_hdr, y_sdr = hdr @ weights, sdr_lin @ weights
-    # Peak: the design's 0.98 x 8 = 7.84 (measured 7.55 through the 8-bit map and JPEG).
+    # Peak: the design's 0.98 x 8 = 7.84 (measured 7.57 through the 8-bit map and JPEG).
     assert y_hdr.max() >= 0.9 * 0.98 * 8
     # Below the knee the renditions agree (JPEG noise: 99 % of pixels within 10 %).
     below = y_sdr < 0.4
     rel = np.abs(y_hdr[below] - y_sdr[below]) / np.maximum(y_sdr[below], 2e-3)
     assert np.percentile(rel, 99) < 0.10
     # What SDR packs into its top levels keeps the scene's order in the HDR rendition
-    # (Spearman 0.998 measured; the SDR rendition itself only 0.48 there).
+    # (Spearman 0.998 measured; the SDR rendition itself only 0.42 there).
     scene = np.asarray(hdrtm.read(src)[0], np.float64)[..., :3] @ np.array([0.252, 0.664, 0.084])
     top = y_sdr > 0.85
     assert top.sum() > 10_000
