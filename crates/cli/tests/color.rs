@@ -163,7 +163,7 @@ fn gain_map_refusals_leave_nothing() {
         ),
         (
             vec![input, "-o", jpg.to_str().unwrap(), "--hdr-headroom", "2"],
-            "--gain-map",
+            "--gain-map or --output-space rec2100",
         ),
         (
             vec![
@@ -186,4 +186,156 @@ fn gain_map_refusals_leave_nothing() {
         1,
         "only the input"
     );
+}
+
+#[test]
+fn hdr_outputs_are_16_bit_png_with_cicp_and_a_profile() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = ramp(dir.path());
+    let input = src.to_str().unwrap();
+    for (space, transfer) in [("rec2100-pq", 16u8), ("rec2100-hlg", 18)] {
+        let out = dir.path().join(format!("{space}.png"));
+        ok(&[input, "-o", out.to_str().unwrap(), "--output-space", space]);
+        let bytes = std::fs::read(&out).unwrap();
+        let chunks = png_chunks(&bytes);
+        let (icc, cicp, idat) = ["iCCP", "cICP", "IDAT"]
+            .map(|c| chunks.iter().position(|x| x == c).unwrap_or(usize::MAX))
+            .into();
+        assert!(icc < idat && cicp < idat, "{space}: {chunks:?}");
+        let at = find(&bytes, b"cICP").unwrap();
+        assert_eq!(bytes[at + 4..at + 8], [9, transfer, 0, 1], "{space}");
+        // 16 bits whatever --bit-depth says; the ramp's top (far above SDR white) is near
+        // the 8 × 203 cd/m² peak of the default 3 stops: PQ 0.80 (1591 cd/m²), while HLG
+        // caps the headroom at 2.3 stops, its 1000 cd/m² display's peak (HLG 1.0).
+        let (w, h, ch, depth, px) = read_png(&out);
+        assert_eq!((w, h, ch, depth), (48, 16, 3, 16), "{space}");
+        let top = f64::from(*px.iter().max().unwrap()) / 65535.0;
+        let want = if transfer == 16 { 0.80 } else { 1.0 };
+        assert!((top - want).abs() < 0.01, "{space}: {top}");
+    }
+}
+
+#[test]
+fn hdr_output_refusals_leave_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = ramp(dir.path());
+    let input = src.to_str().unwrap();
+    let s = |name: &str| dir.path().join(name).to_string_lossy().into_owned();
+    for (args, says) in [
+        (
+            vec![input.to_owned(), "-o".into(), s("x.jpg")],
+            "writes 16-bit PNG",
+        ),
+        (
+            vec![input.to_owned(), "-o".into(), s("x.exr")],
+            "writes 16-bit PNG",
+        ),
+        (
+            vec![
+                input.to_owned(),
+                "-o".into(),
+                s("x.png"),
+                "--operator".into(),
+                "reinhard2002".into(),
+            ],
+            "default operator",
+        ),
+        (
+            vec![
+                input.to_owned(),
+                "-o".into(),
+                s("x.png"),
+                "--supersample".into(),
+                "2".into(),
+            ],
+            "--supersample",
+        ),
+    ] {
+        let mut a: Vec<&str> = args.iter().map(String::as_str).collect();
+        a.extend(["--output-space", "rec2100-pq"]);
+        let o = hdrtm(&a);
+        assert!(!o.status.success(), "{a:?}");
+        assert!(stderr(&o).contains(says), "{a:?}: {}", stderr(&o));
+    }
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+}
+
+#[test]
+fn float_outputs_say_their_space_or_refuse_another() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = ramp(dir.path());
+    let input = src.to_str().unwrap();
+    let exr = dir.path().join("p3.exr");
+    ok(&[
+        input,
+        "-o",
+        exr.to_str().unwrap(),
+        "--output-space",
+        "display-p3",
+    ]);
+    let bytes = std::fs::read(&exr).unwrap();
+    // The chromaticities attribute: its name, its type and 8 floats, the first Display P3's
+    // red x.
+    let at = find(&bytes, b"chromaticities\0chromaticities\0").unwrap() + 30;
+    let red_x = f32::from_le_bytes(bytes[at + 4..at + 8].try_into().unwrap());
+    assert!((red_x - 0.680).abs() < 1e-6, "{red_x}");
+    for ext in ["pfm", "hdr"] {
+        let out = dir.path().join(format!("x.{ext}"));
+        let o = hdrtm(&[
+            input,
+            "-o",
+            out.to_str().unwrap(),
+            "--output-space",
+            "rec2020",
+        ]);
+        assert!(!o.status.success());
+        assert!(
+            stderr(&o).contains("cannot record another space"),
+            "{}",
+            stderr(&o)
+        );
+        assert!(!out.exists());
+    }
+}
+
+#[test]
+fn chromatic_adaptation_applies_to_rgbe_primaries() {
+    let dir = tempfile::tempdir().unwrap();
+    // A D50-white RGBE file (Rec. 709 primaries, D50 white): grey patches a stop apart,
+    // flat scanlines (narrower than 8 pixels).
+    let src = dir.path().join("d50.hdr");
+    let mut v = b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\nPRIMARIES= 0.64 0.33 0.30 0.60 0.15 0.06 0.3457 0.3585\n\n-Y 1 +X 6\n".to_vec();
+    for e in [129, 128, 127, 126, 125, 124] {
+        v.extend([128, 128, 128, e]);
+    }
+    std::fs::write(&src, v).unwrap();
+    let input = src.to_str().unwrap();
+    let (bradford, none) = (dir.path().join("b.png"), dir.path().join("n.png"));
+    // A white far above the patches (1 = 179 cd/m²), so that none clips.
+    ok(&[input, "-o", bradford.to_str().unwrap(), "--white", "2000"]);
+    ok(&[
+        input,
+        "-o",
+        none.to_str().unwrap(),
+        "--white",
+        "2000",
+        "--chromatic-adaptation",
+        "none",
+    ]);
+    let (.., b) = read_png(&bradford);
+    let (.., n) = read_png(&none);
+    let mut warm = 0;
+    for (pb, pn) in b.chunks_exact(3).zip(n.chunks_exact(3)) {
+        // Bradford: neutral grey (within one level); none: warm (red over blue) where the
+        // patch is not clipped to white.
+        assert!(
+            pb.iter().max().unwrap() - pb.iter().min().unwrap() <= 1,
+            "{pb:?}"
+        );
+        if pn[0] < 255 {
+            assert!(pn[0] > pn[2] + 5, "{pn:?}");
+            warm += 1;
+        }
+    }
+    assert!(warm >= 4, "{n:?}");
 }

@@ -97,10 +97,11 @@ fn detect_magic(magic: &[u8], path: &Path) -> Result<InputFormat> {
 /// Opens `path` for streaming, detecting its format.
 pub fn open(path: &Path, options: &OpenOptions) -> Result<Box<dyn RowReader>> {
     match detect_format(path)? {
-        InputFormat::Rgbe => Ok(Box::new(crate::rgbe::RgbeReader::open(
-            path,
-            &options.limits,
-        )?)),
+        InputFormat::Rgbe => {
+            let mut r = crate::rgbe::RgbeReader::open(path, &options.limits)?;
+            r.set_adaptation(options.adaptation);
+            Ok(Box::new(r))
+        }
         InputFormat::Pfm => Ok(Box::new(crate::pfm::PfmReader::open(
             path,
             &options.limits,
@@ -120,11 +121,12 @@ pub fn open_bytes(
     let format = detect_magic(magic, name)?;
     let src = std::io::Cursor::new(std::sync::Arc::clone(&bytes));
     Ok(match format {
-        InputFormat::Rgbe => Box::new(crate::rgbe::RgbeReader::from_reader(
-            src,
-            name.to_path_buf(),
-            &options.limits,
-        )?),
+        InputFormat::Rgbe => {
+            let mut r =
+                crate::rgbe::RgbeReader::from_reader(src, name.to_path_buf(), &options.limits)?;
+            r.set_adaptation(options.adaptation);
+            Box::new(r)
+        }
         InputFormat::Pfm => Box::new(crate::pfm::PfmReader::from_reader(
             src,
             name.to_path_buf(),
@@ -270,6 +272,26 @@ pub fn create_writer(
         )
     })?;
     crate::check_output_shape(path, width, height, channels)?;
+    // The HDR spaces need the bits: 16-bit PNG, whatever `bit_depth` says.
+    let hdr_options;
+    let options = if options.space.hdr_peak().is_some() {
+        if format != OutputFormat::Png {
+            return Err(Error::usage(
+                path,
+                format!(
+                    "--output-space {} writes 16-bit PNG: name the output .png",
+                    options.space.name()
+                ),
+            ));
+        }
+        hdr_options = OutputOptions {
+            bit_depth: 16,
+            ..*options
+        };
+        &hdr_options
+    } else {
+        options
+    };
     // sRGB is encoded by the mapping itself (its fast table); other spaces take linear rows.
     let wide = |w: Box<dyn RowWriter>| -> Box<dyn RowWriter> {
         match options.space {
@@ -284,9 +306,25 @@ pub fn create_writer(
         OutputFormat::Jpeg => Ok(wide(Box::new(crate::ldr::JpegWriter::create(
             path, width, height, channels, options,
         )?))),
-        OutputFormat::Exr => Ok(Box::new(crate::exr::ExrWriter::create(
-            path, width, height, channels,
+        OutputFormat::Exr => Ok(Box::new(crate::exr::ExrWriter::create_in(
+            path,
+            width,
+            height,
+            channels,
+            options.space,
         )?)),
+        // PFM and Radiance pictures written here hold linear Rec. 709 and nothing says so
+        // (PFM has no header field for it), so they take no other space.
+        OutputFormat::Pfm | OutputFormat::Rgbe if options.space != crate::OutputSpace::Srgb => {
+            Err(Error::usage(
+                path,
+                format!(
+                    "PFM and Radiance outputs hold linear Rec. 709 and cannot record another \
+                     space: --output-space {} needs .png, .jpg or .exr",
+                    options.space.name()
+                ),
+            ))
+        }
         OutputFormat::Pfm => Ok(Box::new(crate::pfm::PfmWriter::create(
             path, width, height, channels,
         )?)),
@@ -315,26 +353,26 @@ pub const FORMATS: &[FormatSupport] = &[
     FormatSupport {
         name: "Radiance RGBE",
         extensions: "`.hdr` `.pic` `.rgbe`",
-        reads: "new-style RLE, flat and old-style RLE scanlines; all 8 orientations; files without `#?RADIANCE`; `EXPOSURE=` (sets `k`); `FORMAT=32-bit_rle_xyze` (converted to RGB with `PRIMARIES=`)",
-        writes: "linear display values, RLE",
+        reads: "new-style RLE, flat and old-style RLE scanlines; all 8 orientations; files without `#?RADIANCE`; `EXPOSURE=` (sets `k`); `PRIMARIES=` (converted to Rec. 709, the white adapted by `--chromatic-adaptation`; Radiance's standard primaries read as Rec. 709, as before); `FORMAT=32-bit_rle_xyze` (converted to Rec. 709, its white adapted likewise)",
+        writes: "linear Rec. 709 display values, RLE (sRGB space only)",
     },
     FormatSupport {
         name: "OpenEXR",
         extensions: "`.exr`",
         reads: "scanline, tiled, mip/rip-mapped (level 0); half, float, uint; NONE, RLE, ZIPS, ZIP, PIZ, PXR24, B44, B44A, DWAA, DWAB; RGB(A), Y, Y/RY/BY (subsampled chroma); multi-part and multi-view (`--exr-part`); `chromaticities` (converted to Rec. 709, the white adapted to D65 by `--chromatic-adaptation`, Bradford by default); `whiteLuminance` (sets `k`); data window ≠ display window",
-        writes: "linear display values, 32-bit float, ZIP",
+        writes: "linear display values, 32-bit float, ZIP; `chromaticities` of `--output-space` (srgb: Rec. 709; display-p3, rec2020: converted to those primaries)",
     },
     FormatSupport {
         name: "PFM",
         extensions: "`.pfm`",
         reads: "`PF` (RGB) and `Pf` (grey), little- and big-endian",
-        writes: "linear display values, `PF` little-endian",
+        writes: "linear Rec. 709 display values, `PF` little-endian (PFM cannot record a space: sRGB only)",
     },
     FormatSupport {
         name: "PNG",
         extensions: "`.png`",
         reads: "—",
-        writes: "8-bit (default) or 16-bit (`--bit-depth 16`), streamed row by row; `--png-compression`; tagged: sRGB chunk with gAMA/cHRM, or ICC profile and cICP for `--output-space display-p3|rec2020`",
+        writes: "8-bit (default) or 16-bit (`--bit-depth 16`), streamed row by row; `--png-compression`; tagged: sRGB chunk with gAMA/cHRM, or ICC profile and cICP for `--output-space display-p3|rec2020`; HDR, 16-bit: `--output-space rec2100-pq|rec2100-hlg`",
     },
     FormatSupport {
         name: "JPEG",
