@@ -29,6 +29,7 @@ fn handle_signals() {
                 .name("hdrtm-signals".into())
                 .spawn(move || {
                     if let Some(sig) = signals.forever().next() {
+                        hdrtm_pipeline::video::kill_children();
                         hdrtm_io::atomic::remove_temporaries_and_exit(128 + sig);
                     }
                 });

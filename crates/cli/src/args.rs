@@ -8,18 +8,38 @@ use std::path::PathBuf;
 #[derive(Debug, Args)]
 pub struct SequenceArgs {
     /// Frames: files, glob patterns ('frames/*.exr') or a printf pattern ('frame_%04d.exr'),
-    /// in order.
+    /// in order; or one HDR video (PQ or HLG: .mkv, .mp4, .mov, .webm, ...) decoded by ffmpeg.
     #[arg(required = true, value_name = "FRAMES")]
     pub inputs: Vec<String>,
 
     /// Output pattern: {stem}, {name}, {index} or a printf field ('out/frame_%04d.png',
-    /// numbered like the input frame, or by position when the inputs carry no number).
+    /// numbered like the input frame, or by position when the inputs carry no number); or a
+    /// video file (.mp4, .mkv, .mov, .webm) encoded by ffmpeg.
     #[arg(short, long, value_name = "PATTERN")]
     pub output: String,
 
-    /// Frames per second, for the filter's time constant.
-    #[arg(long, default_value_t = 24.0)]
-    pub fps: f64,
+    /// Frames per second, for the filter's time constant and a video output's frame rate
+    /// (default 24; a video input keeps its own rate).
+    #[arg(long)]
+    pub fps: Option<f64>,
+
+    /// Video output codec (for -o out.mp4|.mkv|.mov|.webm): h264 (8-bit, the default),
+    /// hevc, prores or av1 (10-bit; the default for .webm), through the installed ffmpeg.
+    #[arg(long, value_enum)]
+    pub codec: Option<VideoCodec>,
+
+    /// Video output quality: the encoder's constant rate factor (lower is better; defaults
+    /// h264 18, hevc 20, av1 30; ProRes takes none).
+    #[arg(long, value_name = "N")]
+    pub crf: Option<u32>,
+
+    /// The nominal peak of HLG video input, in cd/m² (BT.2100's reference display: 1000).
+    #[arg(long, default_value_t = hdrtm_pipeline::video::DEFAULT_HLG_PEAK, value_name = "CD_M2")]
+    pub hlg_peak: f64,
+
+    /// Do not copy a video input's audio into the video output.
+    #[arg(long)]
+    pub no_audio: bool,
 
     /// Time constant of the temporal filter in seconds: how fast the displayed brightness
     /// follows a change of the scene.
@@ -51,6 +71,27 @@ pub struct SequenceArgs {
 
     #[command(flatten)]
     pub common: Common,
+}
+
+/// Video codecs of `hdrtm sequence -o out.mp4`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum VideoCodec {
+    H264,
+    Hevc,
+    Prores,
+    Av1,
+}
+
+impl VideoCodec {
+    pub fn codec(self) -> hdrtm_pipeline::video::Codec {
+        use hdrtm_pipeline::video::Codec;
+        match self {
+            VideoCodec::H264 => Codec::H264,
+            VideoCodec::Hevc => Codec::Hevc,
+            VideoCodec::Prores => Codec::Prores,
+            VideoCodec::Av1 => Codec::Av1,
+        }
+    }
 }
 
 /// Temporal filters.

@@ -142,6 +142,15 @@ impl AtomicFile {
             .ok_or_else(|| std::io::Error::other("the file is already closed"))
     }
 
+    /// The temporary file's path (`None` for standard output), for a program that writes
+    /// the file itself (ffmpeg): nothing may be written through this `AtomicFile` then.
+    pub fn temp_path(&self) -> Option<&Path> {
+        match &self.dest {
+            Some(Dest::Path { tmp, .. }) => Some(tmp),
+            _ => None,
+        }
+    }
+
     /// The final path ([`STDOUT_NAME`] for standard output).
     pub fn target(&self) -> &Path {
         &self.target

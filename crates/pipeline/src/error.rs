@@ -49,6 +49,14 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
+    /// ffmpeg or ffprobe could not read or write a video (or is missing).
+    #[error("{}: {message}", path.display())]
+    Video {
+        /// The video (input or output).
+        path: PathBuf,
+        /// What went wrong, with ffmpeg's last messages.
+        message: String,
+    },
     /// A stage of the run stopped without saying why (a bug, not a property of the file).
     #[error("{}: {message}", path.display())]
     Internal {

@@ -16,6 +16,7 @@ pub mod input;
 pub mod memory;
 pub mod other_operators;
 mod params_file;
+pub mod video;
 
 pub use error::{Error, Result};
 pub use gainmap::{GainMap, GainMapReport, DEFAULT_HEADROOM};

@@ -1,0 +1,1064 @@
+//! Video through ffmpeg: probing (ffprobe), decoding to linear RGB in cd/m² ([`Decoder`]),
+//! encoding mapped frames ([`Encoder`]) and the two-pass run of a whole video
+//! ([`tonemap_video`]).
+//!
+//! ffmpeg is a separate program, not a library: its processes are driven through
+//! `std::process` and pipes (raw frames on stdin and stdout), which costs no new dependency
+//! and keeps every codec of the installed ffmpeg. It lives here, not in the CLI, because the
+//! Python package runs the same video code.
+//!
+//! - **Programs.** `ffmpeg` and `ffprobe` from `PATH`, or `$HDRTM_FFMPEG` / `$HDRTM_FFPROBE`.
+//! - **Children.** Every ffmpeg process is held in a registry until it has been waited for:
+//!   dropping a [`Decoder`] or an [`Encoder`] kills and waits its process, and
+//!   [`kill_children`] (for signal handlers) kills and waits them all, so no ffmpeg outlives
+//!   the run.
+//! - **Output.** An encoder writes to an [`hdrtm_io::atomic::AtomicFile`]'s temporary, which
+//!   is renamed onto the output only when ffmpeg has exited with status 0.
+
+use crate::{Error, Result};
+use hdrtm_core::temporal::TemporalFilter;
+use hdrtm_core::{Estimate, ImageView, Mapped, Params, SampleKind};
+use std::io::{BufReader, Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdin, ChildStdout, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Mutex, MutexGuard, PoisonError};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// The ffmpeg processes not yet waited for, by id.
+static CHILDREN: Mutex<Vec<(u64, Child)>> = Mutex::new(Vec::new());
+static NEXT_CHILD: AtomicU64 = AtomicU64::new(0);
+/// Set by [`kill_children`]: no new process may start.
+static STOPPING: AtomicBool = AtomicBool::new(false);
+
+fn children() -> MutexGuard<'static, Vec<(u64, Child)>> {
+    CHILDREN.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// Kills and waits every ffmpeg process of this process, and refuses to start new ones: for
+/// signal handlers, before [`hdrtm_io::atomic::remove_temporaries_and_exit`].
+pub fn kill_children() {
+    STOPPING.store(true, Ordering::SeqCst);
+    let mut reg = children();
+    for (_, c) in reg.iter_mut() {
+        let _ = c.kill();
+        let _ = c.wait();
+    }
+    reg.clear();
+}
+
+/// Video containers hdrtm writes, by extension.
+pub const VIDEO_EXTENSIONS: [&str; 4] = ["mp4", "mkv", "mov", "webm"];
+
+/// Whether `path` names a video container hdrtm writes (`.mp4`, `.mkv`, `.mov`, `.webm`).
+pub fn is_video_output(path: &Path) -> bool {
+    muxer(path).is_some()
+}
+
+/// Whether `path` is read as a video: a container extension (those written, and `.m4v`,
+/// `.ts`, `.avi`, `.y4m`).
+pub fn is_video_input(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| {
+            VIDEO_EXTENSIONS
+                .iter()
+                .chain(&["m4v", "ts", "m2ts", "avi", "y4m"])
+                .any(|v| e.eq_ignore_ascii_case(v))
+        })
+}
+
+fn muxer(path: &Path) -> Option<&'static str> {
+    let e = path.extension()?.to_str()?.to_ascii_lowercase();
+    Some(match e.as_str() {
+        "mp4" => "mp4",
+        "mkv" => "matroska",
+        "mov" => "mov",
+        "webm" => "webm",
+        _ => return None,
+    })
+}
+
+fn program(var: &str, default: &str) -> PathBuf {
+    std::env::var_os(var)
+        .filter(|v| !v.is_empty())
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(default))
+}
+
+/// The ffmpeg program: `$HDRTM_FFMPEG`, else `ffmpeg` from `PATH`.
+pub fn ffmpeg() -> PathBuf {
+    program("HDRTM_FFMPEG", "ffmpeg")
+}
+
+/// The ffprobe program: `$HDRTM_FFPROBE`, else `ffprobe` from `PATH`.
+pub fn ffprobe() -> PathBuf {
+    program("HDRTM_FFPROBE", "ffprobe")
+}
+
+fn video_error(path: &Path, message: impl Into<String>) -> Error {
+    Error::Video {
+        path: path.to_path_buf(),
+        message: message.into(),
+    }
+}
+
+/// The error for a program that could not be started.
+fn spawn_error(prog: &Path, about: &Path, e: &std::io::Error) -> Error {
+    if e.kind() == std::io::ErrorKind::NotFound {
+        video_error(
+            about,
+            format!(
+                "{} not found: video needs ffmpeg (Debian/Ubuntu: apt-get install ffmpeg), or set {}",
+                prog.display(),
+                if prog.to_string_lossy().contains("probe") {
+                    "HDRTM_FFPROBE"
+                } else {
+                    "HDRTM_FFMPEG"
+                }
+            ),
+        )
+    } else {
+        video_error(about, format!("cannot run {}: {e}", prog.display()))
+    }
+}
+
+/// A started ffmpeg process: registered until waited for, its stderr collected by a thread.
+struct Process {
+    id: u64,
+    prog: PathBuf,
+    stderr: Option<JoinHandle<String>>,
+    waited: bool,
+}
+
+/// The last bytes of ffmpeg's messages kept for an error.
+const STDERR_TAIL: usize = 2000;
+
+impl Process {
+    /// Starts `cmd` (stdin and stdout as the caller set them, stderr collected), registered.
+    fn spawn(
+        mut cmd: Command,
+        prog: &Path,
+        about: &Path,
+    ) -> Result<(Self, Option<ChildStdin>, Option<ChildStdout>)> {
+        cmd.stderr(Stdio::piped());
+        // Registered under the lock: a signal handled in between would otherwise leave a
+        // process no one knows to kill.
+        let mut reg = children();
+        if STOPPING.load(Ordering::SeqCst) {
+            return Err(video_error(about, "stopping"));
+        }
+        let mut child = cmd.spawn().map_err(|e| spawn_error(prog, about, &e))?;
+        let stderr = child.stderr.take().map(|mut s| {
+            std::thread::spawn(move || {
+                let mut all = Vec::new();
+                let mut buf = [0u8; 4096];
+                while let Ok(n) = s.read(&mut buf) {
+                    if n == 0 {
+                        break;
+                    }
+                    all.extend_from_slice(&buf[..n]);
+                    if all.len() > 4 * STDERR_TAIL {
+                        all.drain(..all.len() - STDERR_TAIL);
+                    }
+                }
+                let text = String::from_utf8_lossy(&all).into_owned();
+                let start = text.len().saturating_sub(STDERR_TAIL);
+                let start = (start..text.len())
+                    .find(|&i| text.is_char_boundary(i))
+                    .unwrap_or(0);
+                text[start..].trim().to_string()
+            })
+        });
+        let id = NEXT_CHILD.fetch_add(1, Ordering::Relaxed);
+        let stdin = child.stdin.take();
+        let stdout = child.stdout.take();
+        reg.push((id, child));
+        drop(reg);
+        Ok((
+            Process {
+                id,
+                prog: prog.to_path_buf(),
+                stderr,
+                waited: false,
+            },
+            stdin,
+            stdout,
+        ))
+    }
+
+    /// Waits for the process (polling, so the registry is never held while it runs) and
+    /// returns its status and messages.
+    fn wait(&mut self) -> (Option<ExitStatus>, String) {
+        let status = loop {
+            let mut reg = children();
+            let Some(pos) = reg.iter().position(|(i, _)| *i == self.id) else {
+                // Killed and waited by [`kill_children`].
+                break None;
+            };
+            match reg[pos].1.try_wait() {
+                Ok(Some(s)) => {
+                    reg.remove(pos);
+                    break Some(s);
+                }
+                Ok(None) => {}
+                Err(_) => {
+                    let (_, mut c) = reg.remove(pos);
+                    let _ = c.kill();
+                    break c.wait().ok();
+                }
+            }
+            drop(reg);
+            std::thread::sleep(Duration::from_millis(5));
+        };
+        self.waited = true;
+        let text = self
+            .stderr
+            .take()
+            .and_then(|h| h.join().ok())
+            .unwrap_or_default();
+        (status, text)
+    }
+
+    /// Kills the process (if still running) and waits for it.
+    fn kill(&mut self) {
+        if let Some((_, c)) = children().iter_mut().find(|(i, _)| *i == self.id) {
+            let _ = c.kill();
+        }
+        self.wait();
+    }
+
+    /// `Ok` when the process exited with status 0, else an error naming `about` with the
+    /// program's last messages.
+    fn finish(&mut self, about: &Path, what: &str) -> Result<()> {
+        let (status, text) = self.wait();
+        match status {
+            Some(s) if s.success() => Ok(()),
+            s => {
+                let how = match s {
+                    Some(s) => describe_status(s),
+                    None => "was killed".into(),
+                };
+                let tail = if text.is_empty() {
+                    String::new()
+                } else {
+                    format!(": {}", text.replace('\n', " / "))
+                };
+                Err(video_error(
+                    about,
+                    format!("{} {what} {how}{tail}", self.prog.display()),
+                ))
+            }
+        }
+    }
+}
+
+impl Drop for Process {
+    fn drop(&mut self) {
+        if !self.waited {
+            self.kill();
+        }
+    }
+}
+
+fn describe_status(s: ExitStatus) -> String {
+    #[cfg(unix)]
+    {
+        use std::os::unix::process::ExitStatusExt;
+        if let Some(sig) = s.signal() {
+            return format!("was killed by signal {sig}");
+        }
+    }
+    match s.code() {
+        Some(c) => format!("failed (exit status {c})"),
+        None => "failed".into(),
+    }
+}
+
+/// The transfer function of an HDR video stream.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Transfer {
+    /// SMPTE ST 2084 (HDR10): code values are absolute luminance up to 10000 cd/m².
+    Pq,
+    /// ARIB STD-B67 / BT.2100 HLG: relative, scaled to the display's nominal peak.
+    Hlg,
+}
+
+/// What ffprobe says of a video's first video stream.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub struct VideoInfo {
+    pub width: usize,
+    pub height: usize,
+    /// Frame rate as a fraction (numerator, denominator).
+    pub rate: (u64, u64),
+    /// ffprobe's `color_transfer` (`smpte2084`, `arib-std-b67`, `bt709`, …; empty: untagged).
+    pub transfer_name: String,
+    /// ffprobe's `color_primaries` (empty: untagged).
+    pub primaries: String,
+    /// ffprobe's `color_space`, the YUV matrix (empty: untagged).
+    pub matrix: String,
+    /// ffprobe's `color_range` (`tv`, `pc`; empty: untagged).
+    pub range: String,
+    /// Whether the file has an audio stream.
+    pub audio: bool,
+}
+
+impl VideoInfo {
+    /// Frames per second.
+    pub fn fps(&self) -> f64 {
+        self.rate.0 as f64 / self.rate.1.max(1) as f64
+    }
+
+    /// The HDR transfer, or an error for SDR and untagged streams.
+    pub fn transfer(&self, path: &Path) -> Result<Transfer> {
+        match self.transfer_name.as_str() {
+            "smpte2084" => Ok(Transfer::Pq),
+            "arib-std-b67" => Ok(Transfer::Hlg),
+            "" | "unknown" => Err(video_error(
+                path,
+                "the video stream has no colour transfer tag: hdrtm maps HDR video (PQ or HLG); \
+                 tag the transfer (ffmpeg -color_trc smpte2084 or arib-std-b67)",
+            )),
+            t => Err(video_error(
+                path,
+                format!(
+                    "the video is SDR (transfer {t}): nothing to tone map (hdrtm maps PQ and HLG video)"
+                ),
+            )),
+        }
+    }
+}
+
+/// Largest frame accepted (pixels), as for images: 2¹⁶ on a side.
+const MAX_SIDE: usize = 1 << 16;
+
+/// Runs ffprobe on `path`.
+pub fn probe(path: &Path) -> Result<VideoInfo> {
+    if !path.is_file() {
+        return Err(video_error(path, "no such file"));
+    }
+    let prog = ffprobe();
+    let mut cmd = Command::new(&prog);
+    cmd.args(["-v", "error", "-show_entries"])
+        .arg("stream=codec_type,width,height,r_frame_rate,avg_frame_rate,color_transfer,color_primaries,color_space,color_range")
+        .args(["-of", "json"])
+        .arg(path)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    let out = cmd.output().map_err(|e| spawn_error(&prog, path, &e))?;
+    if !out.status.success() {
+        let text = String::from_utf8_lossy(&out.stderr).trim().replace('\n', " / ");
+        return Err(video_error(
+            path,
+            format!("not a video ffmpeg can read: {text}"),
+        ));
+    }
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout)
+        .map_err(|e| video_error(path, format!("ffprobe's answer is not JSON: {e}")))?;
+    let streams = v["streams"].as_array().cloned().unwrap_or_default();
+    let audio = streams.iter().any(|s| s["codec_type"] == "audio");
+    let s = streams
+        .iter()
+        .find(|s| s["codec_type"] == "video")
+        .ok_or_else(|| video_error(path, "no video stream"))?;
+    let num = |k: &str| s[k].as_u64().map(|n| n as usize).unwrap_or(0);
+    let text = |k: &str| s[k].as_str().unwrap_or("").to_string();
+    let (width, height) = (num("width"), num("height"));
+    if width == 0 || height == 0 || width > MAX_SIDE || height > MAX_SIDE {
+        return Err(video_error(
+            path,
+            format!("unusable frame size {width}×{height}"),
+        ));
+    }
+    let parse_rate = |r: &str| -> Option<(u64, u64)> {
+        let (a, b) = r.split_once('/')?;
+        let (a, b) = (a.parse().ok()?, b.parse().ok()?);
+        (a > 0 && b > 0).then_some((a, b))
+    };
+    let rate = parse_rate(&text("avg_frame_rate"))
+        .or_else(|| parse_rate(&text("r_frame_rate")))
+        .ok_or_else(|| video_error(path, "the video stream states no frame rate"))?;
+    Ok(VideoInfo {
+        width,
+        height,
+        rate,
+        transfer_name: text("color_transfer"),
+        primaries: text("color_primaries"),
+        matrix: text("color_space"),
+        range: text("color_range"),
+        audio,
+    })
+}
+
+/// Decodes a video's frames to linear BT.709 RGB in cd/m² (ffmpeg's zscale: PQ exactly, HLG
+/// scaled to its nominal peak).
+pub struct Decoder {
+    proc: Process,
+    out: BufReader<ChildStdout>,
+    path: PathBuf,
+    width: usize,
+    height: usize,
+    /// cd/m² per unit of zscale's output (its `npl`).
+    scale: f32,
+    planar: Vec<u8>,
+    frames: u64,
+}
+
+/// zscale's nominal peak for PQ: its linear output is cd/m² / `npl`.
+const PQ_NPL: f64 = 10000.0;
+
+impl Decoder {
+    /// Starts decoding `path` (probed as `info`); HLG is scaled to `hlg_peak` cd/m².
+    pub fn open(path: &Path, info: &VideoInfo, hlg_peak: f64) -> Result<Self> {
+        let (tin, npl) = match info.transfer(path)? {
+            Transfer::Pq => ("smpte2084", PQ_NPL),
+            Transfer::Hlg => ("arib-std-b67", hlg_peak),
+        };
+        // Untagged primaries, matrix and range: what HDR video is made with.
+        let mut zs = format!("zscale=tin={tin}:t=linear:npl={npl}:p=bt709");
+        if info.primaries.is_empty() || info.primaries == "unknown" {
+            zs.push_str(":pin=2020");
+        }
+        if info.matrix.is_empty() || info.matrix == "unknown" {
+            zs.push_str(":min=2020_ncl");
+        }
+        if info.range.is_empty() || info.range == "unknown" {
+            zs.push_str(":rin=limited");
+        }
+        let prog = ffmpeg();
+        let mut cmd = Command::new(&prog);
+        cmd.args(["-nostdin", "-hide_banner", "-v", "error", "-i"])
+            .arg(path)
+            .args(["-map", "0:v:0", "-an", "-sn", "-vf"])
+            .arg(format!("{zs},format=gbrpf32le"))
+            .args(["-f", "rawvideo", "-pix_fmt", "gbrpf32le", "pipe:1"])
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped());
+        let (proc, _, out) = Process::spawn(cmd, &prog, path)?;
+        let out = out.ok_or_else(|| video_error(path, "ffmpeg gave no output pipe"))?;
+        Ok(Decoder {
+            proc,
+            out: BufReader::with_capacity(1 << 20, out),
+            path: path.to_path_buf(),
+            width: info.width,
+            height: info.height,
+            scale: npl as f32,
+            planar: vec![0; info.width * info.height * 12],
+            frames: 0,
+        })
+    }
+
+    /// Reads the next frame into `rgb` (`width × height × 3`, interleaved): `Ok(false)` after
+    /// the last one. A frame cut short, or ffmpeg failing, is an error naming the file and
+    /// the frame.
+    pub fn read_frame(&mut self, rgb: &mut [f32]) -> Result<bool> {
+        let n = self.width * self.height;
+        assert_eq!(rgb.len(), n * 3, "a frame of {n} RGB pixels");
+        let mut got = 0;
+        while got < self.planar.len() {
+            match self.out.read(&mut self.planar[got..]) {
+                Ok(0) => break,
+                Ok(k) => got += k,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => {
+                    return Err(video_error(
+                        &self.path,
+                        format!("reading frame {} from ffmpeg: {e}", self.frames),
+                    ))
+                }
+            }
+        }
+        if got < self.planar.len() {
+            // The end, cleanly or not: ffmpeg's status decides.
+            let frame = self.frames;
+            self.proc
+                .finish(&self.path, &format!("decoding frame {frame}"))?;
+            if got > 0 {
+                return Err(video_error(
+                    &self.path,
+                    format!("frame {frame} is cut short ({got} of {} bytes)", self.planar.len()),
+                ));
+            }
+            if frame == 0 {
+                return Err(video_error(&self.path, "the video has no frames"));
+            }
+            return Ok(false);
+        }
+        // gbrpf32le: three planes, G, B, R.
+        let plane = |p: usize, i: usize| {
+            let o = (p * n + i) * 4;
+            f32::from_le_bytes([
+                self.planar[o],
+                self.planar[o + 1],
+                self.planar[o + 2],
+                self.planar[o + 3],
+            ])
+        };
+        for (i, px) in rgb.chunks_exact_mut(3).enumerate() {
+            px[0] = plane(2, i) * self.scale;
+            px[1] = plane(0, i) * self.scale;
+            px[2] = plane(1, i) * self.scale;
+        }
+        self.frames += 1;
+        Ok(true)
+    }
+
+    /// Frames read so far.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+}
+
+/// Video codecs, each through the encoder Debian's ffmpeg has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Codec {
+    /// H.264 (libx264), 8-bit 4:2:0.
+    H264,
+    /// HEVC (libx265), 10-bit 4:2:0.
+    Hevc,
+    /// Apple ProRes 422 HQ (prores_ks), 10-bit 4:2:2.
+    Prores,
+    /// AV1 (libsvtav1, else libaom-av1), 10-bit 4:2:0.
+    Av1,
+}
+
+impl Codec {
+    /// `h264`, `hevc`, `prores`, `av1`.
+    pub fn from_name(s: &str) -> Option<Self> {
+        Some(match s.to_ascii_lowercase().as_str() {
+            "h264" | "avc" => Codec::H264,
+            "hevc" | "h265" => Codec::Hevc,
+            "prores" => Codec::Prores,
+            "av1" => Codec::Av1,
+            _ => return None,
+        })
+    }
+
+    /// The name [`Codec::from_name`] takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            Codec::H264 => "h264",
+            Codec::Hevc => "hevc",
+            Codec::Prores => "prores",
+            Codec::Av1 => "av1",
+        }
+    }
+
+    /// The ffmpeg encoders that make it, in order of preference.
+    fn encoders(self) -> &'static [&'static str] {
+        match self {
+            Codec::H264 => &["libx264"],
+            Codec::Hevc => &["libx265"],
+            Codec::Prores => &["prores_ks"],
+            Codec::Av1 => &["libsvtav1", "libaom-av1"],
+        }
+    }
+
+    /// The samples it is fed: 8-bit for H.264, 16-bit (encoded as 10-bit) for the others.
+    pub fn sample_kind(self) -> SampleKind {
+        match self {
+            Codec::H264 => SampleKind::U8,
+            _ => SampleKind::U16,
+        }
+    }
+
+    /// The default `--crf` (none for ProRes, which takes none).
+    pub fn default_crf(self) -> Option<u32> {
+        match self {
+            Codec::H264 => Some(18),
+            Codec::Hevc => Some(20),
+            Codec::Av1 => Some(30),
+            Codec::Prores => None,
+        }
+    }
+}
+
+/// How to encode a video.
+#[derive(Debug, Clone)]
+#[non_exhaustive]
+pub struct EncodeOptions {
+    /// `None`: AV1 for `.webm`, else H.264.
+    pub codec: Option<Codec>,
+    /// Constant rate factor (`None`: the codec's default).
+    pub crf: Option<u32>,
+    /// Frame rate (numerator, denominator).
+    pub rate: (u64, u64),
+    /// A file whose audio streams are copied into the output.
+    pub audio_from: Option<PathBuf>,
+}
+
+impl EncodeOptions {
+    /// H.264 (AV1 for `.webm`) at `rate`, default quality, no audio.
+    pub fn new(rate: (u64, u64)) -> Self {
+        EncodeOptions {
+            codec: None,
+            crf: None,
+            rate,
+            audio_from: None,
+        }
+    }
+}
+
+/// A frame rate as a fraction: whole rates exactly, others to a millionth.
+pub fn rate_of(fps: f64) -> (u64, u64) {
+    if fps.fract() == 0.0 {
+        (fps as u64, 1)
+    } else {
+        ((fps * 1e6).round() as u64, 1_000_000)
+    }
+}
+
+/// The encoders of the installed ffmpeg, asked once.
+fn encoders(about: &Path) -> Result<String> {
+    static LIST: Mutex<Option<String>> = Mutex::new(None);
+    let mut list = LIST.lock().unwrap_or_else(PoisonError::into_inner);
+    if let Some(l) = list.as_ref() {
+        return Ok(l.clone());
+    }
+    let prog = ffmpeg();
+    let out = Command::new(&prog)
+        .args(["-hide_banner", "-nostdin", "-encoders"])
+        .stdin(Stdio::null())
+        .stderr(Stdio::null())
+        .output()
+        .map_err(|e| spawn_error(&prog, about, &e))?;
+    if !out.status.success() {
+        return Err(video_error(
+            about,
+            format!("{} -encoders {}", prog.display(), describe_status(out.status)),
+        ));
+    }
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    *list = Some(text.clone());
+    Ok(text)
+}
+
+/// Pipes mapped frames (rawvideo RGB) to an ffmpeg that encodes them into a temporary file,
+/// renamed onto the output by [`Encoder::finish`] once ffmpeg has exited cleanly.
+pub struct Encoder {
+    proc: Process,
+    stdin: Option<std::io::BufWriter<ChildStdin>>,
+    file: Option<hdrtm_io::atomic::AtomicFile>,
+    target: PathBuf,
+    codec: Codec,
+    frame_len: usize,
+    frames: u64,
+    bytes: Vec<u8>,
+}
+
+impl Encoder {
+    /// Starts ffmpeg encoding `width × height` frames into `target` (`.mp4`, `.mkv`, `.mov`,
+    /// `.webm`). Fails, naming the output, for an unknown container, a codec the container
+    /// or the installed ffmpeg lacks, or an odd size the codec's chroma cannot take.
+    pub fn create(target: &Path, width: usize, height: usize, opts: &EncodeOptions) -> Result<Self> {
+        let mux = muxer(target).ok_or_else(|| {
+            Error::usage(target, "not a video file name (use .mp4, .mkv, .mov or .webm)")
+        })?;
+        let codec = opts.codec.unwrap_or(if mux == "webm" {
+            Codec::Av1
+        } else {
+            Codec::H264
+        });
+        if mux == "webm" && codec != Codec::Av1 {
+            return Err(Error::usage(
+                target,
+                format!("WebM holds AV1 here, not {}: use --codec av1 or another container", codec.name()),
+            ));
+        }
+        if codec == Codec::Prores && mux != "mov" && mux != "matroska" {
+            return Err(Error::usage(target, "ProRes goes into .mov or .mkv"));
+        }
+        if codec == Codec::Prores && opts.crf.is_some() {
+            return Err(Error::usage(target, "ProRes takes no --crf (it is a fixed-quality intermediate codec)"));
+        }
+        let (chroma_w, chroma_h) = if codec == Codec::Prores { (2, 1) } else { (2, 2) };
+        if width % chroma_w != 0 || height % chroma_h != 0 || width == 0 || height == 0 {
+            return Err(Error::usage(
+                target,
+                format!(
+                    "{width}×{height}: {} with {} chroma needs an even {}",
+                    codec.name(),
+                    if chroma_h == 2 { "4:2:0" } else { "4:2:2" },
+                    if chroma_h == 2 { "width and height" } else { "width" }
+                ),
+            ));
+        }
+        let list = encoders(target)?;
+        let has = |name: &str| {
+            list.lines()
+                .any(|l| l.split_whitespace().nth(1) == Some(name))
+        };
+        let encoder = codec
+            .encoders()
+            .iter()
+            .copied()
+            .find(|e| has(e))
+            .ok_or_else(|| {
+                video_error(
+                    target,
+                    format!(
+                        "the installed {} has no {} encoder ({}): choose another --codec",
+                        ffmpeg().display(),
+                        codec.name(),
+                        codec.encoders().join(" or ")
+                    ),
+                )
+            })?;
+        let file = hdrtm_io::atomic::AtomicFile::create(target)?;
+        let tmp = file
+            .temp_path()
+            .ok_or_else(|| Error::usage(target, "video cannot be written to standard output"))?
+            .to_path_buf();
+        let (in_fmt, out_fmt) = match codec {
+            Codec::H264 => ("rgb24", "yuv420p"),
+            Codec::Prores => ("rgb48le", "yuv422p10le"),
+            Codec::Hevc | Codec::Av1 => ("rgb48le", "yuv420p10le"),
+        };
+        let prog = ffmpeg();
+        let mut cmd = Command::new(&prog);
+        cmd.args(["-hide_banner", "-nostats", "-v", "error"])
+            .args(["-f", "rawvideo", "-pix_fmt", in_fmt, "-s"])
+            .arg(format!("{width}x{height}"))
+            .arg("-framerate")
+            .arg(format!("{}/{}", opts.rate.0, opts.rate.1))
+            .args(["-i", "pipe:0"]);
+        if let Some(a) = &opts.audio_from {
+            cmd.arg("-i").arg(a);
+            cmd.args(["-map", "0:v:0", "-map", "1:a?", "-c:a", "copy"]);
+        }
+        // RGB to BT.709 limited-range YUV: swscale's default matrix would be BT.601.
+        cmd.arg("-vf").arg(format!(
+            "scale=out_color_matrix=bt709:out_range=tv:flags=accurate_rnd+full_chroma_int,format={out_fmt}"
+        ));
+        cmd.args(["-c:v", encoder]);
+        if let Some(crf) = opts.crf.or(codec.default_crf()) {
+            cmd.arg("-crf").arg(crf.to_string());
+        }
+        match encoder {
+            "libx265" => {
+                cmd.args(["-x265-params", "log-level=error"]);
+                if mux == "mp4" || mux == "mov" {
+                    cmd.args(["-tag:v", "hvc1"]);
+                }
+            }
+            "libaom-av1" => {
+                cmd.args(["-b:v", "0", "-cpu-used", "6", "-row-mt", "1"]);
+            }
+            "libsvtav1" => {
+                cmd.args(["-preset", "8"]);
+            }
+            "prores_ks" => {
+                cmd.args(["-profile:v", "3"]);
+            }
+            _ => {}
+        }
+        cmd.args([
+            "-color_primaries",
+            "bt709",
+            "-color_trc",
+            "bt709",
+            "-colorspace",
+            "bt709",
+            "-color_range",
+            "tv",
+            "-f",
+            mux,
+            "-y",
+        ])
+        .arg(&tmp)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null());
+        let (proc, stdin, _) = Process::spawn(cmd, &prog, target)?;
+        let stdin = stdin.ok_or_else(|| video_error(target, "ffmpeg gave no input pipe"))?;
+        Ok(Encoder {
+            proc,
+            stdin: Some(std::io::BufWriter::with_capacity(1 << 20, stdin)),
+            file: Some(file),
+            target: target.to_path_buf(),
+            codec,
+            frame_len: width * height * 3,
+            frames: 0,
+            bytes: Vec::new(),
+        })
+    }
+
+    /// The sample type [`Encoder::write_frame`] takes.
+    pub fn sample_kind(&self) -> SampleKind {
+        self.codec.sample_kind()
+    }
+
+    /// The codec chosen.
+    pub fn codec(&self) -> Codec {
+        self.codec
+    }
+
+    /// Sends one mapped frame (`width × height × 3` samples of [`Encoder::sample_kind`]).
+    pub fn write_frame(&mut self, frame: &Mapped) -> Result<()> {
+        if frame.len() != self.frame_len || frame.kind() != self.sample_kind() {
+            return Err(Error::usage(
+                &self.target,
+                format!(
+                    "a frame of {} samples, {} expected",
+                    frame.len(),
+                    self.frame_len
+                ),
+            ));
+        }
+        self.bytes.clear();
+        match frame {
+            Mapped::U8(v) => self.bytes.extend_from_slice(v),
+            Mapped::U16(v) => self.bytes.extend(v.iter().flat_map(|s| s.to_le_bytes())),
+            Mapped::F32(_) => unreachable!("checked above"),
+        }
+        let frame_no = self.frames;
+        let sent = match self.stdin.as_mut() {
+            Some(s) => s.write_all(&self.bytes),
+            None => Err(std::io::Error::other("the encoder is closed")),
+        };
+        if let Err(e) = sent {
+            // ffmpeg stopped reading: its own status and messages say why.
+            self.stdin = None;
+            self.proc
+                .finish(&self.target, &format!("encoding frame {frame_no}"))?;
+            return Err(video_error(
+                &self.target,
+                format!("sending frame {frame_no} to ffmpeg: {e}"),
+            ));
+        }
+        self.frames += 1;
+        Ok(())
+    }
+
+    /// Closes ffmpeg's input, waits for it and, when it exited with status 0, renames the
+    /// temporary onto the output. Returns the frames written.
+    pub fn finish(mut self) -> Result<u64> {
+        let flushed = match self.stdin.take() {
+            Some(mut s) => s.flush(),
+            None => Ok(()),
+        };
+        let frames = self.frames;
+        self.proc.finish(&self.target, "encoding")?;
+        flushed.map_err(|e| video_error(&self.target, format!("sending frames to ffmpeg: {e}")))?;
+        if frames == 0 {
+            return Err(video_error(&self.target, "no frames to write"));
+        }
+        let file = self
+            .file
+            .take()
+            .ok_or_else(|| Error::usage(&self.target, "already finished"))?;
+        file.commit()?;
+        Ok(frames)
+    }
+}
+
+impl Drop for Encoder {
+    fn drop(&mut self) {
+        // Unfinished: ffmpeg is killed and waited (Process's drop) before the temporary is
+        // removed (the AtomicFile's drop), so nothing writes it again.
+        self.stdin = None;
+        self.proc.kill();
+    }
+}
+
+/// How to map a video's frames.
+#[derive(Debug, Clone)]
+#[non_exhaustive]
+pub struct VideoMapping {
+    pub params: Params,
+    pub operator: hdrtm_core::operators::Operator,
+    pub op_params: hdrtm_core::operators::OperatorParams,
+    /// HLG's nominal peak in cd/m².
+    pub hlg_peak: f64,
+}
+
+impl VideoMapping {
+    /// The default operator and parameters, HLG at 1000 cd/m².
+    pub fn new(params: Params) -> Self {
+        VideoMapping {
+            params,
+            operator: hdrtm_core::operators::Operator::Barladian2005,
+            op_params: Default::default(),
+            hlg_peak: DEFAULT_HLG_PEAK,
+        }
+    }
+}
+
+/// HLG's nominal peak luminance by default (BT.2100's reference display), cd/m².
+pub const DEFAULT_HLG_PEAK: f64 = 1000.0;
+
+/// The luminance scale of decoded video: its values are cd/m² already.
+const VIDEO_SCALE: Option<f64> = Some(1.0);
+
+/// Frames decoded ahead of the stage that uses them.
+const AHEAD: usize = 2;
+
+/// Runs `each` on every decoded frame of `path` in order, decoding on another thread (the
+/// decoder's process and this thread overlap). Returns the frames read.
+fn for_each_frame(
+    path: &Path,
+    info: &VideoInfo,
+    hlg_peak: f64,
+    each: &mut dyn FnMut(u64, &[f32]) -> Result<()>,
+) -> Result<u64> {
+    let mut decoder = Decoder::open(path, info, hlg_peak)?;
+    let len = info.width * info.height * 3;
+    std::thread::scope(|scope| {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Vec<f32>>>(AHEAD);
+        let (free_tx, free_rx) = std::sync::mpsc::channel::<Vec<f32>>();
+        let reader = scope.spawn(move || {
+            loop {
+                let mut buf = free_rx.try_recv().unwrap_or_else(|_| vec![0f32; len]);
+                match decoder.read_frame(&mut buf) {
+                    Ok(true) => {
+                        if tx.send(Ok(buf)).is_err() {
+                            break;
+                        }
+                    }
+                    Ok(false) => break,
+                    Err(e) => {
+                        let _ = tx.send(Err(e));
+                        break;
+                    }
+                }
+            }
+            // Dropped here: a decoder stopped early is killed and waited.
+            drop(decoder);
+        });
+        let mut n = 0;
+        let mut result = Ok(());
+        for frame in rx.iter() {
+            let step = frame.and_then(|f| {
+                let r = each(n, &f);
+                let _ = free_tx.send(f);
+                r
+            });
+            if let Err(e) = step {
+                result = Err(e);
+                break;
+            }
+            n += 1;
+        }
+        drop(rx);
+        let _ = reader.join();
+        result.map(|()| n)
+    })
+}
+
+/// Pass 1: every frame's own estimate of the default operator (from the rows the sparse grid
+/// samples, as for an image). `progress` gets the frames done.
+pub fn estimate_video(
+    path: &Path,
+    info: &VideoInfo,
+    m: &VideoMapping,
+    progress: &dyn Fn(u64),
+) -> Result<Vec<Estimate>> {
+    let mut out = Vec::new();
+    for_each_frame(path, info, m.hlg_peak, &mut |i, rgb| {
+        let view = ImageView::new(rgb, info.width, info.height, 3)
+            .map_err(|e| Error::core(path, e))?;
+        let e = hdrtm_core::estimate(&view, &m.params, VIDEO_SCALE).map_err(|e| {
+            video_error(path, format!("frame {i}: {e}"))
+        })?;
+        out.push(e);
+        progress(i + 1);
+        Ok(())
+    })?;
+    Ok(out)
+}
+
+/// Pass 2: decodes `path` again and maps frame `i` with `estimates[i]` into `kind` samples,
+/// handing each to `sink` in order (on another thread, so encoding overlaps mapping). A
+/// frame count that differs from pass 1's is an error.
+pub fn map_video(
+    path: &Path,
+    info: &VideoInfo,
+    m: &VideoMapping,
+    estimates: &[Estimate],
+    kind: SampleKind,
+    sink: &mut (dyn FnMut(u64, Mapped) -> Result<()> + Send),
+    progress: &dyn Fn(u64),
+) -> Result<u64> {
+    std::thread::scope(|scope| {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<(u64, Mapped)>(AHEAD);
+        let writer = scope.spawn(move || -> Result<()> {
+            for (i, frame) in rx {
+                sink(i, frame)?;
+            }
+            Ok(())
+        });
+        let mapped = for_each_frame(path, info, m.hlg_peak, &mut |i, rgb| {
+            let est = estimates.get(i as usize).ok_or_else(|| {
+                video_error(path, format!("the video changed: more than the {} frames of pass 1", estimates.len()))
+            })?;
+            let view = ImageView::new(rgb, info.width, info.height, 3)
+                .map_err(|e| Error::core(path, e))?;
+            let mut mapping = crate::Mapping::new(m.operator, &m.params, &m.op_params);
+            mapping.estimate = Some(est);
+            mapping.file_scale = VIDEO_SCALE;
+            mapping.kind = kind;
+            let out = crate::map_image(&view, &mapping)
+                .map_err(|e| video_error(path, format!("frame {i}: {e}")))?;
+            if tx.send((i, out.data)).is_err() {
+                // The sink failed: its error is reported below.
+                return Err(video_error(path, "stopped"));
+            }
+            progress(i + 1);
+            Ok(())
+        });
+        drop(tx);
+        let written = writer
+            .join()
+            .unwrap_or_else(|p| std::panic::resume_unwind(p));
+        written?;
+        let n = mapped?;
+        if n as usize != estimates.len() {
+            return Err(video_error(
+                path,
+                format!("the video changed: {n} frames now, {} in pass 1", estimates.len()),
+            ));
+        }
+        Ok(n)
+    })
+}
+
+/// A whole video to a video: probe, pass 1, the temporal filter (at the video's own frame
+/// rate), pass 2 into an [`Encoder`] (audio copied when `audio`). Returns the estimates the
+/// frames were mapped with.
+pub fn tonemap_video(
+    input: &Path,
+    output: &Path,
+    m: &VideoMapping,
+    filter: &TemporalFilter,
+    codec: Option<Codec>,
+    crf: Option<u32>,
+    audio: bool,
+) -> Result<Vec<Estimate>> {
+    let info = probe(input)?;
+    info.transfer(input)?;
+    let own = estimate_video(input, &info, m, &|_| {})?;
+    let mut filter = *filter;
+    filter.fps = info.fps();
+    let filtered = filter.apply(&own, &m.params);
+    let mut opts = EncodeOptions::new(info.rate);
+    opts.codec = codec;
+    opts.crf = crf;
+    opts.audio_from = (audio && info.audio).then(|| input.to_path_buf());
+    let mut enc = Encoder::create(output, info.width, info.height, &opts)?;
+    let kind = enc.sample_kind();
+    map_video(
+        input,
+        &info,
+        m,
+        &filtered,
+        kind,
+        &mut |_, f| enc.write_frame(&f),
+        &|_| {},
+    )?;
+    enc.finish()?;
+    Ok(filtered)
+}
