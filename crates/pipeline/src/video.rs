@@ -229,12 +229,12 @@ impl Process {
         self.wait();
     }
 
-    /// `Ok` when the process exited with status 0, else an error naming `about` with the
-    /// program's last messages.
-    fn finish(&mut self, about: &Path, what: &str) -> Result<()> {
+    /// `Ok` (with the program's messages) when the process exited with status 0, else an
+    /// error naming `about` with the program's last messages.
+    fn finish(&mut self, about: &Path, what: &str) -> Result<String> {
         let (status, text) = self.wait();
         match status {
-            Some(s) if s.success() => Ok(()),
+            Some(s) if s.success() => Ok(text),
             s => {
                 let how = match s {
                     Some(s) => describe_status(s),
@@ -475,8 +475,20 @@ impl Decoder {
         if got < self.planar.len() {
             // The end, cleanly or not: ffmpeg's status decides.
             let frame = self.frames;
-            self.proc
+            let messages = self
+                .proc
                 .finish(&self.path, &format!("decoding frame {frame}"))?;
+            // ffmpeg ends a truncated or damaged file with status 0 after what it could
+            // decode; at `-v error` it says nothing about a sound one.
+            if !messages.is_empty() {
+                return Err(video_error(
+                    &self.path,
+                    format!(
+                        "corrupt or truncated video (ffmpeg stopped after {frame} frames): {}",
+                        messages.replace('\n', " / ")
+                    ),
+                ));
+            }
             if got > 0 {
                 return Err(video_error(
                     &self.path,
@@ -642,7 +654,7 @@ fn encoders(about: &Path) -> Result<String> {
 /// renamed onto the output by [`Encoder::finish`] once ffmpeg has exited cleanly.
 pub struct Encoder {
     proc: Process,
-    stdin: Option<std::io::BufWriter<ChildStdin>>,
+    stdin: Option<ChildStdin>,
     file: Option<hdrtm_io::atomic::AtomicFile>,
     target: PathBuf,
     codec: Codec,
@@ -777,7 +789,7 @@ impl Encoder {
         let stdin = stdin.ok_or_else(|| video_error(target, "ffmpeg gave no input pipe"))?;
         Ok(Encoder {
             proc,
-            stdin: Some(std::io::BufWriter::with_capacity(1 << 20, stdin)),
+            stdin: Some(stdin),
             file: Some(file),
             target: target.to_path_buf(),
             codec,
@@ -837,13 +849,10 @@ impl Encoder {
     /// Closes ffmpeg's input, waits for it and, when it exited with status 0, renames the
     /// temporary onto the output. Returns the frames written.
     pub fn finish(mut self) -> Result<u64> {
-        let flushed = match self.stdin.take() {
-            Some(mut s) => s.flush(),
-            None => Ok(()),
-        };
+        // Closing the pipe is ffmpeg's end of input.
+        self.stdin = None;
         let frames = self.frames;
         self.proc.finish(&self.target, "encoding")?;
-        flushed.map_err(|e| video_error(&self.target, format!("sending frames to ffmpeg: {e}")))?;
         if frames == 0 {
             return Err(video_error(&self.target, "no frames to write"));
         }
