@@ -32,6 +32,15 @@ if ! command -v pfstmo_drago03 >/dev/null 2>&1 || ! command -v pfsin >/dev/null 
     echo "not root: install pfstools and pfstmo (Debian) for the operator cross-checks" >&2
   fi
 fi
+# ffmpeg (and ffprobe) for the video tests (crates/cli/tests/video.rs).
+if ! command -v ffmpeg >/dev/null 2>&1 || ! command -v ffprobe >/dev/null 2>&1; then
+  step "installing ffmpeg"
+  if [ "$(id -u)" = 0 ]; then
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends ffmpeg >/dev/null
+  else
+    echo "not root: install ffmpeg (Debian) for the video tests" >&2
+  fi
+fi
 # man (or groff) renders the manual pages in crates/cli/tests/install.rs.
 if ! command -v man >/dev/null 2>&1 && ! command -v groff >/dev/null 2>&1; then
   step "installing man-db"

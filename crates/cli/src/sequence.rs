@@ -12,9 +12,9 @@ use hdrtm_cli::frames::{expand_inputs, outputs, printf_field, Frame};
 use hdrtm_cli::say;
 use hdrtm_core::temporal::{FilterKind, TemporalFilter};
 use hdrtm_core::Estimate;
+use hdrtm_pipeline::video;
 use rayon::prelude::*;
 use serde_json::json;
-use hdrtm_pipeline::video;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -40,7 +40,9 @@ pub fn run(args: &SequenceArgs, setup: &Setup) -> ExitCode {
     }
     let video_out = video::is_video_output(Path::new(&args.output));
     if !video_out && (args.codec.is_some() || args.crf.is_some()) {
-        return usage("--codec and --crf need a video output (-o out.mp4, .mkv, .mov or .webm)".into());
+        return usage(
+            "--codec and --crf need a video output (-o out.mp4, .mkv, .mov or .webm)".into(),
+        );
     }
     if let [one] = args.inputs.as_slice() {
         if printf_field(one).is_none() && video::is_video_input(Path::new(one)) {
@@ -372,8 +374,9 @@ fn run_video_input(args: &SequenceArgs, setup: &Setup, input: &Path, video_out: 
     let n = own.len();
     let fps = info.fps();
     let filtered = temporal_filter(args, fps).apply(&own, &setup.params);
-    let numbered: Vec<(PathBuf, Option<u64>)> =
-        (0..n as u64).map(|i| (input.to_path_buf(), Some(i))).collect();
+    let numbered: Vec<(PathBuf, Option<u64>)> = (0..n as u64)
+        .map(|i| (input.to_path_buf(), Some(i)))
+        .collect();
     let frames: Vec<Frame> = if video_out {
         numbered
             .into_iter()
@@ -445,8 +448,8 @@ fn write_video_frames(
     let (w, h) = (info.width, info.height);
     // The sample type the output format takes, from a writer that is dropped unfinished
     // (which removes its temporary).
-    let kind = hdrtm_io::create_writer(&frames[0].output, w, h, 3, &setup.out_options)?
-        .sample_kind();
+    let kind =
+        hdrtm_io::create_writer(&frames[0].output, w, h, 3, &setup.out_options)?.sample_kind();
     video::map_video(
         input,
         info,

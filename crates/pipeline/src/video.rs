@@ -59,14 +59,12 @@ pub fn is_video_output(path: &Path) -> bool {
 /// Whether `path` is read as a video: a container extension (those written, and `.m4v`,
 /// `.ts`, `.avi`, `.y4m`).
 pub fn is_video_input(path: &Path) -> bool {
-    path.extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| {
-            VIDEO_EXTENSIONS
-                .iter()
-                .chain(&["m4v", "ts", "m2ts", "avi", "y4m"])
-                .any(|v| e.eq_ignore_ascii_case(v))
-        })
+    path.extension().and_then(|e| e.to_str()).is_some_and(|e| {
+        VIDEO_EXTENSIONS
+            .iter()
+            .chain(&["m4v", "ts", "m2ts", "avi", "y4m"])
+            .any(|v| e.eq_ignore_ascii_case(v))
+    })
 }
 
 fn muxer(path: &Path) -> Option<&'static str> {
@@ -351,7 +349,9 @@ pub fn probe(path: &Path) -> Result<VideoInfo> {
         .stderr(Stdio::piped());
     let out = cmd.output().map_err(|e| spawn_error(&prog, path, &e))?;
     if !out.status.success() {
-        let text = String::from_utf8_lossy(&out.stderr).trim().replace('\n', " / ");
+        let text = String::from_utf8_lossy(&out.stderr)
+            .trim()
+            .replace('\n', " / ");
         return Err(video_error(
             path,
             format!("not a video ffmpeg can read: {text}"),
@@ -410,13 +410,17 @@ pub struct Decoder {
 
 /// zscale's nominal peak for PQ: its linear output is cd/m² / `npl`.
 const PQ_NPL: f64 = 10000.0;
+/// zscale's npl for HLG: its linear 1.0 is then HLG's peak.
+const HLG_NPL: f64 = 1000.0;
 
 impl Decoder {
     /// Starts decoding `path` (probed as `info`); HLG is scaled to `hlg_peak` cd/m².
     pub fn open(path: &Path, info: &VideoInfo, hlg_peak: f64) -> Result<Self> {
-        let (tin, npl) = match info.transfer(path)? {
-            Transfer::Pq => ("smpte2084", PQ_NPL),
-            Transfer::Hlg => ("arib-std-b67", hlg_peak),
+        // zscale's HLG is BT.2100's reference display (OOTF gamma 1.2, peak 1000 cd/m²)
+        // whatever its npl: 1000 cd/m² out is the nominal peak, scaled to `hlg_peak`.
+        let (tin, npl, scale) = match info.transfer(path)? {
+            Transfer::Pq => ("smpte2084", PQ_NPL, PQ_NPL),
+            Transfer::Hlg => ("arib-std-b67", HLG_NPL, hlg_peak),
         };
         // Untagged primaries, matrix and range: what HDR video is made with.
         let mut zs = format!("zscale=tin={tin}:t=linear:npl={npl}:p=bt709");
@@ -433,7 +437,16 @@ impl Decoder {
         let mut cmd = Command::new(&prog);
         cmd.args(["-nostdin", "-hide_banner", "-v", "error", "-i"])
             .arg(path)
-            .args(["-map", "0:v:0", "-an", "-sn", "-vf"])
+            // Every decoded frame once, as it comes (no frame rate conversion).
+            .args([
+                "-map",
+                "0:v:0",
+                "-an",
+                "-sn",
+                "-vsync",
+                "passthrough",
+                "-vf",
+            ])
             .arg(format!("{zs},format=gbrpf32le"))
             .args(["-f", "rawvideo", "-pix_fmt", "gbrpf32le", "pipe:1"])
             .stdin(Stdio::null())
@@ -446,7 +459,7 @@ impl Decoder {
             path: path.to_path_buf(),
             width: info.width,
             height: info.height,
-            scale: npl as f32,
+            scale: scale as f32,
             planar: vec![0; info.width * info.height * 12],
             frames: 0,
         })
@@ -492,7 +505,10 @@ impl Decoder {
             if got > 0 {
                 return Err(video_error(
                     &self.path,
-                    format!("frame {frame} is cut short ({got} of {} bytes)", self.planar.len()),
+                    format!(
+                        "frame {frame} is cut short ({got} of {} bytes)",
+                        self.planar.len()
+                    ),
                 ));
             }
             if frame == 0 {
@@ -642,7 +658,11 @@ fn encoders(about: &Path) -> Result<String> {
     if !out.status.success() {
         return Err(video_error(
             about,
-            format!("{} -encoders {}", prog.display(), describe_status(out.status)),
+            format!(
+                "{} -encoders {}",
+                prog.display(),
+                describe_status(out.status)
+            ),
         ));
     }
     let text = String::from_utf8_lossy(&out.stdout).into_owned();
@@ -667,9 +687,17 @@ impl Encoder {
     /// Starts ffmpeg encoding `width × height` frames into `target` (`.mp4`, `.mkv`, `.mov`,
     /// `.webm`). Fails, naming the output, for an unknown container, a codec the container
     /// or the installed ffmpeg lacks, or an odd size the codec's chroma cannot take.
-    pub fn create(target: &Path, width: usize, height: usize, opts: &EncodeOptions) -> Result<Self> {
+    pub fn create(
+        target: &Path,
+        width: usize,
+        height: usize,
+        opts: &EncodeOptions,
+    ) -> Result<Self> {
         let mux = muxer(target).ok_or_else(|| {
-            Error::usage(target, "not a video file name (use .mp4, .mkv, .mov or .webm)")
+            Error::usage(
+                target,
+                "not a video file name (use .mp4, .mkv, .mov or .webm)",
+            )
         })?;
         let codec = opts.codec.unwrap_or(if mux == "webm" {
             Codec::Av1
@@ -679,16 +707,26 @@ impl Encoder {
         if mux == "webm" && codec != Codec::Av1 {
             return Err(Error::usage(
                 target,
-                format!("WebM holds AV1 here, not {}: use --codec av1 or another container", codec.name()),
+                format!(
+                    "WebM holds AV1 here, not {}: use --codec av1 or another container",
+                    codec.name()
+                ),
             ));
         }
         if codec == Codec::Prores && mux != "mov" && mux != "matroska" {
             return Err(Error::usage(target, "ProRes goes into .mov or .mkv"));
         }
         if codec == Codec::Prores && opts.crf.is_some() {
-            return Err(Error::usage(target, "ProRes takes no --crf (it is a fixed-quality intermediate codec)"));
+            return Err(Error::usage(
+                target,
+                "ProRes takes no --crf (it is a fixed-quality intermediate codec)",
+            ));
         }
-        let (chroma_w, chroma_h) = if codec == Codec::Prores { (2, 1) } else { (2, 2) };
+        let (chroma_w, chroma_h) = if codec == Codec::Prores {
+            (2, 1)
+        } else {
+            (2, 2)
+        };
         if width % chroma_w != 0 || height % chroma_h != 0 || width == 0 || height == 0 {
             return Err(Error::usage(
                 target,
@@ -696,7 +734,11 @@ impl Encoder {
                     "{width}×{height}: {} with {} chroma needs an even {}",
                     codec.name(),
                     if chroma_h == 2 { "4:2:0" } else { "4:2:2" },
-                    if chroma_h == 2 { "width and height" } else { "width" }
+                    if chroma_h == 2 {
+                        "width and height"
+                    } else {
+                        "width"
+                    }
                 ),
             ));
         }
@@ -743,9 +785,11 @@ impl Encoder {
             cmd.arg("-i").arg(a);
             cmd.args(["-map", "0:v:0", "-map", "1:a?", "-c:a", "copy"]);
         }
-        // RGB to BT.709 limited-range YUV: swscale's default matrix would be BT.601.
+        // RGB to BT.709 limited-range YUV (swscale's default matrix would be BT.601), and
+        // the tags on the frames too (prores_ks takes them from there, not the options).
         cmd.arg("-vf").arg(format!(
-            "scale=out_color_matrix=bt709:out_range=tv:flags=accurate_rnd+full_chroma_int,format={out_fmt}"
+            "scale=out_color_matrix=bt709:out_range=tv:flags=accurate_rnd+full_chroma_int,format={out_fmt},\
+             setparams=color_primaries=bt709:color_trc=bt709:colorspace=bt709:range=tv"
         ));
         cmd.args(["-c:v", encoder]);
         if let Some(crf) = opts.crf.or(codec.default_crf()) {
@@ -768,6 +812,10 @@ impl Encoder {
                 cmd.args(["-profile:v", "3"]);
             }
             _ => {}
+        }
+        if mux == "mp4" || mux == "mov" {
+            // The colour tags as a `colr` box (ProRes in .mov has none otherwise).
+            cmd.args(["-movflags", "+write_colr"]);
         }
         cmd.args([
             "-color_primaries",
@@ -968,11 +1016,10 @@ pub fn estimate_video(
 ) -> Result<Vec<Estimate>> {
     let mut out = Vec::new();
     for_each_frame(path, info, m.hlg_peak, &mut |i, rgb| {
-        let view = ImageView::new(rgb, info.width, info.height, 3)
-            .map_err(|e| Error::core(path, e))?;
-        let e = hdrtm_core::estimate(&view, &m.params, VIDEO_SCALE).map_err(|e| {
-            video_error(path, format!("frame {i}: {e}"))
-        })?;
+        let view =
+            ImageView::new(rgb, info.width, info.height, 3).map_err(|e| Error::core(path, e))?;
+        let e = hdrtm_core::estimate(&view, &m.params, VIDEO_SCALE)
+            .map_err(|e| video_error(path, format!("frame {i}: {e}")))?;
         out.push(e);
         progress(i + 1);
         Ok(())
@@ -1002,7 +1049,13 @@ pub fn map_video(
         });
         let mapped = for_each_frame(path, info, m.hlg_peak, &mut |i, rgb| {
             let est = estimates.get(i as usize).ok_or_else(|| {
-                video_error(path, format!("the video changed: more than the {} frames of pass 1", estimates.len()))
+                video_error(
+                    path,
+                    format!(
+                        "the video changed: more than the {} frames of pass 1",
+                        estimates.len()
+                    ),
+                )
             })?;
             let view = ImageView::new(rgb, info.width, info.height, 3)
                 .map_err(|e| Error::core(path, e))?;
@@ -1028,7 +1081,10 @@ pub fn map_video(
         if n as usize != estimates.len() {
             return Err(video_error(
                 path,
-                format!("the video changed: {n} frames now, {} in pass 1", estimates.len()),
+                format!(
+                    "the video changed: {n} frames now, {} in pass 1",
+                    estimates.len()
+                ),
             ));
         }
         Ok(n)

@@ -156,3 +156,22 @@ pub fn read_png(path: &Path) -> (usize, usize, usize, u8, Vec<u16>) {
         samples,
     )
 }
+
+/// Whether ffmpeg and ffprobe run. Missing: a panic under CI (the video tests must run
+/// there), else `false`, recorded as a skip of the running test ([`skipped`]).
+pub fn ffmpeg_present() -> bool {
+    let runs = |p: &str| {
+        Command::new(p)
+            .arg("-version")
+            .output()
+            .is_ok_and(|o| o.status.success())
+    };
+    if runs("ffmpeg") && runs("ffprobe") {
+        return true;
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!("ffmpeg/ffprobe not found; required when CI is set (apt-get install ffmpeg)");
+    }
+    skipped("ffmpeg not found");
+    false
+}
