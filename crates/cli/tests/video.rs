@@ -565,7 +565,7 @@ fn a_blinking_light_does_not_flicker_in_video_out_or_in() {
                 .collect::<Vec<_>>(),
         )
     };
-    let mut run = |name: &str, input: &str, extra: &[&str]| -> PathBuf {
+    let run = |name: &str, input: &str, extra: &[&str]| -> PathBuf {
         let out = dir.path().join(name);
         let mut args = vec!["sequence", input, "-o", out.to_str().unwrap(), "--crf", "0"];
         args.extend_from_slice(extra);

@@ -727,7 +727,11 @@ impl Encoder {
         } else {
             (2, 2)
         };
-        if width % chroma_w != 0 || height % chroma_h != 0 || width == 0 || height == 0 {
+        if !width.is_multiple_of(chroma_w)
+            || !height.is_multiple_of(chroma_h)
+            || width == 0
+            || height == 0
+        {
             return Err(Error::usage(
                 target,
                 format!(
