@@ -357,6 +357,7 @@ fn run_video_input(args: &SequenceArgs, setup: &Setup, input: &Path, video_out: 
     m.operator = setup.operator;
     m.op_params = setup.op_params;
     m.hlg_peak = args.hlg_peak;
+    m.limits = setup.open.limits;
 
     let bar = frames_bar(setup, None, "frames estimated");
     let own = video::estimate_video(input, &info, &m, &|n| {

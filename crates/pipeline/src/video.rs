@@ -935,6 +935,8 @@ pub struct VideoMapping {
     pub op_params: hdrtm_core::operators::OperatorParams,
     /// HLG's nominal peak in cd/m².
     pub hlg_peak: f64,
+    /// Decode limits: the frame size is checked against them before anything is allocated.
+    pub limits: hdrtm_io::Limits,
 }
 
 impl VideoMapping {
@@ -945,6 +947,7 @@ impl VideoMapping {
             operator: hdrtm_core::operators::Operator::Barladian2005,
             op_params: Default::default(),
             hlg_peak: DEFAULT_HLG_PEAK,
+            limits: hdrtm_io::Limits::default(),
         }
     }
 }
@@ -963,10 +966,15 @@ const AHEAD: usize = 2;
 fn for_each_frame(
     path: &Path,
     info: &VideoInfo,
-    hlg_peak: f64,
+    m: &VideoMapping,
     each: &mut dyn FnMut(u64, &[f32]) -> Result<()>,
 ) -> Result<u64> {
-    let mut decoder = Decoder::open(path, info, hlg_peak)?;
+    let (w, h) = (info.width as u64, info.height as u64);
+    m.limits.check_dimensions(path, w, h)?;
+    // A frame in flight is its planar copy and up to three interleaved ones, 12 bytes a pixel.
+    m.limits
+        .check_alloc(path, w * h * 12 * (AHEAD as u64 + 2))?;
+    let mut decoder = Decoder::open(path, info, m.hlg_peak)?;
     let len = info.width * info.height * 3;
     std::thread::scope(|scope| {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Vec<f32>>>(AHEAD);
@@ -1019,7 +1027,7 @@ pub fn estimate_video(
     progress: &dyn Fn(u64),
 ) -> Result<Vec<Estimate>> {
     let mut out = Vec::new();
-    for_each_frame(path, info, m.hlg_peak, &mut |i, rgb| {
+    for_each_frame(path, info, m, &mut |i, rgb| {
         let view =
             ImageView::new(rgb, info.width, info.height, 3).map_err(|e| Error::core(path, e))?;
         let e = hdrtm_core::estimate(&view, &m.params, VIDEO_SCALE)
@@ -1051,7 +1059,7 @@ pub fn map_video(
             }
             Ok(())
         });
-        let mapped = for_each_frame(path, info, m.hlg_peak, &mut |i, rgb| {
+        let mapped = for_each_frame(path, info, m, &mut |i, rgb| {
             let est = estimates.get(i as usize).ok_or_else(|| {
                 video_error(
                     path,
@@ -1130,4 +1138,50 @@ pub fn tonemap_video(
     )?;
     enc.finish()?;
     Ok(filtered)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_and_rates() {
+        assert!(is_video_output(Path::new("a/b.MKV")) && !is_video_output(Path::new("b.ts")));
+        assert!(is_video_input(Path::new("b.ts")) && !is_video_input(Path::new("f.exr")));
+        for c in [Codec::H264, Codec::Hevc, Codec::Prores, Codec::Av1] {
+            assert_eq!(Codec::from_name(c.name()), Some(c));
+        }
+        assert_eq!(Codec::from_name("mpeg2"), None);
+        assert_eq!(rate_of(24.0), (24, 1));
+        // 29.97: to a millionth.
+        assert_eq!(rate_of(29.97), (29_970_000, 1_000_000));
+    }
+
+    #[test]
+    fn only_pq_and_hlg_are_mapped() {
+        let mut info = VideoInfo {
+            width: 2,
+            height: 2,
+            rate: (25, 1),
+            transfer_name: "smpte2084".into(),
+            primaries: String::new(),
+            matrix: String::new(),
+            range: String::new(),
+            audio: false,
+        };
+        let p = Path::new("v.mkv");
+        assert_eq!(info.transfer(p).unwrap(), Transfer::Pq);
+        info.transfer_name = "arib-std-b67".into();
+        assert_eq!(info.transfer(p).unwrap(), Transfer::Hlg);
+        info.transfer_name = "bt709".into();
+        let e = info.transfer(p).unwrap_err().to_string();
+        assert!(e.starts_with("v.mkv: ") && e.contains("SDR"), "{e}");
+        info.transfer_name = String::new();
+        assert!(info
+            .transfer(p)
+            .unwrap_err()
+            .to_string()
+            .contains("no colour transfer"));
+        assert_eq!(info.fps(), 25.0);
+    }
 }

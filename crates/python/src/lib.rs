@@ -486,6 +486,91 @@ fn tonemap_file(
     })
 }
 
+/// Tone maps an HDR video (PQ or HLG, decoded by ffmpeg) into a video, exactly as the
+/// command line `hdrtm sequence SRC -o DST` does (the same `hdrtm_pipeline::video` code):
+/// every frame estimated (pass 1), the estimates filtered over time at the video's own frame
+/// rate (`time_constant`, `filter` as for `filter_estimates`; `temporal=False` maps every
+/// frame with its own), every frame decoded again and mapped (pass 2), encoded by ffmpeg into
+/// `dst` (`.mp4`, `.mkv`, `.mov`, `.webm`) with `codec` ('h264', 'hevc', 'prores', 'av1';
+/// None: H.264, AV1 for WebM) at `crf`, audio copied unless `audio=False`. PQ is absolute
+/// (cd/m², the luminance scale 1); HLG's peak is `hlg_peak` cd/m². Returns the estimates the
+/// frames were mapped with. An SDR video, a corrupt one or a failing ffmpeg is a
+/// `ValueError` naming the file; nothing is written then.
+#[pyfunction]
+#[pyo3(signature = (src, dst, *, params=None, time_constant=0.5, filter="zero-lag",
+    temporal=true, codec=None, crf=None, hlg_peak=1000.0, audio=true, operator="barladian2005",
+    operator_params=None, luminance_scale=None, **overrides))]
+#[allow(clippy::too_many_arguments)]
+fn tonemap_video(
+    py: Python<'_>,
+    src: PathBuf,
+    dst: PathBuf,
+    params: Option<&Bound<'_, PyAny>>,
+    time_constant: f64,
+    filter: &str,
+    temporal: bool,
+    codec: Option<&str>,
+    crf: Option<u32>,
+    hlg_peak: f64,
+    audio: bool,
+    operator: &str,
+    operator_params: Option<&Bound<'_, PyDict>>,
+    luminance_scale: Option<f64>,
+    overrides: Option<&Bound<'_, PyDict>>,
+) -> PyResult<Vec<PyEstimate>> {
+    use hdrtm_core::temporal::{FilterKind, TemporalFilter};
+    use hdrtm_pipeline::video;
+    let p = params::resolve(params, luminance_scale, overrides)?;
+    let kind = match filter {
+        "zero-lag" => FilterKind::ZeroLag,
+        "causal" => FilterKind::Causal,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "filter = {other:?}: expected 'zero-lag' or 'causal'"
+            )))
+        }
+    };
+    if !(time_constant.is_finite() && time_constant >= 0.0) {
+        return Err(PyValueError::new_err(format!(
+            "time_constant = {time_constant}: expected ≥ 0"
+        )));
+    }
+    if !(hlg_peak.is_finite() && hlg_peak > 0.0) {
+        return Err(PyValueError::new_err(format!(
+            "hlg_peak = {hlg_peak}: expected > 0"
+        )));
+    }
+    let codec = codec
+        .map(|c| {
+            video::Codec::from_name(c).ok_or_else(|| {
+                PyValueError::new_err(format!(
+                    "codec = {c:?}: expected 'h264', 'hevc', 'prores' or 'av1'"
+                ))
+            })
+        })
+        .transpose()?;
+    let op = operator_arg(operator)?;
+    let mut m = video::VideoMapping::new(p.clone());
+    m.operator = op;
+    m.op_params = params::operator_params(op, operator_params)?;
+    m.hlg_peak = hlg_peak;
+    let f = TemporalFilter {
+        kind,
+        fps: 24.0,
+        time_constant: if temporal { time_constant } else { 0.0 },
+    };
+    let estimates = py
+        .detach(|| video::tonemap_video(&src, &dst, &m, &f, codec, crf, audio))
+        .map_err(|e| errors::pipeline_error(py, e))?;
+    Ok(estimates
+        .into_iter()
+        .map(|inner| PyEstimate {
+            inner,
+            params: p.clone(),
+        })
+        .collect())
+}
+
 /// `chromatic_adaptation`'s choices.
 fn adaptation_arg(name: &str) -> PyResult<hdrtm_io::color::Adaptation> {
     use hdrtm_io::color::Adaptation;
@@ -658,6 +743,7 @@ fn _hdrtm(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read, m)?)?;
     m.add_function(wrap_pyfunction!(write, m)?)?;
     m.add_function(wrap_pyfunction!(tonemap_file, m)?)?;
+    m.add_function(wrap_pyfunction!(tonemap_video, m)?)?;
     m.add_function(wrap_pyfunction!(gain_map_jpeg, m)?)?;
     m.add_function(wrap_pyfunction!(filter_estimates, m)?)?;
     m.add_function(wrap_pyfunction!(estimate_file, m)?)?;

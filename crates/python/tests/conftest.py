@@ -69,3 +69,14 @@ def scene() -> np.ndarray:
     base = np.exp((x / 52.0) * 11.0 - 5.0).astype(np.float32)[..., None]
     tint = rng.uniform(0.2, 1.0, size=(37, 53, 3)).astype(np.float32)
     return np.ascontiguousarray(base * tint * (1.0 + 0.1 * np.sin(y))[..., None])
+
+
+@pytest.fixture(scope="session")
+def ffmpeg() -> str:
+    """ffmpeg (with ffprobe) on PATH: skips without it, fails under CI."""
+    import shutil
+
+    path = shutil.which("ffmpeg")
+    if path is None or shutil.which("ffprobe") is None:
+        _need("ffmpeg")
+    return path

@@ -11,8 +11,8 @@ sparse grid of about 1 % of the pixels (section 3). numpy arrays in and out:
 (2, 3, 3)
 
 See ``tonemap``, ``estimate``, ``Params``, ``read``, ``write``, ``tonemap_file``,
-``gain_map_jpeg`` (Ultra HDR bytes) and ``filter_estimates``; ``hdrtm.dask`` runs a whole
-sequence on a Dask cluster.
+``gain_map_jpeg`` (Ultra HDR bytes), ``filter_estimates`` and ``tonemap_video`` (HDR video to
+SDR video through ffmpeg); ``hdrtm.dask`` runs a whole sequence on a Dask cluster.
 """
 
 from ._hdrtm import (
@@ -30,6 +30,7 @@ from ._hdrtm import (
     read,
     tonemap,
     tonemap_file,
+    tonemap_video,
     write,
 )
 
@@ -48,5 +49,6 @@ __all__ = [
     "read",
     "tonemap",
     "tonemap_file",
+    "tonemap_video",
     "write",
 ]

@@ -25,6 +25,7 @@ __all__ = [
     "read",
     "tonemap",
     "tonemap_file",
+    "tonemap_video",
     "write",
 ]
 
@@ -227,6 +228,23 @@ def tonemap_file(
     chromatic_adaptation: Literal["bradford", "cat02", "none"] = "bradford",
     **overrides: Unpack[_Overrides],
 ) -> Estimate: ...
+def tonemap_video(
+    src: _Path,
+    dst: _Path,
+    *,
+    params: _ParamsArg = None,
+    time_constant: float = 0.5,
+    filter: Literal["zero-lag", "causal"] = "zero-lag",
+    temporal: bool = True,
+    codec: Literal["h264", "hevc", "prores", "av1"] | None = None,
+    crf: int | None = None,
+    hlg_peak: float = 1000.0,
+    audio: bool = True,
+    operator: str = "barladian2005",
+    operator_params: dict[str, float | tuple[float, float] | None] | None = None,
+    luminance_scale: float | None = None,
+    **overrides: Unpack[_Overrides],
+) -> list[Estimate]: ...
 def gain_map_jpeg(
     src: _Path,
     *,

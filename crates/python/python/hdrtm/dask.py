@@ -29,7 +29,15 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any, Literal, cast
 
-from ._hdrtm import Estimate, Params, estimate_file, filter_estimates, operators, tonemap_file
+from ._hdrtm import (
+    Estimate,
+    Params,
+    estimate_file,
+    filter_estimates,
+    operators,
+    tonemap_file,
+    tonemap_video,
+)
 
 __all__ = ["expand_frames", "main", "output_paths", "tonemap_sequence"]
 
@@ -132,6 +140,15 @@ def _runner(
     return run_local, lambda: pool.shutdown()
 
 
+_VIDEO_OUT = (".mp4", ".mkv", ".mov", ".webm")
+_VIDEO_IN = (*_VIDEO_OUT, ".m4v", ".ts", ".m2ts", ".avi", ".y4m")
+
+
+def _is_video(path: str, exts: tuple[str, ...] = _VIDEO_IN) -> bool:
+    """Whether ``path`` has a video extension (those ``hdrtm_pipeline::video`` reads or writes)."""
+    return os.path.splitext(path)[1].lower() in exts
+
+
 def tonemap_sequence(
     inputs: str | os.PathLike[str] | Iterable[str | os.PathLike[str]],
     output_pattern: str,
@@ -157,7 +174,31 @@ def tonemap_sequence(
     ``workers`` processes). ``**params`` are ``Params`` fields; ``supersample``, ``operator``
     and ``operator_params`` are ``tonemap_file``'s (another operator makes its own estimate of
     each frame, as ``hdrtm sequence --operator`` does). Returns the estimates each frame was
-    mapped with."""
+    mapped with.
+
+    One HDR video as ``inputs`` (``.mkv``, ``.mp4``, ``.mov``, ``.webm``, ...) with a video
+    ``output_pattern`` runs ``tonemap_video`` (in this process: ffmpeg does the decoding and
+    encoding) at the video's own frame rate."""
+    if isinstance(inputs, (str, os.PathLike)) and _is_video(os.fspath(inputs)):
+        if not _is_video(output_pattern, _VIDEO_OUT):
+            raise ValueError(
+                f"{output_pattern}: a video input goes to a video output here "
+                "(.mp4, .mkv, .mov, .webm); `hdrtm sequence` also writes pictures"
+            )
+        return tonemap_video(
+            inputs,
+            output_pattern,
+            time_constant=time_constant,
+            filter=filter,
+            temporal=temporal,
+            operator=operator,
+            operator_params=operator_params,
+            **params,
+        )
+    if _is_video(output_pattern, _VIDEO_OUT):
+        raise ValueError(
+            f"{output_pattern}: pictures to a video: use `hdrtm sequence FRAMES -o {output_pattern}`"
+        )
     frames = expand_frames(inputs)
     outs = output_paths(frames, output_pattern)
     p = Params(**params)
