@@ -349,6 +349,17 @@ fn run_video_input(args: &SequenceArgs, setup: &Setup, input: &Path, video_out: 
         say!("hdrtm: error: --supersample and --gain-map do not apply to a video input");
         return ExitCode::from(2);
     }
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if video_out && same(input, Path::new(&args.output)) {
+        say!(
+            "hdrtm: error: {}: refusing to overwrite the input",
+            args.output
+        );
+        return ExitCode::from(2);
+    }
     let info = match video::probe(input).and_then(|i| i.transfer(input).map(|_| i)) {
         Ok(i) => i,
         Err(e) => return fail(e.into()),

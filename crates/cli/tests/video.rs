@@ -410,6 +410,16 @@ fn hdr10_video_in_keeps_size_rate_and_audio() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(!probe(&out2).1, "--no-audio");
 
+    // The input is never the output.
+    let o = hdrtm_os([
+        "sequence".as_ref(),
+        clip.as_os_str(),
+        "-o".as_ref(),
+        clip.as_os_str(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("overwrite the input"), "{}", stderr(&o));
+
     // --fps belongs to the input.
     let o = hdrtm_os([
         "sequence".as_ref(),

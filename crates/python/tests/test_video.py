@@ -56,7 +56,8 @@ def test_tonemap_video_matches_the_cli(tmp_path: Path, ffmpeg: str, hdrtm_bin: P
     ests = hdrtm.tonemap_video(clip, out)
     s = _probe(out)
     assert (s["codec_name"], s["width"], s["height"]) == ("h264", W, H)
-    assert s["nb_read_frames"] == str(N) and s["color_transfer"] == "bt709"
+    assert s["nb_read_frames"] == str(N)
+    assert s["color_transfer"] == "bt709"
     assert len(ests) == N
     # The luminance scale is 1 (cd/m²), and the scene brightens: so does the filtered Lwa.
     assert all(e.luminance_scale == 1.0 for e in ests)
@@ -99,5 +100,6 @@ def test_tonemap_video_errors_name_the_file(tmp_path: Path, ffmpeg: str) -> None
         hdrtm.tonemap_video(clip, tmp_path / "x.webm", codec="h264")
     with pytest.raises(ValueError, match="video output"):
         hdrtm.dask.tonemap_sequence(str(clip), str(tmp_path / "%04d.png"))
-    assert not (tmp_path / "again.mp4").exists() and not (tmp_path / "x.mp4").exists()
+    assert not (tmp_path / "again.mp4").exists()
+    assert not (tmp_path / "x.mp4").exists()
     assert not list(tmp_path.glob("*.hdrtm-tmp"))

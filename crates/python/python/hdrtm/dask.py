@@ -197,7 +197,8 @@ def tonemap_sequence(
         )
     if _is_video(output_pattern, _VIDEO_OUT):
         raise ValueError(
-            f"{output_pattern}: pictures to a video: use `hdrtm sequence FRAMES -o {output_pattern}`"
+            f"{output_pattern}: pictures to a video: "
+            f"use `hdrtm sequence FRAMES -o {output_pattern}`"
         )
     frames = expand_frames(inputs)
     outs = output_paths(frames, output_pattern)
