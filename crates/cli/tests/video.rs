@@ -5,8 +5,7 @@
 mod common;
 use common::*;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::process::Command;
 
 const W: usize = 96;
 const H: usize = 64;
@@ -204,6 +203,7 @@ fn temporaries(dir: &Path) -> Vec<String> {
 
 /// A stand-in for ffmpeg: a shell script that answers `-encoders` with the real ffmpeg and
 /// otherwise runs `body`.
+#[cfg(unix)]
 fn fake_ffmpeg(dir: &Path, body: &str) -> PathBuf {
     let p = dir.join("fake-ffmpeg.sh");
     std::fs::write(
@@ -211,14 +211,12 @@ fn fake_ffmpeg(dir: &Path, body: &str) -> PathBuf {
         format!("#!/bin/sh\ncase \"$*\" in *-encoders*) exec ffmpeg \"$@\";; esac\n{body}\n"),
     )
     .unwrap();
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).unwrap();
-    }
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).unwrap();
     p
 }
 
+#[cfg(unix)]
 fn hdrtm_env(args: &[&str], env: &[(&str, &Path)]) -> std::process::Output {
     let mut c = Command::new(env!("CARGO_BIN_EXE_hdrtm"));
     c.args(args).env_remove("CI");
@@ -660,6 +658,7 @@ fn sdr_garbage_and_truncated_inputs_are_refused() {
 }
 
 #[test]
+#[cfg(unix)] // shell scripts stand in for ffmpeg
 fn a_missing_ffmpeg_or_encoder_is_one_clear_error() {
     let dir = tempfile::tempdir().unwrap();
     let input = write_frames(dir.path(), &[scene(1.0, 0.0), scene(1.0, 0.0)]);
@@ -681,11 +680,8 @@ fn a_missing_ffmpeg_or_encoder_is_one_clear_error() {
     // An ffmpeg without the encoder.
     let bare = dir.path().join("bare.sh");
     std::fs::write(&bare, "#!/bin/sh\necho ' V..... rawvideo  raw video'\n").unwrap();
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(&bare, std::fs::Permissions::from_mode(0o755)).unwrap();
-    }
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&bare, std::fs::Permissions::from_mode(0o755)).unwrap();
     let o = hdrtm_env(
         &[
             "sequence",
@@ -707,6 +703,7 @@ fn a_missing_ffmpeg_or_encoder_is_one_clear_error() {
 }
 
 #[test]
+#[cfg(unix)] // shell scripts stand in for ffmpeg
 fn ffmpeg_killed_mid_run_leaves_nothing() {
     if !ffmpeg_present() {
         return;
@@ -749,7 +746,10 @@ fn ffmpeg_killed_mid_run_leaves_nothing() {
 }
 
 #[test]
+#[cfg(unix)] // shell scripts stand in for ffmpeg
 fn sigterm_kills_and_waits_ffmpeg() {
+    use std::process::Stdio;
+    use std::time::{Duration, Instant};
     if !ffmpeg_present() {
         return;
     }
@@ -782,13 +782,18 @@ fn sigterm_kills_and_waits_ffmpeg() {
         std::thread::sleep(Duration::from_millis(20));
     };
     std::thread::sleep(Duration::from_millis(300));
-    assert!(Path::new(&format!("/proc/{pid}")).exists());
+    let alive = |pid: u32| {
+        Command::new("kill")
+            .args(["-0", &pid.to_string()])
+            .stderr(Stdio::null())
+            .status()
+            .unwrap()
+            .success()
+    };
+    assert!(alive(pid));
     run_ok(Command::new("kill").args(["-TERM", &child.id().to_string()]));
     let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(143));
-    assert!(
-        !Path::new(&format!("/proc/{pid}")).exists(),
-        "ffmpeg ({pid}) outlived hdrtm"
-    );
+    assert!(!alive(pid), "ffmpeg ({pid}) outlived hdrtm");
     assert!(!out.exists() && temporaries(dir.path()).is_empty());
 }
