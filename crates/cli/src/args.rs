@@ -33,6 +33,11 @@ pub struct SequenceArgs {
     #[arg(long, value_name = "N")]
     pub crf: Option<u32>,
 
+    /// Video output speed for h264 and hevc: the x264/x265 preset, ultrafast … placebo
+    /// (default: the encoder's medium). `veryfast` about triples the frame rate of 1080p here.
+    #[arg(long, value_name = "NAME")]
+    pub preset: Option<String>,
+
     /// The nominal peak of HLG video input, in cd/m² (BT.2100's reference display: 1000).
     #[arg(long, default_value_t = hdrtm_pipeline::video::DEFAULT_HLG_PEAK, value_name = "CD_M2")]
     pub hlg_peak: f64,

@@ -39,9 +39,9 @@ pub fn run(args: &SequenceArgs, setup: &Setup) -> ExitCode {
         return usage(format!("--hlg-peak {} must be positive", args.hlg_peak));
     }
     let video_out = video::is_video_output(Path::new(&args.output));
-    if !video_out && (args.codec.is_some() || args.crf.is_some()) {
+    if !video_out && (args.codec.is_some() || args.crf.is_some() || args.preset.is_some()) {
         return usage(
-            "--codec and --crf need a video output (-o out.mp4, .mkv, .mov or .webm)".into(),
+            "--codec, --crf and --preset need a video output (-o out.mp4, .mkv, .mov or .webm)".into(),
         );
     }
     if let [one] = args.inputs.as_slice() {
@@ -245,6 +245,7 @@ fn encode_options(args: &SequenceArgs, rate: (u64, u64)) -> video::EncodeOptions
     let mut opts = video::EncodeOptions::new(rate);
     opts.codec = args.codec.map(|c| c.codec());
     opts.crf = args.crf;
+    opts.preset = args.preset.clone();
     opts
 }
 

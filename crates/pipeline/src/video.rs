@@ -606,6 +606,20 @@ impl Codec {
     }
 }
 
+/// The speed presets of x264 and x265, fastest first.
+pub const X264_PRESETS: [&str; 10] = [
+    "ultrafast",
+    "superfast",
+    "veryfast",
+    "faster",
+    "fast",
+    "medium",
+    "slow",
+    "slower",
+    "veryslow",
+    "placebo",
+];
+
 /// How to encode a video.
 #[derive(Debug, Clone)]
 #[non_exhaustive]
@@ -614,6 +628,8 @@ pub struct EncodeOptions {
     pub codec: Option<Codec>,
     /// Constant rate factor (`None`: the codec's default).
     pub crf: Option<u32>,
+    /// x264/x265 speed preset (`ultrafast` … `veryslow`; `None`: the encoder's `medium`).
+    pub preset: Option<String>,
     /// Frame rate (numerator, denominator).
     pub rate: (u64, u64),
     /// A file whose audio streams are copied into the output.
@@ -626,6 +642,7 @@ impl EncodeOptions {
         EncodeOptions {
             codec: None,
             crf: None,
+            preset: None,
             rate,
             audio_from: None,
         }
@@ -716,6 +733,20 @@ impl Encoder {
         if codec == Codec::Prores && mux != "mov" && mux != "matroska" {
             return Err(Error::usage(target, "ProRes goes into .mov or .mkv"));
         }
+        if let Some(p) = &opts.preset {
+            if !matches!(codec, Codec::H264 | Codec::Hevc) {
+                return Err(Error::usage(
+                    target,
+                    format!("--preset is for h264 and hevc, not {}", codec.name()),
+                ));
+            }
+            if !X264_PRESETS.contains(&p.as_str()) {
+                return Err(Error::usage(
+                    target,
+                    format!("unknown --preset {p} (one of {})", X264_PRESETS.join(", ")),
+                ));
+            }
+        }
         if codec == Codec::Prores && opts.crf.is_some() {
             return Err(Error::usage(
                 target,
@@ -798,6 +829,9 @@ impl Encoder {
         cmd.args(["-c:v", encoder]);
         if let Some(crf) = opts.crf.or(codec.default_crf()) {
             cmd.arg("-crf").arg(crf.to_string());
+        }
+        if let Some(p) = &opts.preset {
+            cmd.args(["-preset", p]);
         }
         match encoder {
             "libx265" => {
