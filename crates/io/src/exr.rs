@@ -9,7 +9,7 @@
 //!
 //! Parts without subsampled channels (nearly all files) take the fast path of `fast`:
 //! chunks are read into recycled buffers and decompressed in parallel while the next ones are
-//! read, each straight into its final interleaved rows (ZIP by libdeflate); rows announced
+//! read, each straight into its final interleaved rows (ZIP by libdeflate, PIZ by `piz`); rows announced
 //! as skipped ([`RowReader::announce_rows`], the sampler's pass 1) are not converted.
 //! Subsampled channels (luminance/chroma files store RY and BY at ½×½) are decompressed
 //! in `subsampled` rather than by the crate's image API, which refuses them.
@@ -21,6 +21,7 @@
 mod chunk;
 use crate::color;
 mod fast;
+pub mod piz;
 mod reader;
 mod select;
 mod subsampled;

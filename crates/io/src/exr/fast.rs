@@ -5,9 +5,10 @@
 //!
 //! ZIP and ZIPS chunks (the most common compression) are inflated by libdeflate, about 1.5×
 //! faster than the `exr` crate's inflater here, and the OpenEXR predictor and byte
-//! interleaving are undone in one pass ([`unpredict`]); every other compression goes through
-//! the crate's own decompressor. Both give the same bytes (tested on the corpus and on
-//! every compression the writers of the test-suite produce).
+//! interleaving are undone in one pass ([`unpredict`]); PIZ chunks go through `piz`, written
+//! for speed; every other compression goes through the crate's own decompressor. All give
+//! the same bytes (tested on the corpus and on every compression the writers of the
+//! test-suite produce).
 
 use exr::compression::Compression;
 use exr::meta::attribute::{IntegerBounds, SampleType};
@@ -211,6 +212,10 @@ fn decompress<T>(
             inflate_zip(compressed, expected, lines, |bytes| f(bytes, true))
         }
         Compression::ZIP1 | Compression::ZIP16 => f(compressed, true),
+        Compression::PIZ if compressed.len() != expected => {
+            super::piz::with_decompressed(header, compressed, bounds, |bytes| f(bytes, true))
+        }
+        Compression::PIZ => f(compressed, true),
         _ => f(
             &header.compression.decompress_image_section_from_le(
                 header,

@@ -1,0 +1,648 @@
+//! OpenEXR's PIZ decompression, written for speed.
+//!
+//! Why by hand: the `exr` crate holds the only Rust PIZ decoder, and it builds its tables per
+//! chunk over every possible symbol (a 65 537-entry code table made canonical in full, a
+//! 2¹⁴-entry decoding table of enum values with a small vector for long codes) and allocates
+//! its buffers per chunk; on small chunks (64 × 64 tiles) the tables cost more than the
+//! decoding. Here the tables cover only the symbols a chunk declares (`min..=max`), long codes
+//! are decoded canonically (no per-prefix lists), bits come from a 64-bit buffer refilled
+//! eight bytes at a time, and all buffers are kept per thread. The output is the same bytes
+//! as the crate's `decompress_image_section_from_le` (tested on the corpus and on random
+//! images the crate writes, `crates/io/tests/piz.rs`), but little-endian.
+//!
+//! The format (OpenEXR's `ImfPizCompressor.cpp` and `ImfHuf.cpp`), in chunk order:
+//! 1. a bitmap of the 16-bit values used (first and last non-zero byte, then those bytes),
+//!    from which a table maps dense indices back to values;
+//! 2. the dense indices, Huffman coded: a header (first and last symbol, table size, bit
+//!    count), the code lengths packed 6 bits each with runs of zeros, canonical codes, and a
+//!    run-length symbol (the last one) followed by 8 bits of repeat count;
+//! 3. a 2D Haar wavelet per channel (32-bit samples as two interleaved 16-bit planes), in a
+//!    14-bit variant when every index is below 2¹⁴ and a modular 16-bit one otherwise.
+//!
+//! Channel data is planar in the chunk (channel after channel, each line after line); the
+//! output is per line, channel after channel, as the crate returns it. Subsampled channels
+//! are not handled (the fast path never has them).
+
+use exr::error::{Error, Result};
+use exr::meta::attribute::IntegerBounds;
+use exr::meta::header::Header;
+use std::cell::RefCell;
+
+fn invalid(message: &'static str) -> Error {
+    Error::Invalid(message.into())
+}
+
+/// Decompresses the PIZ chunk `compressed` (the block `bounds` of `header`, whose channels
+/// must not be subsampled) into its uncompressed little-endian bytes: per line, channel
+/// after channel. `compressed` must not be a raw chunk (one as long as the uncompressed
+/// data), which OpenEXR stores when compressing does not pay.
+pub fn decompress(header: &Header, compressed: &[u8], bounds: IntegerBounds) -> Result<Vec<u8>> {
+    with_decompressed(header, compressed, bounds, |bytes| Ok(bytes.to_vec()))
+}
+
+/// [`decompress`] into a buffer kept per thread, passed to `f`.
+pub(super) fn with_decompressed<T>(
+    header: &Header,
+    compressed: &[u8],
+    bounds: IntegerBounds,
+    f: impl FnOnce(&[u8]) -> Result<T>,
+) -> Result<T> {
+    thread_local! {
+        static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+    }
+    SCRATCH.with_borrow_mut(|s| {
+        decode(header, compressed, bounds, s)?;
+        f(&s.out)
+    })
+}
+
+/// Buffers reused from chunk to chunk.
+#[derive(Default)]
+struct Scratch {
+    /// Dense indices, channel after channel (the wavelet works in place on them).
+    data: Vec<u16>,
+    /// Dense index → 16-bit value; 2¹⁶ entries, zero past the values used.
+    lut: Vec<u16>,
+    /// How many entries of `lut` may be non-zero (zeroed again when fewer are used).
+    lut_used: usize,
+    huffman: Huffman,
+    /// The result: per line, channel after channel, little-endian.
+    out: Vec<u8>,
+}
+
+/// One channel's 16-bit planes in `Scratch::data`.
+struct Plane {
+    start: usize,
+    /// 16-bit values a sample (1 for half, 2 for float and uint).
+    per_sample: usize,
+}
+
+const BITMAP_BYTES: usize = 1 << 13;
+
+fn decode(
+    header: &Header,
+    compressed: &[u8],
+    bounds: IntegerBounds,
+    s: &mut Scratch,
+) -> Result<()> {
+    let (width, height) = (bounds.size.x(), bounds.size.y());
+    let mut planes = Vec::with_capacity(header.channels.list.len());
+    let mut total = 0usize;
+    for c in &header.channels.list {
+        if c.sampling.x() != 1 || c.sampling.y() != 1 {
+            return Err(Error::NotSupported("subsampled channels in the PIZ fast path".into()));
+        }
+        let per_sample = c.sample_type.bytes_per_sample() / 2;
+        planes.push(Plane {
+            start: total,
+            per_sample,
+        });
+        total = width
+            .checked_mul(height)
+            .and_then(|a| a.checked_mul(per_sample))
+            .and_then(|n| total.checked_add(n))
+            .ok_or_else(|| invalid("piz block size"))?;
+    }
+    if compressed.is_empty() {
+        return Err(invalid("empty piz chunk"));
+    }
+
+    // 1. The bitmap of used values and the table back to them.
+    let mut input = compressed;
+    let min = usize::from(read_u16(&mut input)?);
+    let max = usize::from(read_u16(&mut input)?);
+    if min >= BITMAP_BYTES || max >= BITMAP_BYTES {
+        return Err(invalid("piz bitmap range"));
+    }
+    let bitmap = if min <= max {
+        take(&mut input, max - min + 1)?
+    } else {
+        &[][..]
+    };
+    let max_value = build_lut(min, bitmap, s);
+    let _length = take(&mut input, 4)?;
+
+    // 2. The Huffman-coded indices.
+    s.data.clear();
+    s.data.resize(total, 0);
+    s.huffman.decode(input, &mut s.data)?;
+
+    // 3. The wavelet, per channel and 16-bit plane.
+    for p in &planes {
+        let n = width * height * p.per_sample;
+        let channel = &mut s.data[p.start..p.start + n];
+        for offset in 0..p.per_sample {
+            wavelet_decode(
+                &mut channel[offset..],
+                (width, height),
+                (p.per_sample, width * p.per_sample),
+                max_value,
+            );
+        }
+    }
+
+    // 4. Back to values, and to lines of channels.
+    s.out.resize(total * 2, 0);
+    let lut = &s.lut[..1 << 16];
+    let mut at = 0;
+    for y in 0..height {
+        for p in &planes {
+            let line = width * p.per_sample;
+            let start = p.start + y * line;
+            let dst = &mut s.out[at..at + 2 * line];
+            for (d, &v) in dst.chunks_exact_mut(2).zip(&s.data[start..start + line]) {
+                d.copy_from_slice(&lut[usize::from(v)].to_le_bytes());
+            }
+            at += 2 * line;
+        }
+    }
+    Ok(())
+}
+
+/// Fills `s.lut` from the bitmap bytes `min..` (bit `i` of byte `b` marks value `8b + i`;
+/// value 0 is always present) and returns the largest dense index.
+fn build_lut(min: usize, bitmap: &[u8], s: &mut Scratch) -> u16 {
+    s.lut.resize(1 << 16, 0);
+    let mut n = 1; // lut[0] = 0
+    s.lut[0] = 0;
+    for (i, &byte) in bitmap.iter().enumerate() {
+        let base = (min + i) * 8;
+        let mut bits = byte;
+        while bits != 0 {
+            let bit = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            if base + bit != 0 {
+                s.lut[n] = (base + bit) as u16;
+                n += 1;
+            }
+        }
+    }
+    // Indices past the values used map to 0, as in the crate (corrupt data only).
+    if s.lut_used > n {
+        s.lut[n..s.lut_used].fill(0);
+    }
+    s.lut_used = n;
+    (n - 1) as u16
+}
+
+fn take<'a>(input: &mut &'a [u8], n: usize) -> Result<&'a [u8]> {
+    if input.len() < n {
+        return Err(invalid("piz chunk truncated"));
+    }
+    let (head, rest) = input.split_at(n);
+    *input = rest;
+    Ok(head)
+}
+
+fn read_u16(input: &mut &[u8]) -> Result<u16> {
+    let b = take(input, 2)?;
+    Ok(u16::from_le_bytes([b[0], b[1]]))
+}
+
+fn read_u32(input: &mut &[u8]) -> Result<u32> {
+    let b = take(input, 4)?;
+    Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+}
+
+/// Symbols of the Huffman code: the 2¹⁶ values and the run-length symbol.
+const SYMBOLS: usize = (1 << 16) + 1;
+/// Bits of the direct lookup table (OpenEXR's `HUF_DECBITS`); longer codes are decoded
+/// canonically.
+const TABLE_BITS: u32 = 14;
+/// The longest code decoded; longer ones are rejected as corrupt. OpenEXR's format allows 58
+/// bits, but a Huffman code that long needs some 10¹¹ values in one chunk (its weights grow
+/// like Fibonacci numbers), and the 64-bit buffer holds 56 bits after a refill.
+const MAX_CODE: usize = 56;
+/// A table entry: `symbol << 8 | length`, `LONG` for a prefix of longer codes, 0 for none.
+const LONG: u32 = 0x80;
+
+/// The Huffman decoder's tables, kept between chunks.
+#[derive(Default)]
+struct Huffman {
+    /// Code length per symbol `min..=max`.
+    lengths: Vec<u8>,
+    /// Direct lookup on the next `bits` bits.
+    table: Vec<u32>,
+    /// Symbols of codes longer than the table, by length then symbol (canonical order).
+    long: Vec<u32>,
+}
+
+/// Canonical code ranges per length: codes `first[l] .. first[l] + count[l]` are the
+/// symbols of length `l` in ascending order, from `long[offset[l]..]` for long ones.
+struct Canonical {
+    first: [u64; MAX_CODE + 1],
+    count: [u64; MAX_CODE + 1],
+    offset: [usize; MAX_CODE + 1],
+}
+
+impl Huffman {
+    /// Decodes the Huffman section `input` into exactly `out.len()` symbols.
+    fn decode(&mut self, mut input: &[u8], out: &mut [u16]) -> Result<()> {
+        let min = read_u32(&mut input)? as usize;
+        let max = read_u32(&mut input)? as usize;
+        let _table_size = read_u32(&mut input)?;
+        let bit_count = u64::from(read_u32(&mut input)?);
+        let _reserved = read_u32(&mut input)?;
+        if min >= SYMBOLS || max >= SYMBOLS || min > max {
+            return Err(invalid("piz huffman table range"));
+        }
+        if bit_count.div_ceil(8) > input.len() as u64 {
+            return Err(invalid("piz huffman data truncated"));
+        }
+        let consumed = self.read_lengths(input, min, max)?;
+        input = &input[consumed..];
+        if bit_count > 8 * input.len() as u64 {
+            return Err(invalid("piz huffman bit count beyond the data"));
+        }
+        let canonical = self.build(min)?;
+        let data = &input[..bit_count.div_ceil(8) as usize];
+        self.decode_bits(data, bit_count, &canonical, max as u32, out)
+    }
+
+    /// Reads the packed code lengths of symbols `min..=max` from the start of `input`
+    /// (6 bits each, 59..=62 for runs of 2..=5 zeros, 63 then 8 bits for 6..=261 zeros)
+    /// and returns the bytes read.
+    fn read_lengths(&mut self, input: &[u8], min: usize, max: usize) -> Result<usize> {
+        let n = max - min + 1;
+        self.lengths.clear();
+        self.lengths.resize(n, 0);
+        let (mut bits, mut count, mut pos) = (0u64, 0u32, 0usize);
+        let mut read = |width: u32| -> Result<u64> {
+            while count < width {
+                let &b = input.get(pos).ok_or_else(|| invalid("piz huffman table truncated"))?;
+                bits = (bits << 8) | u64::from(b);
+                count += 8;
+                pos += 1;
+            }
+            count -= width;
+            Ok((bits >> count) & ((1 << width) - 1))
+        };
+        let mut i = 0;
+        while i < n {
+            let length = read(6)?;
+            let zeros = match length {
+                63 => read(8)? as usize + 6,
+                59..=62 => length as usize - 59 + 2,
+                _ => {
+                    self.lengths[i] = length as u8;
+                    i += 1;
+                    continue;
+                }
+            };
+            if i + zeros > n {
+                return Err(invalid("piz huffman table too long"));
+            }
+            // Already zero.
+            i += zeros;
+        }
+        Ok(pos)
+    }
+
+    /// Assigns canonical codes (OpenEXR's: the longest codes are the smallest numbers) and
+    /// builds the lookup table.
+    fn build(&mut self, min: usize) -> Result<Canonical> {
+        let mut count = [0u64; 59];
+        for &l in &self.lengths {
+            count[usize::from(l)] += 1;
+        }
+        if count[MAX_CODE + 1..].iter().any(|&c| c != 0) {
+            return Err(invalid("piz huffman code too long"));
+        }
+        let mut first = [0u64; MAX_CODE + 1];
+        let mut code = 0u64;
+        for l in (1..=MAX_CODE).rev() {
+            first[l] = code;
+            code = (code + count[l]) >> 1;
+        }
+        let mut canonical = Canonical {
+            first,
+            count: [0; MAX_CODE + 1],
+            offset: [0; MAX_CODE + 1],
+        };
+        canonical.count.copy_from_slice(&count[..=MAX_CODE]);
+        let bits = TABLE_BITS;
+        let mut long_total = 0;
+        for l in (bits as usize + 1)..=MAX_CODE {
+            canonical.offset[l] = long_total;
+            long_total += count[l] as usize;
+        }
+        for l in 1..=MAX_CODE {
+            // Every code of a length must fit in it (a corrupt table can oversubscribe).
+            if first[l] + count[l] > 1 << l {
+                return Err(invalid("piz huffman table entry"));
+            }
+        }
+
+        self.table.clear();
+        self.table.resize(1 << bits, 0);
+        self.long.clear();
+        self.long.resize(long_total, 0);
+        let mut next = first;
+        let mut placed = canonical.offset;
+        for (i, &l) in self.lengths.iter().enumerate() {
+            let l = usize::from(l);
+            if l == 0 {
+                continue;
+            }
+            let symbol = (min + i) as u32;
+            let code = next[l];
+            next[l] += 1;
+            if l <= bits as usize {
+                let shift = bits as usize - l;
+                let start = (code as usize) << shift;
+                self.table[start..start + (1 << shift)].fill(symbol << 8 | l as u32);
+            } else {
+                self.long[placed[l]] = symbol;
+                placed[l] += 1;
+                let slot = &mut self.table[(code >> (l - bits as usize)) as usize];
+                if *slot == 0 {
+                    *slot = LONG;
+                }
+            }
+        }
+        Ok(canonical)
+    }
+
+    /// Decodes `bit_count` bits of `data` into exactly `out.len()` symbols; `run` is the
+    /// run-length symbol (its 8-bit count repeats the previous symbol).
+    fn decode_bits(
+        &self,
+        data: &[u8],
+        bit_count: u64,
+        canonical: &Canonical,
+        run: u32,
+        out: &mut [u16],
+    ) -> Result<()> {
+        let mut reader = BitReader::new(data);
+        let mut left = bit_count;
+        let mut n = 0usize;
+        let bits = TABLE_BITS;
+        while left > 0 {
+            reader.refill_if_below(32);
+            let entry = self.table[reader.peek(bits) as usize];
+            let (symbol, length) = if entry & 0x7f != 0 {
+                (entry >> 8, u64::from(entry & 0x7f))
+            } else if entry == LONG {
+                reader.refill_if_below(MAX_CODE as u32);
+                self.long_code(&reader, canonical, left)?
+            } else {
+                return Err(invalid("piz huffman code"));
+            };
+            if length > left {
+                return Err(invalid("piz huffman code beyond the bit count"));
+            }
+            reader.consume(length as u32);
+            left -= length;
+            if symbol == run {
+                if left < 8 {
+                    return Err(invalid("piz huffman run beyond the bit count"));
+                }
+                reader.refill_if_below(8);
+                let repeat = reader.peek(8) as usize;
+                reader.consume(8);
+                left -= 8;
+                if n == 0 {
+                    return Err(invalid("piz huffman run at the start"));
+                }
+                let end = n + repeat;
+                if end > out.len() {
+                    return Err(invalid("piz huffman data too long"));
+                }
+                let previous = out[n - 1];
+                out[n..end].fill(previous);
+                n = end;
+            } else {
+                if n >= out.len() {
+                    return Err(invalid("piz huffman data too long"));
+                }
+                // `symbol < run <= 65536` here.
+                out[n] = symbol as u16;
+                n += 1;
+            }
+        }
+        if n != out.len() {
+            return Err(invalid("piz huffman data too short"));
+        }
+        Ok(())
+    }
+
+    /// The symbol and length of the code longer than the table at the reader's position.
+    fn long_code(
+        &self,
+        reader: &BitReader<'_>,
+        canonical: &Canonical,
+        left: u64,
+    ) -> Result<(u32, u64)> {
+        let most = (reader.count as usize).min(MAX_CODE);
+        for l in (TABLE_BITS as usize + 1)..=most {
+            let v = reader.peek(l as u32);
+            let k = v.wrapping_sub(canonical.first[l]);
+            if k < canonical.count[l] {
+                if l as u64 > left {
+                    break;
+                }
+                return Ok((self.long[canonical.offset[l] + k as usize], l as u64));
+            }
+        }
+        Err(invalid("piz huffman code"))
+    }
+}
+
+/// Most-significant-bit-first reader: the next bit is bit 63 of `buf`, `count` bits of it are
+/// valid, and the bits below them are either the stream's next bits or zeros.
+struct BitReader<'a> {
+    data: &'a [u8],
+    pos: usize,
+    buf: u64,
+    count: u32,
+}
+
+impl<'a> BitReader<'a> {
+    fn new(data: &'a [u8]) -> Self {
+        BitReader {
+            data,
+            pos: 0,
+            buf: 0,
+            count: 0,
+        }
+    }
+
+    /// Tops the buffer up to at least 56 bits (or the end of the data) when it holds fewer
+    /// than `below`.
+    #[inline(always)]
+    fn refill_if_below(&mut self, below: u32) {
+        if self.count >= below {
+            return;
+        }
+        if let Some(word) = self.data.get(self.pos..self.pos + 8) {
+            let word = u64::from_be_bytes(word.try_into().expect("8 bytes"));
+            // The bits below the new count are the stream's own next bits: OR-ing them again
+            // at the next refill changes nothing.
+            self.buf |= word >> self.count;
+            let bytes = (63 - self.count) / 8;
+            self.pos += bytes as usize;
+            self.count += bytes * 8;
+        } else {
+            while self.count <= 56 && self.pos < self.data.len() {
+                self.buf |= u64::from(self.data[self.pos]) << (56 - self.count);
+                self.pos += 1;
+                self.count += 8;
+            }
+        }
+    }
+
+    /// The next `n` bits (1..=56; past the end of the data, zeros).
+    #[inline(always)]
+    fn peek(&self, n: u32) -> u64 {
+        self.buf >> (64 - n)
+    }
+
+    /// Drops `n <= count` bits.
+    #[inline(always)]
+    fn consume(&mut self, n: u32) {
+        self.buf <<= n;
+        self.count -= n;
+    }
+}
+
+/// Undoes the 2D Haar wavelet in place on the `count = (x, y)` samples of `buffer` at
+/// strides `step = (x, y)`; `max_value` (the largest index) chooses the 14-bit variant.
+fn wavelet_decode(
+    buffer: &mut [u16],
+    count: (usize, usize),
+    step: (usize, usize),
+    max_value: u16,
+) {
+    if max_value < 1 << 14 {
+        wavelet::<true>(buffer, count, step);
+    } else {
+        wavelet::<false>(buffer, count, step);
+    }
+}
+
+/// OpenEXR's `wav2Decode`: levels from the coarsest (`p` the largest power of two ≤ the
+/// shorter side) down to 1; at each, every 2×2 group at distance `p` is undone along y
+/// then x, with a 1D step for a last odd column and row.
+fn wavelet<const W14: bool>(
+    buffer: &mut [u16],
+    (nx, ny): (usize, usize),
+    (ox, oy): (usize, usize),
+) {
+    let n = nx.min(ny);
+    if n == 0 {
+        return;
+    }
+    let dec = if W14 { decode14 } else { decode16 };
+    let mut p2 = 1usize << n.ilog2();
+    let mut p = p2 >> 1;
+    while p >= 1 {
+        let (ox1, oy1, ox2, oy2) = (ox * p, oy * p, ox * p2, oy * p2);
+        let end_y = oy * (ny - p2);
+        let mut py = 0;
+        while py <= end_y {
+            let mut px = py;
+            let end_x = px + ox * (nx - p2);
+            while px <= end_x {
+                let (right, top) = (px + ox1, px + oy1);
+                let top_right = top + ox1;
+                let (a, t) = dec(buffer[px], buffer[top]);
+                let (r, tr) = dec(buffer[right], buffer[top_right]);
+                let (a, r) = dec(a, r);
+                let (t, tr) = dec(t, tr);
+                buffer[px] = a;
+                buffer[right] = r;
+                buffer[top] = t;
+                buffer[top_right] = tr;
+                px += ox2;
+            }
+            if nx & p != 0 {
+                let top = px + oy1;
+                let (a, t) = dec(buffer[px], buffer[top]);
+                buffer[px] = a;
+                buffer[top] = t;
+            }
+            py += oy2;
+        }
+        if ny & p != 0 {
+            let mut px = py;
+            let end_x = px + ox * (nx - p2);
+            while px <= end_x {
+                let right = px + ox1;
+                let (a, r) = dec(buffer[px], buffer[right]);
+                buffer[px] = a;
+                buffer[right] = r;
+                px += ox2;
+            }
+        }
+        p2 = p;
+        p >>= 1;
+    }
+}
+
+/// OpenEXR's `wdec14`: from the mean `l` and difference `h` (16-bit signed) back to `a, b`.
+#[inline(always)]
+fn decode14(l: u16, h: u16) -> (u16, u16) {
+    let h = i32::from(h as i16);
+    let a = i32::from(l as i16) + (h & 1) + (h >> 1);
+    (a as u16, (a - h) as u16)
+}
+
+/// OpenEXR's `wdec16`: the modular variant for indices of 14 bits or more.
+#[inline(always)]
+fn decode16(m: u16, d: u16) -> (u16, u16) {
+    let (m, d) = (i32::from(m), i32::from(d));
+    let b = (m - (d >> 1)) & 0xffff;
+    let a = (d + b - 0x8000) & 0xffff;
+    (a as u16, b as u16)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wavelet_pairs_by_hand() {
+        // 14-bit: a = l + (h & 1) + (h >> 1), b = a − h. l = 5, h = 3: a = 5 + 1 + 1 = 7,
+        // b = 4 (the pair 7, 4 has mean ⌊11/2⌋ = 5 and difference 3).
+        assert_eq!(decode14(5, 3), (7, 4));
+        // h = −3 (0xfffd): a = 5 + 1 − 2 = 4, b = 7.
+        assert_eq!(decode14(5, 0xfffd), (4, 7));
+        // 16-bit: b = (m − ⌊d/2⌋) mod 2¹⁶, a = (d + b − 2¹⁵) mod 2¹⁶. m = 0x8000, d = 0x8000:
+        // b = 0x4000, a = 0x4000.
+        assert_eq!(decode16(0x8000, 0x8000), (0x4000, 0x4000));
+        // m = 10, d = 4: b = 8, a = (4 + 8 − 32768) mod 65536 = 32780.
+        assert_eq!(decode16(10, 4), (32780, 8));
+    }
+
+    #[test]
+    fn lengths_runs_and_canonical_codes_by_hand() {
+        // Symbols 0..=3 with lengths 1, 0 (a run of 2 zeros would need 2), 2, 2:
+        // packed 6-bit fields 000001 000000 000010 000010 = 0x04 0x00 0x82 (24 bits).
+        let mut h = Huffman::default();
+        let used = h.read_lengths(&[0x04, 0x00, 0x82], 0, 3).unwrap();
+        assert_eq!((used, h.lengths.as_slice()), (3, &[1, 0, 2, 2][..]));
+        // OpenEXR's canonical order: length 2 codes first from 0 (00, 01), then length 1
+        // from (0 + 2) >> 1 = 1 ("1").
+        let c = h.build(0).unwrap();
+        assert_eq!((c.first[2], c.first[1]), (0, 1));
+        // Symbol 0 is "1": table entries 0b1xxx… ; symbol 2 is "00", symbol 3 "01".
+        assert_eq!(h.table[1 << 13], 1);
+        assert_eq!(h.table[0], 2 << 8 | 2);
+        assert_eq!(h.table[1 << 12], 3 << 8 | 2);
+        // A run of 3 zeros (field 60) then length 1 for symbols 0..=4: 111100 000001 then
+        // a final length 1 … 000001: 0xf0 0x10 0x40 (18 bits, padded).
+        let used = h.read_lengths(&[0xf0, 0x10, 0x40], 0, 4).unwrap();
+        assert_eq!((used, h.lengths.as_slice()), (3, &[0, 0, 0, 1, 1][..]));
+        // A run past the last symbol is an error.
+        assert!(h.read_lengths(&[0xf0, 0x10], 0, 1).is_err());
+    }
+
+    #[test]
+    fn an_oversubscribed_table_is_an_error() {
+        // Three symbols of length 1.
+        let mut h = Huffman::default();
+        h.read_lengths(&[0x04, 0x10, 0x40], 0, 2).unwrap();
+        assert_eq!(h.lengths, [1, 1, 1]);
+        assert!(h.build(0).is_err());
+    }
+}
