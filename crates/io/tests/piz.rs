@@ -1,0 +1,376 @@
+//! `hdrtm_io::exr::piz` against the `exr` crate's PIZ decompressor: the same bytes for every
+//! PIZ chunk of the corpus and of random images the crate writes (half, float and uint
+//! channels, scanlines and tiles, smooth, noisy, constant and few-valued content), and an
+//! error, never a panic, for corrupt chunks.
+//!
+//! The crate returns native-endian bytes and `piz` little-endian ones: the comparisons run
+//! on little-endian machines.
+#![cfg(target_endian = "little")]
+
+mod common;
+
+use exr::block::chunk::{Chunk, CompressedBlock};
+use exr::block::UncompressedBlock;
+use exr::meta::header::Header;
+use exr::meta::MetaData;
+use exr::prelude::*;
+use hdrtm_io::exr::piz;
+use std::io::Cursor;
+
+/// A PIZ chunk: its header's index, its bounds and its compressed bytes.
+struct PizChunk {
+    layer: usize,
+    bounds: IntegerBounds,
+    compressed: Vec<u8>,
+    chunk: Chunk,
+}
+
+/// Every PIZ chunk of `file` that `piz` handles (not subsampled, not stored raw).
+fn piz_chunks(file: &[u8]) -> (MetaData, Vec<PizChunk>) {
+    let reader = exr::block::read(Cursor::new(file), false).expect("exr meta data");
+    let meta = reader.meta_data().clone();
+    let mut out = Vec::new();
+    for chunk in reader.all_chunks(false).expect("exr chunks") {
+        let chunk = chunk.expect("exr chunk");
+        let header = &meta.headers[chunk.layer_index];
+        if header.compression != Compression::PIZ
+            || header.channels.list.iter().any(|c| c.sampling != Vec2(1, 1))
+        {
+            continue;
+        }
+        let compressed = match &chunk.compressed_block {
+            CompressedBlock::ScanLine(b) => b.compressed_pixels_le.clone(),
+            CompressedBlock::Tile(b) => b.compressed_pixels_le.clone(),
+            _ => continue,
+        };
+        let bounds = header
+            .get_absolute_block_pixel_coordinates(
+                header
+                    .get_block_data_indices(&chunk.compressed_block)
+                    .unwrap(),
+            )
+            .unwrap();
+        if compressed.len() == bounds.size.area() * header.channels.bytes_per_pixel {
+            continue; // stored raw
+        }
+        out.push(PizChunk {
+            layer: chunk.layer_index,
+            bounds,
+            compressed,
+            chunk,
+        });
+    }
+    (meta, out)
+}
+
+/// Decodes every PIZ chunk of `file` both ways and asserts the same bytes; returns how many.
+fn assert_same_as_the_crate(file: &[u8], what: &str) -> usize {
+    let (meta, chunks) = piz_chunks(file);
+    for c in &chunks {
+        let header: &Header = &meta.headers[c.layer];
+        let reference = UncompressedBlock::decompress_chunk(c.chunk.clone(), &meta, false)
+            .unwrap_or_else(|e| panic!("{what}: the crate fails: {e}"))
+            .data;
+        let ours = piz::decompress(header, &c.compressed, c.bounds)
+            .unwrap_or_else(|e| panic!("{what}: piz fails on {:?}: {e}", c.bounds));
+        assert!(
+            ours == reference,
+            "{what}: block {:?} differs ({} bytes)",
+            c.bounds,
+            ours.len()
+        );
+    }
+    chunks.len()
+}
+
+#[test]
+fn every_piz_chunk_of_the_corpus_decodes_as_the_crate_decodes_it() {
+    let Some(dir) = common::corpus() else {
+        return;
+    };
+    let mut files = 0;
+    let mut chunks = 0;
+    let mut stack = vec![dir.clone()];
+    let mut names = Vec::new();
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                stack.push(path);
+            } else if path.extension().is_some_and(|e| e == "exr") {
+                names.push(path);
+            }
+        }
+    }
+    names.sort();
+    for path in names {
+        let bytes = std::fs::read(&path).unwrap();
+        // Files the crate cannot parse are the reader tests' business.
+        if exr::block::read(Cursor::new(&bytes[..]), false).is_err() {
+            continue;
+        }
+        let name = path.strip_prefix(&dir).unwrap().display().to_string();
+        let n = assert_same_as_the_crate(&bytes, &name);
+        if n > 0 {
+            eprintln!("{name}: {n} PIZ chunks identical");
+            files += 1;
+            chunks += n;
+        }
+    }
+    // comp_piz.exr and the PIZ images of openexr-images at least.
+    assert!(files >= 2, "only {files} PIZ files in the corpus");
+    assert!(chunks > 0);
+}
+
+/// xorshift32.
+struct Rng(u32);
+
+impl Rng {
+    fn next(&mut self) -> u32 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 17;
+        self.0 ^= self.0 << 5;
+        self.0
+    }
+    fn below(&mut self, n: u32) -> u32 {
+        self.next() % n
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Content {
+    /// A gradient with a little noise (many close values: the 14-bit wavelet, long runs).
+    Smooth,
+    /// Random bits (all 16-bit values: the 16-bit wavelet, long Huffman codes).
+    Noisy,
+    /// One value everywhere (a table of one symbol and the run-length symbol).
+    Constant,
+    /// Three values (a tiny table).
+    Few,
+}
+
+/// 32-bit samples of one channel: `n` values of `content`, whose 16-bit halves PIZ codes.
+fn samples(rng: &mut Rng, content: Content, w: usize, h: usize) -> Vec<u32> {
+    let constant = rng.next();
+    let few = [rng.next(), rng.next(), rng.next()];
+    let scale = 1 + rng.below(200);
+    (0..w * h)
+        .map(|i| {
+            let (x, y) = ((i % w) as u32, (i / w) as u32);
+            match content {
+                Content::Smooth => 0x3c00 + (x + 2 * y) * scale + rng.below(4),
+                Content::Noisy => rng.next(),
+                Content::Constant => constant,
+                Content::Few => few[rng.below(3) as usize],
+            }
+        })
+        .collect()
+}
+
+fn random_image(rng: &mut Rng) -> (Vec<u8>, String) {
+    let (w, h) = (1 + rng.below(70) as usize, 1 + rng.below(40) as usize);
+    let content = [
+        Content::Smooth,
+        Content::Noisy,
+        Content::Constant,
+        Content::Few,
+    ][rng.below(4) as usize];
+    let count = 1 + rng.below(4) as usize;
+    let mut list = SmallVec::<[AnyChannel<FlatSamples>; 4]>::new();
+    let mut kinds = Vec::new();
+    for c in 0..count {
+        let v = samples(rng, content, w, h);
+        let kind = rng.below(3);
+        kinds.push(["f16", "f32", "u32"][kind as usize]);
+        let data = match kind {
+            0 => FlatSamples::F16(v.iter().map(|&b| f16::from_bits(b as u16)).collect()),
+            1 => FlatSamples::F32(v.iter().map(|&b| f32::from_bits(b)).collect()),
+            _ => FlatSamples::U32(v),
+        };
+        list.push(AnyChannel::new(["A", "B", "G", "R"][c], data));
+    }
+    let blocks = if rng.below(2) == 0 {
+        Blocks::ScanLines
+    } else {
+        Blocks::Tiles(Vec2(1 + rng.below(40) as usize, 1 + rng.below(40) as usize))
+    };
+    let what = format!("{w}×{h} {content:?} {kinds:?} {blocks:?}");
+    let layer = Layer::new(
+        Vec2(w, h),
+        LayerAttributes::named("piz"),
+        Encoding {
+            compression: Compression::PIZ,
+            blocks,
+            line_order: LineOrder::Increasing,
+        },
+        AnyChannels::sort(list),
+    );
+    let mut file = Cursor::new(Vec::new());
+    Image::from_layer(layer)
+        .write()
+        .non_parallel()
+        .to_buffered(&mut file)
+        .unwrap();
+    (file.into_inner(), what)
+}
+
+#[test]
+fn random_images_the_crate_writes_decode_as_the_crate_decodes_them() {
+    let mut rng = Rng(0x2545_f491);
+    let mut chunks = 0;
+    for _ in 0..600 {
+        let (file, what) = random_image(&mut rng);
+        chunks += assert_same_as_the_crate(&file, &what);
+    }
+    // Chunks that do not compress (most noisy ones) are stored raw and not compared.
+    assert!(chunks > 150, "{chunks} chunks compared");
+}
+
+/// One 300 × 64 tile of a ramp through 19 200 distinct half values: dense indices past 2¹⁴,
+/// the 16-bit wavelet; and the same ramp in the low halves of float samples.
+#[test]
+fn a_tile_of_more_than_16384_values_decodes_as_the_crate_decodes_it() {
+    let (w, h) = (300, 64);
+    let ramp: Vec<u32> = (0..(w * h) as u32).map(|i| 0x0400 + i * 2).collect();
+    for f32s in [false, true] {
+        let data = if f32s {
+            FlatSamples::F32(ramp.iter().map(|&b| f32::from_bits(b | 0x3f80_0000)).collect())
+        } else {
+            FlatSamples::F16(ramp.iter().map(|&b| f16::from_bits(b as u16)).collect())
+        };
+        let layer = Layer::new(
+            Vec2(w, h),
+            LayerAttributes::named("piz"),
+            Encoding {
+                compression: Compression::PIZ,
+                blocks: Blocks::Tiles(Vec2(w, h)),
+                line_order: LineOrder::Increasing,
+            },
+            AnyChannels::sort(SmallVec::from_vec(vec![AnyChannel::new("Y", data)])),
+        );
+        let mut file = Cursor::new(Vec::new());
+        Image::from_layer(layer)
+            .write()
+            .to_buffered(&mut file)
+            .unwrap();
+        assert_eq!(assert_same_as_the_crate(file.get_ref(), "ramp"), 1);
+    }
+}
+
+/// A real chunk: 64 × 16 smooth halves in 3 channels and a float channel of three values
+/// (values close together: spread ones would make the bitmap, and the chunk, stored raw).
+fn real_chunk() -> (MetaData, PizChunk) {
+    let (w, h) = (64, 16);
+    let mut rng = Rng(7);
+    let mut list = SmallVec::<[AnyChannel<FlatSamples>; 4]>::new();
+    for name in ["B", "G", "R"] {
+        let v: Vec<u32> = (0..w * h)
+            .map(|i| 0x3c00 + (i % w + 4 * (i / w)) as u32 + rng.below(2))
+            .collect();
+        list.push(AnyChannel::new(
+            name,
+            FlatSamples::F16(v.iter().map(|&b| f16::from_bits(b as u16)).collect()),
+        ));
+    }
+    let z = (0..w * h).map(|_| [1.0, 2.0, 3.0][rng.below(3) as usize]);
+    list.push(AnyChannel::new("Z", FlatSamples::F32(z.collect())));
+    let layer = Layer::new(
+        Vec2(w, h),
+        LayerAttributes::named("piz"),
+        Encoding {
+            compression: Compression::PIZ,
+            blocks: Blocks::ScanLines,
+            line_order: LineOrder::Increasing,
+        },
+        AnyChannels::sort(list),
+    );
+    let mut file = Cursor::new(Vec::new());
+    Image::from_layer(layer)
+        .write()
+        .to_buffered(&mut file)
+        .unwrap();
+    let (meta, mut chunks) = piz_chunks(file.get_ref());
+    assert_eq!(chunks.len(), 1, "one compressed chunk");
+    (meta, chunks.remove(0))
+}
+
+/// Where the Huffman section of a PIZ chunk starts (after the bitmap and its length field).
+fn huffman_start(compressed: &[u8]) -> usize {
+    let min = usize::from(u16::from_le_bytes([compressed[0], compressed[1]]));
+    let max = usize::from(u16::from_le_bytes([compressed[2], compressed[3]]));
+    4 + if min <= max { max - min + 1 } else { 0 } + 4
+}
+
+#[test]
+fn every_truncation_of_a_chunk_is_an_error() {
+    let (meta, c) = real_chunk();
+    let header = &meta.headers[0];
+    assert!(piz::decompress(header, &c.compressed, c.bounds).is_ok());
+    for n in 0..c.compressed.len() {
+        assert!(
+            piz::decompress(header, &c.compressed[..n], c.bounds).is_err(),
+            "truncated to {n} of {} bytes",
+            c.compressed.len()
+        );
+    }
+}
+
+#[test]
+fn byte_flips_never_panic_and_a_success_has_the_block_size() {
+    let (meta, c) = real_chunk();
+    let header = &meta.headers[0];
+    let size = c.bounds.size.area() * header.channels.bytes_per_pixel;
+    let mut rng = Rng(99);
+    let mut errors = 0;
+    for _ in 0..3000 {
+        let mut bytes = c.compressed.clone();
+        for _ in 0..1 + rng.below(3) {
+            let i = rng.below(bytes.len() as u32) as usize;
+            bytes[i] ^= 1 << rng.below(8);
+        }
+        match piz::decompress(header, &bytes, c.bounds) {
+            Ok(out) => assert_eq!(out.len(), size),
+            Err(_) => errors += 1,
+        }
+    }
+    // Flips in the Huffman data mostly break the code or the symbol count.
+    assert!(errors > 500, "{errors} errors");
+}
+
+#[test]
+fn bad_headers_bit_counts_and_sizes_are_errors() {
+    let (meta, c) = real_chunk();
+    let header = &meta.headers[0];
+    let good = &c.compressed;
+    let h = huffman_start(good);
+    let with = |at: usize, value: u32| {
+        let mut b = good.clone();
+        b[at..at + 4].copy_from_slice(&value.to_le_bytes());
+        piz::decompress(header, &b, c.bounds)
+    };
+    let nbits = u32::from_le_bytes(good[h + 12..h + 16].try_into().unwrap());
+    // A bit count beyond the data, or short of it (symbols missing).
+    assert!(with(h + 12, nbits + 8).is_err());
+    assert!(with(h + 12, u32::MAX).is_err());
+    assert!(with(h + 12, nbits - 1).is_err());
+    assert!(with(h + 12, nbits / 2).is_err());
+    // Symbol ranges beyond 2¹⁶ or reversed.
+    assert!(with(h, 70_000).is_err());
+    assert!(with(h + 4, 70_000).is_err());
+    assert!(with(h, 65_536).is_err());
+    // A bitmap range past its 8192 bytes.
+    let mut b = good.clone();
+    b[2..4].copy_from_slice(&9000u16.to_le_bytes());
+    assert!(piz::decompress(header, &b, c.bounds).is_err());
+    // The block one line shorter or longer, or one pixel narrower.
+    for (dx, dy) in [(0, -1), (0, 1), (-1, 0)] {
+        let mut bounds = c.bounds;
+        bounds.size = Vec2(
+            (bounds.size.x() as i64 + dx) as usize,
+            (bounds.size.y() as i64 + dy) as usize,
+        );
+        assert!(piz::decompress(header, good, bounds).is_err(), "{bounds:?}");
+    }
+    // An empty chunk.
+    assert!(piz::decompress(header, &[], c.bounds).is_err());
+}
