@@ -3,6 +3,10 @@
 //! (`exr::decode_bytes`, f32 ZIP as `ExrWriter` writes it) and 8-bit PNG encode through
 //! `create_writer` to a temporary file (default fast compression).
 //!
+//! `piz_3600x2060` compares the PIZ decompressors alone, the `exr` crate's and
+//! `hdrtm_io::exr::piz`, on every chunk of the scene stored as half PIZ by the crate
+//! (scanlines, and 64 × 64 tiles), one thread.
+//!
 //! `cargo bench -p hdrtm-io --bench codecs`. Throughput is in pixels.
 
 #[path = "../../core/examples/scene.rs"]
@@ -82,5 +86,116 @@ fn bench_png(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_decode, bench_png);
+/// The scene as half RGB PIZ (`blocks`), written by the `exr` crate, with 2 % multiplicative
+/// grain as a photograph has (without it the Huffman stage has little to do); its header and
+/// the bounds and bytes of its compressed chunks.
+type PizChunks = (
+    exr::meta::header::Header,
+    Vec<(exr::meta::attribute::IntegerBounds, Vec<u8>)>,
+);
+
+fn piz_chunks(blocks: exr::image::Blocks) -> PizChunks {
+    use exr::prelude::*;
+    let mut rgb = [(); 3].map(|_| Vec::with_capacity(WIDTH * HEIGHT));
+    let mut row = vec![0f32; WIDTH * 3];
+    let mut x = 0x1234_5678u32;
+    for y in 0..HEIGHT {
+        scene::fill_row(&mut row, y, WIDTH, HEIGHT);
+        for (i, &v) in row.iter().enumerate() {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            let grain = 1.0 + 0.02 * (f32::from(x as u16) / 32768.0 - 1.0);
+            rgb[i % 3].push(f16::from_f32(v * grain));
+        }
+    }
+    let [r, g, b] = rgb;
+    let channels = AnyChannels::sort(SmallVec::from_vec(vec![
+        AnyChannel::new("R", FlatSamples::F16(r)),
+        AnyChannel::new("G", FlatSamples::F16(g)),
+        AnyChannel::new("B", FlatSamples::F16(b)),
+    ]));
+    let layer = Layer::new(
+        Vec2(WIDTH, HEIGHT),
+        LayerAttributes::named("scene"),
+        Encoding {
+            compression: Compression::PIZ,
+            blocks,
+            line_order: LineOrder::Increasing,
+        },
+        channels,
+    );
+    let mut file = std::io::Cursor::new(Vec::new());
+    Image::from_layer(layer)
+        .write()
+        .to_buffered(&mut file)
+        .unwrap();
+    file.set_position(0);
+    let reader = exr::block::read(file, false).unwrap();
+    let header = reader.meta_data().headers[0].clone();
+    let expected = |b: IntegerBounds| b.size.area() * header.channels.bytes_per_pixel;
+    let chunks = reader
+        .all_chunks(false)
+        .unwrap()
+        .map(|c| {
+            let c = c.unwrap();
+            let indices = header.get_block_data_indices(&c.compressed_block).unwrap();
+            let bounds = header
+                .get_absolute_block_pixel_coordinates(indices)
+                .unwrap();
+            let bytes = match c.compressed_block {
+                exr::block::chunk::CompressedBlock::ScanLine(b) => b.compressed_pixels_le,
+                exr::block::chunk::CompressedBlock::Tile(b) => b.compressed_pixels_le,
+                _ => unreachable!("flat image"),
+            };
+            (bounds, bytes)
+        })
+        .filter(|(b, bytes)| bytes.len() != expected(*b))
+        .collect();
+    (header, chunks)
+}
+
+fn bench_piz(c: &mut Criterion) {
+    let mut g = c.benchmark_group("piz_3600x2060");
+    g.warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(4))
+        .sample_size(10)
+        .throughput(Throughput::Elements((WIDTH * HEIGHT) as u64));
+    for (name, blocks) in [
+        ("scanlines", exr::image::Blocks::ScanLines),
+        (
+            "tiles64",
+            exr::image::Blocks::Tiles(exr::math::Vec2(64, 64)),
+        ),
+    ] {
+        let (header, chunks) = piz_chunks(blocks);
+        g.bench_function(format!("exr_crate_{name}"), |b| {
+            b.iter(|| {
+                for (bounds, bytes) in &chunks {
+                    black_box(
+                        header
+                            .compression
+                            .decompress_image_section_from_le(
+                                &header,
+                                bytes.clone(),
+                                *bounds,
+                                false,
+                            )
+                            .unwrap(),
+                    );
+                }
+            })
+        });
+        g.bench_function(format!("hdrtm_piz_{name}"), |b| {
+            b.iter(|| {
+                for (bounds, bytes) in &chunks {
+                    black_box(hdrtm_io::exr::piz::decompress(&header, bytes, *bounds).unwrap());
+                }
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_decode, bench_png, bench_piz);
 criterion_main!(benches);

@@ -34,7 +34,11 @@ fn piz_chunks(file: &[u8]) -> (MetaData, Vec<PizChunk>) {
         let chunk = chunk.expect("exr chunk");
         let header = &meta.headers[chunk.layer_index];
         if header.compression != Compression::PIZ
-            || header.channels.list.iter().any(|c| c.sampling != Vec2(1, 1))
+            || header
+                .channels
+                .list
+                .iter()
+                .any(|c| c.sampling != Vec2(1, 1))
         {
             continue;
         }
@@ -234,7 +238,11 @@ fn a_tile_of_more_than_16384_values_decodes_as_the_crate_decodes_it() {
     let ramp: Vec<u32> = (0..(w * h) as u32).map(|i| 0x0400 + i * 2).collect();
     for f32s in [false, true] {
         let data = if f32s {
-            FlatSamples::F32(ramp.iter().map(|&b| f32::from_bits(b | 0x3f80_0000)).collect())
+            FlatSamples::F32(
+                ramp.iter()
+                    .map(|&b| f32::from_bits(b | 0x3f80_0000))
+                    .collect(),
+            )
         } else {
             FlatSamples::F16(ramp.iter().map(|&b| f16::from_bits(b as u16)).collect())
         };

@@ -90,7 +90,9 @@ fn decode(
     let mut total = 0usize;
     for c in &header.channels.list {
         if c.sampling.x() != 1 || c.sampling.y() != 1 {
-            return Err(Error::NotSupported("subsampled channels in the PIZ fast path".into()));
+            return Err(Error::NotSupported(
+                "subsampled channels in the PIZ fast path".into(),
+            ));
         }
         let per_sample = c.sample_type.bytes_per_sample() / 2;
         planes.push(Plane {
@@ -269,7 +271,9 @@ impl Huffman {
         let (mut bits, mut count, mut pos) = (0u64, 0u32, 0usize);
         let mut read = |width: u32| -> Result<u64> {
             while count < width {
-                let &b = input.get(pos).ok_or_else(|| invalid("piz huffman table truncated"))?;
+                let &b = input
+                    .get(pos)
+                    .ok_or_else(|| invalid("piz huffman table truncated"))?;
                 bits = (bits << 8) | u64::from(b);
                 count += 8;
                 pos += 1;
@@ -322,9 +326,13 @@ impl Huffman {
         canonical.count.copy_from_slice(&count[..=MAX_CODE]);
         let bits = TABLE_BITS;
         let mut long_total = 0;
-        for l in (bits as usize + 1)..=MAX_CODE {
-            canonical.offset[l] = long_total;
-            long_total += count[l] as usize;
+        let long_lengths = bits as usize + 1..=MAX_CODE;
+        for (offset, &n) in canonical.offset[long_lengths.clone()]
+            .iter_mut()
+            .zip(&count[long_lengths])
+        {
+            *offset = long_total;
+            long_total += n as usize;
         }
         for l in 1..=MAX_CODE {
             // Every code of a length must fit in it (a corrupt table can oversubscribe).
@@ -350,7 +358,7 @@ impl Huffman {
             if l <= bits as usize {
                 let shift = bits as usize - l;
                 let start = (code as usize) << shift;
-                self.table[start..start + (1 << shift)].fill(symbol << 8 | l as u32);
+                self.table[start..start + (1 << shift)].fill((symbol << 8) | l as u32);
             } else {
                 self.long[placed[l]] = symbol;
                 placed[l] += 1;
@@ -507,12 +515,7 @@ impl<'a> BitReader<'a> {
 
 /// Undoes the 2D Haar wavelet in place on the `count = (x, y)` samples of `buffer` at
 /// strides `step = (x, y)`; `max_value` (the largest index) chooses the 14-bit variant.
-fn wavelet_decode(
-    buffer: &mut [u16],
-    count: (usize, usize),
-    step: (usize, usize),
-    max_value: u16,
-) {
+fn wavelet_decode(buffer: &mut [u16], count: (usize, usize), step: (usize, usize), max_value: u16) {
     if max_value < 1 << 14 {
         wavelet::<true>(buffer, count, step);
     } else {
@@ -627,8 +630,8 @@ mod tests {
         assert_eq!((c.first[2], c.first[1]), (0, 1));
         // Symbol 0 is "1": table entries 0b1xxx… ; symbol 2 is "00", symbol 3 "01".
         assert_eq!(h.table[1 << 13], 1);
-        assert_eq!(h.table[0], 2 << 8 | 2);
-        assert_eq!(h.table[1 << 12], 3 << 8 | 2);
+        assert_eq!(h.table[0], (2 << 8) | 2);
+        assert_eq!(h.table[1 << 12], (3 << 8) | 2);
         // A run of 3 zeros (field 60) then length 1 for symbols 0..=4: 111100 000001 then
         // a final length 1 … 000001: 0xf0 0x10 0x40 (18 bits, padded).
         let used = h.read_lengths(&[0xf0, 0x10, 0x40], 0, 4).unwrap();
