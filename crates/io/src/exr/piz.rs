@@ -221,8 +221,12 @@ const LONG: u32 = 0x80;
 /// The Huffman decoder's tables, kept between chunks.
 #[derive(Default)]
 struct Huffman {
-    /// Code length per symbol `min..=max`.
-    lengths: Vec<u8>,
+    /// The symbols with a code and their code lengths, in ascending order (a chunk's range
+    /// `min..=max` is mostly zeros: wavelet differences wrap around 2¹⁶, so it spans nearly
+    /// every symbol, and a pass over it cost more than decoding a small tile).
+    codes: Vec<(u32, u8)>,
+    /// How many codes have each length (0..=58).
+    count: Vec<u64>,
     /// Direct lookup on the next `bits` bits.
     table: Vec<u32>,
     /// Symbols of codes longer than the table, by length then symbol (canonical order).
@@ -256,7 +260,7 @@ impl Huffman {
         if bit_count > 8 * input.len() as u64 {
             return Err(invalid("piz huffman bit count beyond the data"));
         }
-        let canonical = self.build(min)?;
+        let canonical = self.build()?;
         let data = &input[..bit_count.div_ceil(8) as usize];
         self.decode_bits(data, bit_count, &canonical, max as u32, out)
     }
@@ -266,8 +270,9 @@ impl Huffman {
     /// and returns the bytes read.
     fn read_lengths(&mut self, input: &[u8], min: usize, max: usize) -> Result<usize> {
         let n = max - min + 1;
-        self.lengths.clear();
-        self.lengths.resize(n, 0);
+        self.codes.clear();
+        self.count.clear();
+        self.count.resize(59, 0);
         let (mut bits, mut count, mut pos) = (0u64, 0u32, 0usize);
         let mut read = |width: u32| -> Result<u64> {
             while count < width {
@@ -287,8 +292,10 @@ impl Huffman {
             let zeros = match length {
                 63 => read(8)? as usize + 6,
                 59..=62 => length as usize - 59 + 2,
+                0 => 1,
                 _ => {
-                    self.lengths[i] = length as u8;
+                    self.codes.push(((min + i) as u32, length as u8));
+                    self.count[length as usize] += 1;
                     i += 1;
                     continue;
                 }
@@ -296,7 +303,6 @@ impl Huffman {
             if i + zeros > n {
                 return Err(invalid("piz huffman table too long"));
             }
-            // Already zero.
             i += zeros;
         }
         Ok(pos)
@@ -304,19 +310,17 @@ impl Huffman {
 
     /// Assigns canonical codes (OpenEXR's: the longest codes are the smallest numbers) and
     /// builds the lookup table.
-    fn build(&mut self, min: usize) -> Result<Canonical> {
+    fn build(&mut self) -> Result<Canonical> {
         let mut count = [0u64; 59];
-        for &l in &self.lengths {
-            count[usize::from(l)] += 1;
-        }
+        count.copy_from_slice(&self.count);
         if count[MAX_CODE + 1..].iter().any(|&c| c != 0) {
             return Err(invalid("piz huffman code too long"));
         }
         let mut first = [0u64; MAX_CODE + 1];
         let mut code = 0u64;
-        for l in (1..=MAX_CODE).rev() {
-            first[l] = code;
-            code = (code + count[l]) >> 1;
+        for (f, &n) in first.iter_mut().zip(&count).skip(1).rev() {
+            *f = code;
+            code = (code + n) >> 1;
         }
         let mut canonical = Canonical {
             first,
@@ -334,9 +338,9 @@ impl Huffman {
             *offset = long_total;
             long_total += n as usize;
         }
-        for l in 1..=MAX_CODE {
-            // Every code of a length must fit in it (a corrupt table can oversubscribe).
-            if first[l] + count[l] > 1 << l {
+        // Every code of a length must fit in it (a corrupt table can oversubscribe).
+        for (l, (&f, &n)) in first.iter().zip(&count).enumerate().skip(1) {
+            if f + n > 1 << l {
                 return Err(invalid("piz huffman table entry"));
             }
         }
@@ -347,12 +351,8 @@ impl Huffman {
         self.long.resize(long_total, 0);
         let mut next = first;
         let mut placed = canonical.offset;
-        for (i, &l) in self.lengths.iter().enumerate() {
+        for &(symbol, l) in &self.codes {
             let l = usize::from(l);
-            if l == 0 {
-                continue;
-            }
-            let symbol = (min + i) as u32;
             let code = next[l];
             next[l] += 1;
             if l <= bits as usize {
@@ -623,10 +623,13 @@ mod tests {
         // packed 6-bit fields 000001 000000 000010 000010 = 0x04 0x00 0x82 (24 bits).
         let mut h = Huffman::default();
         let used = h.read_lengths(&[0x04, 0x00, 0x82], 0, 3).unwrap();
-        assert_eq!((used, h.lengths.as_slice()), (3, &[1, 0, 2, 2][..]));
+        assert_eq!(
+            (used, h.codes.as_slice()),
+            (3, &[(0, 1), (2, 2), (3, 2)][..])
+        );
         // OpenEXR's canonical order: length 2 codes first from 0 (00, 01), then length 1
         // from (0 + 2) >> 1 = 1 ("1").
-        let c = h.build(0).unwrap();
+        let c = h.build().unwrap();
         assert_eq!((c.first[2], c.first[1]), (0, 1));
         // Symbol 0 is "1": table entries 0b1xxx… ; symbol 2 is "00", symbol 3 "01".
         assert_eq!(h.table[1 << 13], 1);
@@ -635,7 +638,7 @@ mod tests {
         // A run of 3 zeros (field 60) then length 1 for symbols 0..=4: 111100 000001 then
         // a final length 1 … 000001: 0xf0 0x10 0x40 (18 bits, padded).
         let used = h.read_lengths(&[0xf0, 0x10, 0x40], 0, 4).unwrap();
-        assert_eq!((used, h.lengths.as_slice()), (3, &[0, 0, 0, 1, 1][..]));
+        assert_eq!((used, h.codes.as_slice()), (3, &[(3, 1), (4, 1)][..]));
         // A run past the last symbol is an error.
         assert!(h.read_lengths(&[0xf0, 0x10], 0, 1).is_err());
     }
@@ -645,7 +648,7 @@ mod tests {
         // Three symbols of length 1.
         let mut h = Huffman::default();
         h.read_lengths(&[0x04, 0x10, 0x40], 0, 2).unwrap();
-        assert_eq!(h.lengths, [1, 1, 1]);
-        assert!(h.build(0).is_err());
+        assert_eq!(h.codes, [(0, 1), (1, 1), (2, 1)]);
+        assert!(h.build().is_err());
     }
 }
