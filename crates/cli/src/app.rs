@@ -61,7 +61,7 @@ where
             }
         };
     }
-    match &cli.command {
+    let code = match &cli.command {
         Some(Command::Sequence(seq)) => match Setup::new(&seq.common) {
             Ok(setup) => sequence::run(seq, &setup),
             Err(e) => usage_error(e),
@@ -75,7 +75,15 @@ where
             Ok(setup) => map_images(&cli, &setup),
             Err(e) => usage_error(e),
         },
+    };
+    // A signal arrived while the work failed because of it (its handler killed ffmpeg):
+    // the handler's exit, 128 + the signal, is the status, not this failure's.
+    if hdrtm_pipeline::video::stopping() {
+        loop {
+            std::thread::park();
+        }
     }
+    code
 }
 
 fn map_images(cli: &Cli, setup: &Setup) -> ExitCode {

@@ -36,6 +36,12 @@ fn children() -> MutexGuard<'static, Vec<(u64, Child)>> {
     CHILDREN.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
+/// Whether [`kill_children`] has run: a signal handler is stopping the process (a failure
+/// seen after it is the signal's doing).
+pub fn stopping() -> bool {
+    STOPPING.load(Ordering::SeqCst)
+}
+
 /// Kills and waits every ffmpeg process of this process, and refuses to start new ones: for
 /// signal handlers, before [`hdrtm_io::atomic::remove_temporaries_and_exit`].
 pub fn kill_children() {
