@@ -388,6 +388,78 @@ fn preview_tiles_thumbnails_and_pixels() {
     assert!(r.status == 200 || r.status == 400, "{}", r.status);
 }
 
+/// The bytes from a JPEG's first SOS marker to its first EOI: the entropy-coded image.
+fn jpeg_scan(b: &[u8]) -> &[u8] {
+    let at = |from: usize, m: &[u8]| from + b[from..].windows(2).position(|w| w == m).unwrap();
+    let sos = at(0, &[0xff, 0xda]);
+    &b[sos..at(sos, &[0xff, 0xd9]) + 2]
+}
+
+#[test]
+fn export_writes_gain_maps_and_tagged_spaces() {
+    let dir = tempfile::tempdir().unwrap();
+    scene(dir.path(), "a.pfm", 120, 60);
+    let s = start(dir.path(), &["a.pfm"]);
+    let post = |body: serde_json::Value| s.post("/api/export", body.to_string().as_bytes());
+    // The gain-map JPEG's primary image is the plain JPEG export, scan for scan.
+    let r = s.export("img=0&max_contrast=40", "plain.jpg", false);
+    assert_eq!(r.status, 200, "{}", r.text());
+    let r = post(serde_json::json!({
+        "query": "img=0&max_contrast=40", "path": "hdr.jpg", "gain_map": true,
+    }));
+    assert_eq!(r.status, 200, "{}", r.text());
+    let v: serde_json::Value = serde_json::from_slice(&r.body).unwrap();
+    assert!(
+        v["command"]
+            .as_str()
+            .unwrap()
+            .ends_with("a.pfm -o hdr.jpg --cmax 40 --gain-map"),
+        "{v}"
+    );
+    let plain = std::fs::read(dir.path().join("plain.jpg")).unwrap();
+    let hdr = std::fs::read(dir.path().join("hdr.jpg")).unwrap();
+    assert_eq!(jpeg_scan(&hdr), jpeg_scan(&plain));
+    let has = |hay: &[u8], n: &[u8]| hay.windows(n.len()).any(|w| w == n);
+    assert!(has(&hdr, b"hdrgm:Version") && has(&hdr, b"MPF\0"));
+    assert!(hdr.len() > plain.len() + 100);
+    // A Display P3 PNG carries its profile and cICP, and the command says so.
+    let r = post(serde_json::json!({
+        "query": "img=0", "path": "p3.png", "space": "display-p3",
+    }));
+    assert_eq!(r.status, 200, "{}", r.text());
+    let v: serde_json::Value = serde_json::from_slice(&r.body).unwrap();
+    assert!(
+        v["command"]
+            .as_str()
+            .unwrap()
+            .ends_with("--output-space display-p3"),
+        "{v}"
+    );
+    let p3 = std::fs::read(dir.path().join("p3.png")).unwrap();
+    assert!(has(&p3, b"iCCP") && has(&p3, b"cICP"));
+    // Refusals: an unknown space, a gain map from another operator, a gain map in PNG;
+    // nothing is written.
+    for (body, says) in [
+        (
+            serde_json::json!({"query": "img=0", "path": "x.png", "space": "acescg"}),
+            "space",
+        ),
+        (
+            serde_json::json!({"query": "img=0&op=reinhard2002", "path": "x.jpg", "gain_map": true}),
+            "default operator",
+        ),
+        (
+            serde_json::json!({"query": "img=0", "path": "x.png", "gain_map": true}),
+            "JPEG",
+        ),
+    ] {
+        let r = post(body.clone());
+        assert_eq!(r.status, 400, "{body}: {}", r.text());
+        assert!(r.text().contains(says), "{body}: {}", r.text());
+    }
+    assert!(!dir.path().join("x.png").exists() && !dir.path().join("x.jpg").exists());
+}
+
 #[test]
 fn export_is_atomic_and_never_overwrites_an_input() {
     let dir = tempfile::tempdir().unwrap();

@@ -697,7 +697,13 @@ async function doExport() {
     const r = await fetch(url('/api/export'), {
       method: 'POST',
       headers: { 'Content-Type': 'application/json' },
-      body: JSON.stringify({ query: sideQuery(S.edit), path, overwrite: $('overwrite').checked }),
+      body: JSON.stringify({
+        query: sideQuery(S.edit),
+        path,
+        overwrite: $('overwrite').checked,
+        space: $('exportSpace').value,
+        gain_map: $('exportGainMap').checked,
+      }),
     });
     const body = await r.text();
     if (!r.ok) throw new Error(body);
@@ -811,6 +817,22 @@ function wire() {
   $('export').addEventListener('click', doExport);
   $('copyCmd').addEventListener('click', copyCommand);
   $('exportName').addEventListener('change', updateCommand);
+  // A gain map is a JPEG; the HDR spaces write 16-bit PNG: the name follows.
+  const ext = (e) => {
+    $('exportName').value = $('exportName').value.replace(/(\.[^./]*)?$/, e);
+  };
+  $('exportGainMap').addEventListener('change', () => {
+    if ($('exportGainMap').checked) {
+      $('exportSpace').value = 'srgb';
+      ext('.jpg');
+    }
+  });
+  $('exportSpace').addEventListener('change', () => {
+    if ($('exportSpace').value.startsWith('rec2100')) {
+      $('exportGainMap').checked = false;
+      ext('.png');
+    }
+  });
   $('frame').addEventListener('input', () => selectImage(Number($('frame').value)));
   for (const id of ['fps', 'tau', 'filter']) {
     $(id).addEventListener('change', () => {

@@ -270,6 +270,12 @@ struct ExportRequest {
     path: String,
     #[serde(default)]
     overwrite: bool,
+    /// The output space (`srgb`, `display-p3`, `rec2020`, `rec2100-pq`, `rec2100-hlg`).
+    #[serde(default)]
+    space: Option<String>,
+    /// A gain-map JPEG (Ultra HDR).
+    #[serde(default)]
+    gain_map: bool,
 }
 
 /// The target of an export: inside the export directory, PNG or JPEG, never an input.
@@ -325,8 +331,20 @@ fn export(state: &State, body: &[u8]) -> Result<Reply, BadRequest> {
         .map_err(|e| BadRequest(format!("invalid export request: {e}")))?;
     let s = Settings::from_query(&Query::parse(&r.query)?, state.inputs.len(), state.temporal)?;
     let target = export_target(state, &r.path, r.overwrite)?;
+    let space = match r.space.as_deref() {
+        None => hdrtm_io::OutputSpace::Srgb,
+        Some(name) => hdrtm_io::OutputSpace::from_name(name).ok_or_else(|| {
+            BadRequest(format!(
+                "invalid parameter space: '{name}' (srgb, display-p3, rec2020, rec2100-pq or rec2100-hlg)"
+            ))
+        })?,
+    };
+    let kind = render::ExportKind {
+        space,
+        gain_map: r.gain_map,
+    };
     let t = std::time::Instant::now();
-    match render::export(state, &s, &target) {
+    match render::export(state, &s, &target, kind) {
         Ok(()) => {}
         Err(render::ExportError::Bad(b)) => return Err(b),
         Err(render::ExportError::Write(e)) => {
@@ -339,6 +357,19 @@ fn export(state: &State, body: &[u8]) -> Result<Reply, BadRequest> {
     Ok(json(&serde_json::json!({
         "path": target.display().to_string(),
         "seconds": t.elapsed().as_secs_f64(),
-        "command": command(state, &s, Some(&r.path)),
+        "command": command_for(state, &s, Some(&r.path), kind),
     })))
+}
+
+/// [`command`] with the export's space and gain map.
+fn command_for(state: &State, s: &Settings, out: Option<&str>, kind: render::ExportKind) -> String {
+    let mut c = command(state, s, out);
+    if kind.space != hdrtm_io::OutputSpace::Srgb {
+        c.push_str(" --output-space ");
+        c.push_str(kind.space.name());
+    }
+    if kind.gain_map {
+        c.push_str(" --gain-map");
+    }
+    c
 }

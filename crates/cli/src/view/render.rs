@@ -434,9 +434,26 @@ impl From<BadRequest> for ExportError {
     }
 }
 
+/// What an export writes besides the settings' picture: its colour space and whether it is
+/// a gain-map JPEG.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ExportKind {
+    pub space: hdrtm_io::OutputSpace,
+    pub gain_map: bool,
+}
+
 /// Writes the full-resolution image for the settings to `path` (PNG or JPEG, atomically),
-/// through [`hdrtm_pipeline::write_image`].
-pub fn export(state: &State, s: &Settings, path: &std::path::Path) -> Result<(), ExportError> {
+/// through [`hdrtm_pipeline::write_image`]; another output space or a gain map goes through
+/// the file pipeline with the view's estimate, as the command line the view shows does.
+pub fn export(
+    state: &State,
+    s: &Settings,
+    path: &std::path::Path,
+    kind: ExportKind,
+) -> Result<(), ExportError> {
+    if kind.gain_map || kind.space != hdrtm_io::OutputSpace::Srgb {
+        return export_tagged(state, s, path, kind);
+    }
     let input = &state.inputs[s.img];
     let full = &input.full;
     let data = if s.op == Operator::Barladian2005 {
@@ -454,6 +471,38 @@ pub fn export(state: &State, s: &Settings, path: &std::path::Path) -> Result<(),
         Ok(()) => Ok(()),
         Err(hdrtm_pipeline::Error::Io(e)) => Err(ExportError::Write(e)),
         Err(e) => Err(BadRequest(format!("export writes 8-bit PNG or JPEG only: {e}")).into()),
+    }
+}
+
+/// An export in another colour space, or a gain-map JPEG: the default operator's file run
+/// of the input with the view's estimate (a sequence's filtered one) and parameters, in
+/// Rec. 709 as the view shows it (no wide working space).
+fn export_tagged(
+    state: &State,
+    s: &Settings,
+    path: &std::path::Path,
+    kind: ExportKind,
+) -> Result<(), ExportError> {
+    if s.op != Operator::Barladian2005 {
+        return Err(BadRequest(format!(
+            "a gain map or another output space is made by the default operator (barladian2005), not {}",
+            s.op.name()
+        ))
+        .into());
+    }
+    let est = estimate(state, s)?;
+    let input = &state.inputs[s.img];
+    let mut job = hdrtm_pipeline::Job::new(&input.path, Some(path.to_path_buf()));
+    job.params = s.params.clone();
+    job.estimate = Some(est);
+    job.open.limits = state.limits;
+    job.out_options.space = kind.space;
+    job.gain_map = kind.gain_map.then(hdrtm_pipeline::GainMap::default);
+    job.wide_working = false;
+    match hdrtm_pipeline::run(job) {
+        Ok(_) => Ok(()),
+        Err(hdrtm_pipeline::Error::Io(e)) => Err(ExportError::Write(e)),
+        Err(e) => Err(BadRequest(format!("not exported: {e}")).into()),
     }
 }
 

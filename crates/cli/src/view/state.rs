@@ -77,6 +77,8 @@ pub struct State {
     pub sequence: bool,
     pub temporal: TemporalFilter,
     pub export_dir: PathBuf,
+    /// The decode limits the inputs were read with (exports that read a file again).
+    pub limits: hdrtm_io::Limits,
     pub cache: Mutex<Option<OperatorCache>>,
     pub seq_cache: Mutex<Option<std::sync::Arc<super::render::SequenceEstimates>>>,
 }
@@ -137,6 +139,7 @@ impl State {
                 time_constant: args.time_constant,
             },
             export_dir,
+            limits,
             cache: Mutex::new(None),
             seq_cache: Mutex::new(None),
         })
