@@ -183,6 +183,14 @@ pub struct Common {
     #[arg(long, value_enum, default_value_t = AdaptArg::Bradford)]
     pub chromatic_adaptation: AdaptArg,
 
+    /// The space the default operator maps in: 'auto' maps an input whose primaries reach
+    /// outside Rec. 709 (OpenEXR chromaticities, RGBE PRIMARIES= or XYZE) in linear
+    /// Rec. 2020, so that none of its colours is clipped first, then brings the result into
+    /// the output space toward grey of the same luminance (PNG, JPEG, OpenEXR); 'rec709'
+    /// converts every input to Rec. 709 first, as hdrtm did before.
+    #[arg(long, value_enum, default_value_t = WorkingArg::Auto)]
+    pub working_space: WorkingArg,
+
     /// OpenEXR: the part (name or index) or view/layer (e.g. 'right') to read.
     #[arg(long, value_name = "NAME|INDEX")]
     pub exr_part: Option<String>,
@@ -263,6 +271,15 @@ pub enum AdaptArg {
     Cat02,
     /// Through XYZ without moving the white (the file's white keeps its tint).
     None,
+}
+
+/// `--working-space` choices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum WorkingArg {
+    /// Linear Rec. 2020 for inputs whose primaries reach outside Rec. 709 (default).
+    Auto,
+    /// Linear Rec. 709 for every input.
+    Rec709,
 }
 
 fn parse_headroom(s: &str) -> Result<f64, String> {

@@ -41,7 +41,8 @@ pub fn run(args: &SequenceArgs, setup: &Setup) -> ExitCode {
     let video_out = video::is_video_output(Path::new(&args.output));
     if !video_out && (args.codec.is_some() || args.crf.is_some() || args.preset.is_some()) {
         return usage(
-            "--codec, --crf and --preset need a video output (-o out.mp4, .mkv, .mov or .webm)".into(),
+            "--codec, --crf and --preset need a video output (-o out.mp4, .mkv, .mov or .webm)"
+                .into(),
         );
     }
     if let [one] = args.inputs.as_slice() {

@@ -17,6 +17,7 @@ pub struct Setup {
     pub out_options: hdrtm_io::OutputOptions,
     pub stream: Option<bool>,
     pub keep_alpha: bool,
+    pub wide_working: bool,
     pub gain_map: Option<hdrtm_pipeline::GainMap>,
     pub hdr_headroom: Option<f64>,
     pub supersample: usize,
@@ -64,6 +65,7 @@ impl Setup {
                     args::AdaptArg::Cat02 => hdrtm_io::color::Adaptation::Cat02,
                     args::AdaptArg::None => hdrtm_io::color::Adaptation::None,
                 },
+                wide_working: false,
             },
             out_options: hdrtm_io::OutputOptions {
                 bit_depth: c.bit_depth,
@@ -79,6 +81,7 @@ impl Setup {
                     .as_deref()
                     .and_then(hdrtm_io::OutputFormat::from_name),
                 space: c.output_space.space(),
+                working: hdrtm_io::color::WorkingSpace::Rec709,
             },
             stream: match c.streaming {
                 Streaming::Auto => None,
@@ -86,6 +89,7 @@ impl Setup {
                 Streaming::Never => Some(false),
             },
             keep_alpha: c.keep_alpha,
+            wide_working: c.working_space == args::WorkingArg::Auto,
             gain_map: c.gain_map.then_some(hdrtm_pipeline::GainMap {
                 headroom: c.hdr_headroom,
             }),
@@ -117,6 +121,7 @@ impl Setup {
         job.out_options = self.out_options;
         job.stream = self.stream;
         job.keep_alpha = self.keep_alpha;
+        job.wide_working = self.wide_working;
         job.gain_map = self.gain_map;
         job.hdr_headroom = self.hdr_headroom;
         job.supersample = self.supersample;

@@ -339,3 +339,163 @@ fn chromatic_adaptation_applies_to_rgbe_primaries() {
     }
     assert!(warm >= 4, "{n:?}");
 }
+
+/// Writes linear Rec. 709 `rgb` (w × h) as an OpenEXR file in Display P3 (its values
+/// converted by the writer's matrix, negative ones kept: P3 colours outside Rec. 709 are
+/// given as the Rec. 709 values that reach them), tagged with P3's chromaticities.
+fn write_p3_exr(path: &Path, w: usize, h: usize, rgb: &[f32]) {
+    use hdrtm_io::RowWriter;
+    let mut wr: Box<dyn RowWriter> = Box::new(
+        hdrtm_io::exr::ExrWriter::create_in(path, w, h, 3, hdrtm_io::OutputSpace::DisplayP3)
+            .unwrap(),
+    );
+    for row in rgb.chunks_exact(w * 3) {
+        wr.write_row(hdrtm_io::Row::F32(row)).unwrap();
+    }
+    wr.finish().unwrap();
+}
+
+/// Linear Rec. 709 of P3 (1, 0, 0), (0, 1, 0) and (0, 0, 1) (P3 → XYZ → Rec. 709, D65).
+const P3_PRIMARIES_IN_709: [[f32; 3]; 3] = [
+    [1.224_94, -0.042_057, -0.019_638],
+    [-0.224_940, 1.042_057, -0.078_636],
+    [0.0, 0.0, 1.098_274],
+];
+
+#[test]
+fn a_wide_gamut_input_keeps_its_colours_through_the_mapping() {
+    let dir = tempfile::tempdir().unwrap();
+    // 24 × 8: left half a greyscale ramp over four decades, right half P3's red, green and
+    // blue at a moderate level, in vertical bands.
+    let (w, h) = (24, 8);
+    let mut rgb = Vec::with_capacity(w * h * 3);
+    for _y in 0..h {
+        for x in 0..w {
+            if x < 12 {
+                let l = 10f32.powf(4.0 * x as f32 / 11.0 - 2.0);
+                rgb.extend([l; 3]);
+            } else {
+                rgb.extend(P3_PRIMARIES_IN_709[(x - 12) / 4].map(|c| 0.3 * c));
+            }
+        }
+    }
+    let src = dir.path().join("p3.exr");
+    write_p3_exr(&src, w, h, &rgb);
+    let input = src.to_str().unwrap();
+    let out = |name: &str, extra: &[&str]| {
+        let p = dir.path().join(name);
+        let mut args = vec![input, "-o", p.to_str().unwrap()];
+        args.extend(extra);
+        ok(&args);
+        read_png(&p).4
+    };
+    let wide_p3 = out("wide-p3.png", &["--output-space", "display-p3"]);
+    let clip_p3 = out(
+        "clip-p3.png",
+        &["--output-space", "display-p3", "--working-space", "rec709"],
+    );
+    // P3's pure red stays pure red in a P3 output when mapped in the wide working space;
+    // clipped to Rec. 709 first, it comes out as sRGB red, which has green and blue in P3.
+    let at = |px: &[u16], x: usize, y: usize| -> [u16; 3] {
+        let i = (y * w + x) * 3;
+        [px[i], px[i + 1], px[i + 2]]
+    };
+    for y in 0..h {
+        for x in 12..16 {
+            let (a, b) = (at(&wide_p3, x, y), at(&clip_p3, x, y));
+            assert!(a[0] > 100 && a[1] <= 2 && a[2] <= 2, "wide {a:?}");
+            assert!(b[1] >= 20 && b[2] >= 15, "clipped first {b:?}");
+        }
+        // P3 green: no red or blue in P3 either way round.
+        for x in 16..20 {
+            let a = at(&wide_p3, x, y);
+            assert!(a[1] > 100 && a[0] <= 2 && a[2] <= 2, "wide green {a:?}");
+        }
+    }
+    // The greys are the same in both, within a level (the luminance weights carry over).
+    for y in 0..h {
+        for x in 0..12 {
+            let (a, b) = (at(&wide_p3, x, y), at(&clip_p3, x, y));
+            for c in 0..3 {
+                assert!(a[c].abs_diff(b[c]) <= 1, "grey at {x}: {a:?} vs {b:?}");
+                assert!(a[c].abs_diff(a[0]) <= 1, "not neutral at {x}: {a:?}");
+            }
+        }
+    }
+    // The default sRGB output brings P3 red into sRGB toward grey of its luminance: red
+    // dominates, and the 8-bit values are valid in every channel.
+    let wide_srgb = out("wide.png", &[]);
+    for y in 0..h {
+        let a = at(&wide_srgb, 13, y);
+        assert!(a[0] > a[1] + 60 && a[0] > a[2] + 60, "{a:?}");
+    }
+    // -v says which working space was used.
+    let o = hdrtm(&[
+        input,
+        "-o",
+        dir.path().join("v.png").to_str().unwrap(),
+        "-v",
+    ]);
+    let said = format!("{}{}", String::from_utf8_lossy(&o.stdout), stderr(&o));
+    assert!(said.contains("Rec.2020, the wide working space"), "{said}");
+}
+
+#[test]
+fn an_input_inside_rec709_maps_the_same_in_either_working_space() {
+    // Rec. 709 colours (saturated orange, teal and grey over three decades) stored in a
+    // Display P3 file: the wide working space gives the same pixels, within a level, in
+    // sRGB and in Display P3 outputs, except where a channel clips in Rec. 709 (the clip is
+    // per channel in the working space; a Rec. 709 colour's Rec. 2020 components are
+    // convex combinations of its Rec. 709 ones, so they clip only where those do).
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (30, 6);
+    let mut rgb = Vec::with_capacity(w * h * 3);
+    for y in 0..h {
+        for x in 0..w {
+            let l = 10f32.powf(3.0 * x as f32 / (w - 1) as f32 - 1.5);
+            let tint = [[1.0, 0.5, 0.1], [0.1, 0.8, 0.7], [0.6, 0.6, 0.6]][y % 3];
+            rgb.extend(tint.map(|t| t * l));
+        }
+    }
+    let src = dir.path().join("in709.exr");
+    write_p3_exr(&src, w, h, &rgb);
+    let input = src.to_str().unwrap();
+    let mask = dir.path().join("mask.png");
+    ok(&[
+        input,
+        "-o",
+        mask.to_str().unwrap(),
+        "--working-space",
+        "rec709",
+    ]);
+    let clipped: Vec<bool> = read_png(&mask)
+        .4
+        .chunks_exact(3)
+        .map(|p| p.iter().any(|&v| v >= 254))
+        .collect();
+    for space in ["srgb", "display-p3"] {
+        let (a, b) = (dir.path().join("a.png"), dir.path().join("b.png"));
+        ok(&[input, "-o", a.to_str().unwrap(), "--output-space", space]);
+        ok(&[
+            input,
+            "-o",
+            b.to_str().unwrap(),
+            "--output-space",
+            space,
+            "--working-space",
+            "rec709",
+        ]);
+        let (pa, pb) = (read_png(&a).4, read_png(&b).4);
+        let mut compared = 0;
+        for ((x, y), clip) in pa.chunks_exact(3).zip(pb.chunks_exact(3)).zip(&clipped) {
+            if *clip {
+                continue;
+            }
+            compared += 1;
+            for c in 0..3 {
+                assert!(x[c].abs_diff(y[c]) <= 1, "{space}: {x:?} vs {y:?}");
+            }
+        }
+        assert!(compared > w * h / 2, "{space}: {compared}");
+    }
+}

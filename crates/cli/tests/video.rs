@@ -340,7 +340,12 @@ fn ten_bit_codecs_and_containers() {
         ),
         ("x.png", vec!["--crf", "10"], 2, "video output"),
         ("x.png", vec!["--preset", "fast"], 2, "video output"),
-        ("x.mov", vec!["--codec", "prores", "--preset", "fast"], 1, "--preset"),
+        (
+            "x.mov",
+            vec!["--codec", "prores", "--preset", "fast"],
+            1,
+            "--preset",
+        ),
         ("x.mp4", vec!["--preset", "quick"], 1, "veryfast"),
     ] {
         let out = dir.path().join(name);

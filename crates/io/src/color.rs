@@ -102,8 +102,122 @@ impl Primaries {
 /// moved from `from.white` to D65 by `adaptation` (`M709⁻¹ · A · Mfrom`). XYZ "primaries"
 /// ([`Primaries::is_xyz`]) hold absolute colorimetry and are never adapted.
 pub fn to_rec709(from: &Primaries, adaptation: Adaptation) -> Option<Mat3> {
+    to_primaries(from, &REC709, adaptation)
+}
+
+/// ITU-R BT.2020 primaries, D65 white: the wide working space ([`WorkingSpace::Rec2020`]).
+pub const REC2020: Primaries = Primaries {
+    red: [0.708, 0.292],
+    green: [0.170, 0.797],
+    blue: [0.131, 0.046],
+    white: [0.3127, 0.3290],
+};
+
+/// The linear RGB space the decoded rows are in, and the mapping works in.
+///
+/// Rec. 709 unless a reader was asked for a wide working space
+/// ([`crate::OpenOptions::wide_working`]) and the file's primaries reach outside Rec. 709
+/// ([`reaches_outside_rec709`]): then Rec. 2020, which holds Display P3, every real surface
+/// colour and all but the extremes of ACEScg, so no colour the file holds is clipped before
+/// it is mapped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum WorkingSpace {
+    /// Linear Rec. 709, D65 (every input without wide primaries).
+    #[default]
+    Rec709,
+    /// Linear Rec. 2020, D65.
+    Rec2020,
+}
+
+impl WorkingSpace {
+    /// Its primaries and white.
+    pub fn primaries(self) -> Primaries {
+        match self {
+            WorkingSpace::Rec709 => REC709,
+            WorkingSpace::Rec2020 => REC2020,
+        }
+    }
+
+    /// The name for notes and reports: `rec709`, `rec2020`.
+    pub fn name(self) -> &'static str {
+        match self {
+            WorkingSpace::Rec709 => "rec709",
+            WorkingSpace::Rec2020 => "rec2020",
+        }
+    }
+
+    /// The matrix from this space's linear RGB to linear Rec. 709 (both D65).
+    pub fn to_rec709(self) -> Mat3 {
+        const IDENTITY: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        match self {
+            WorkingSpace::Rec709 => IDENTITY,
+            other => {
+                to_primaries(&other.primaries(), &REC709, Adaptation::None).unwrap_or(IDENTITY)
+            }
+        }
+    }
+
+    /// Luminance weights over this space for weights `w` given over Rec. 709: the same
+    /// linear function of the colour (`w · M`, `M` this space to Rec. 709), so that every
+    /// colour inside Rec. 709 has the luminance it has there.
+    pub fn weights_from_rec709(self, w: [f64; 3]) -> [f64; 3] {
+        let m = self.to_rec709();
+        [0, 1, 2].map(|j| w[0] * m[0][j] + w[1] * m[1][j] + w[2] * m[2][j])
+    }
+}
+
+/// Whether linear RGB in `from` (its white adapted to D65 by `adaptation`) holds colours
+/// outside the Rec. 709 triangle: whether the matrix to Rec. 709 has a negative entry (a
+/// matrix of non-negative entries maps every non-negative colour to a non-negative one).
+/// XYZ always does.
+pub fn reaches_outside_rec709(from: &Primaries, adaptation: Adaptation) -> bool {
+    to_rec709(from, adaptation).is_some_and(|m| m.iter().flatten().any(|&v| v < -1e-6))
+}
+
+/// Brings a linear colour into the unit cube of its space by moving it straight toward the
+/// grey of its own luminance (`Y = w · c`), no further than needed: luminance is kept
+/// exactly, and so is the dominant wavelength (the line to grey is a line to the white point
+/// in the chromaticity diagram); a colour already inside is returned as it is (clamped to
+/// [0, 1] against rounding). Zero or negative luminance gives black, luminance of 1 or more
+/// white.
+///
+/// This is how hdrtm brings the wide working space's colours into a narrower output space
+/// (Rec. 2020 into Display P3 or sRGB). Chosen over clipping each channel by measurement
+/// (the unit test `desaturating_toward_grey_beats_the_per_channel_clip` prints and checks
+/// it): on the 5312 colours of a 21³ Rec. 2020 lattice that fall outside sRGB, the
+/// per-channel clip moves CIELAB lightness by 2.4 on average (at most 11) and the hue angle
+/// by 4.7° (at most 22.6°); this keeps lightness exactly and moves the hue by 1.5° (at most
+/// 19.8°). Written by
+/// hand: a few lines, where colour-management libraries map gamuts through perceptual
+/// rendering intents of ICC profiles, which an output of the operator does not carry.
+pub fn into_gamut(c: [f64; 3], w: [f64; 3]) -> [f64; 3] {
+    const EPS: f64 = 1e-6;
+    if c.iter().all(|&v| (-EPS..=1.0 + EPS).contains(&v)) {
+        return c.map(|v| v.clamp(0.0, 1.0));
+    }
+    let y = w[0] * c[0] + w[1] * c[1] + w[2] * c[2];
+    if y.is_nan() || y <= 0.0 {
+        return [0.0; 3];
+    }
+    if y >= 1.0 {
+        return [1.0; 3];
+    }
+    let mut t: f64 = 1.0;
+    for &v in &c {
+        if v < 0.0 {
+            t = t.min(y / (y - v));
+        } else if v > 1.0 {
+            t = t.min((1.0 - y) / (v - y));
+        }
+    }
+    c.map(|v| (y + t * (v - y)).clamp(0.0, 1.0))
+}
+
+/// The matrix from linear RGB in `from` to linear RGB in `to`, through XYZ, with `from`'s
+/// white adapted to `to`'s by `adaptation`; XYZ "primaries" are never adapted.
+pub fn to_primaries(from: &Primaries, to: &Primaries, adaptation: Adaptation) -> Option<Mat3> {
     let to_xyz = rgb_to_xyz(from)?;
-    let from_xyz = invert(&rgb_to_xyz(&REC709)?)?;
+    let from_xyz = invert(&rgb_to_xyz(to)?)?;
     let adaptation = if from.is_xyz() {
         Adaptation::None
     } else {
@@ -111,8 +225,8 @@ pub fn to_rec709(from: &Primaries, adaptation: Adaptation) -> Option<Mat3> {
     };
     let adapt = match adaptation {
         Adaptation::None => [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-        Adaptation::Bradford => von_kries(&BRADFORD, from.white, REC709.white)?,
-        Adaptation::Cat02 => von_kries(&CAT02, from.white, REC709.white)?,
+        Adaptation::Bradford => von_kries(&BRADFORD, from.white, to.white)?,
+        Adaptation::Cat02 => von_kries(&CAT02, from.white, to.white)?,
     };
     let m = mul(&from_xyz, &mul(&adapt, &to_xyz));
     m.iter().flatten().all(|v| v.is_finite()).then_some(m)
@@ -260,6 +374,147 @@ mod tests {
 
     fn close(a: f64, b: f64, tol: f64) -> bool {
         (a - b).abs() <= tol
+    }
+
+    #[test]
+    fn rec709_luminance_weights_carry_over_to_the_rec2020_ones() {
+        // w · M(2020 → 709) with Rec. 709's weights is BT.2020's (BT.2100 table 5).
+        let w = WorkingSpace::Rec2020.weights_from_rec709([0.2126, 0.7152, 0.0722]);
+        for (a, b) in w.iter().zip([0.2627, 0.6780, 0.0593]) {
+            assert!(close(*a, b, 2e-4), "{w:?}");
+        }
+        // The paper's weights stay positive and sum to 1.
+        let p = WorkingSpace::Rec2020.weights_from_rec709([0.252, 0.664, 0.084]);
+        assert!(p.iter().all(|&v| v > 0.05), "{p:?}");
+        assert!(close(p.iter().sum(), 1.0, 1e-9), "{p:?}");
+        assert_eq!(
+            WorkingSpace::Rec709.weights_from_rec709([0.252, 0.664, 0.084]),
+            [0.252, 0.664, 0.084]
+        );
+    }
+
+    #[test]
+    fn which_primaries_reach_outside_rec709() {
+        let p3 = Primaries {
+            red: [0.680, 0.320],
+            green: [0.265, 0.690],
+            blue: [0.150, 0.060],
+            white: REC709.white,
+        };
+        let xyz = Primaries {
+            red: [1.0, 0.0],
+            green: [0.0, 1.0],
+            blue: [0.0, 0.0],
+            white: [1.0 / 3.0, 1.0 / 3.0],
+        };
+        for (p, wide) in [(REC709, false), (p3, true), (REC2020, true), (xyz, true)] {
+            assert_eq!(
+                reaches_outside_rec709(&p, Adaptation::Bradford),
+                wide,
+                "{p:?}"
+            );
+        }
+        // Narrower primaries than Rec. 709's (halfway to its white) stay inside.
+        let mid = |a: [f64; 2]| {
+            [
+                (a[0] + REC709.white[0]) / 2.0,
+                (a[1] + REC709.white[1]) / 2.0,
+            ]
+        };
+        let narrow = Primaries {
+            red: mid(REC709.red),
+            green: mid(REC709.green),
+            blue: mid(REC709.blue),
+            white: REC709.white,
+        };
+        assert!(!reaches_outside_rec709(&narrow, Adaptation::None));
+    }
+
+    #[test]
+    fn into_gamut_keeps_luminance_and_what_is_inside() {
+        let w = [0.2126, 0.7152, 0.0722];
+        let y = |c: [f64; 3]| w[0] * c[0] + w[1] * c[1] + w[2] * c[2];
+        assert_eq!(into_gamut([0.2, 0.5, 0.9], w), [0.2, 0.5, 0.9]);
+        assert_eq!(into_gamut([-0.5, -0.1, -0.2], w), [0.0; 3]);
+        assert_eq!(into_gamut([1.5, 1.2, 0.9], w), [1.0; 3]);
+        let m = WorkingSpace::Rec2020.to_rec709();
+        let mut moved = 0;
+        for r in 0..=10 {
+            for g in 0..=10 {
+                for b in 0..=10 {
+                    let c = mul_vec(&m, [r, g, b].map(|v| f64::from(v) / 10.0));
+                    let out = into_gamut(c, w);
+                    assert!(out.iter().all(|v| (0.0..=1.0).contains(v)), "{c:?} {out:?}");
+                    if y(c) < 1.0 {
+                        assert!(close(y(out), y(c).max(0.0), 1e-9), "{c:?} {out:?}");
+                    }
+                    moved += usize::from(out != c);
+                }
+            }
+        }
+        assert!(moved > 500, "{moved}");
+    }
+
+    /// CIELAB (D65 white) of linear Rec. 709 RGB.
+    fn lab(c: [f64; 3]) -> [f64; 3] {
+        let m = rgb_to_xyz(&REC709).unwrap();
+        let xyz = mul_vec(&m, c);
+        let wp = mul_vec(&m, [1.0; 3]);
+        let f = |t: f64| {
+            if t > (6.0f64 / 29.0).powi(3) {
+                t.cbrt()
+            } else {
+                t / (3.0 * (6.0f64 / 29.0).powi(2)) + 4.0 / 29.0
+            }
+        };
+        let [fx, fy, fz] = [0, 1, 2].map(|i| f(xyz[i] / wp[i]));
+        [116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)]
+    }
+
+    #[test]
+    fn desaturating_toward_grey_beats_the_per_channel_clip() {
+        // Every Rec. 2020 colour of a 21³ lattice (the mapping's outputs in the wide working
+        // space) that falls outside sRGB: how far each method moves its CIELAB lightness and
+        // hue angle (the chroma must shrink either way).
+        let w = [0.2126, 0.7152, 0.0722];
+        let m = WorkingSpace::Rec2020.to_rec709();
+        let hue = |l: [f64; 3]| l[2].atan2(l[1]).to_degrees();
+        let dh = |a: f64, b: f64| ((a - b + 540.0) % 360.0 - 180.0).abs();
+        let (mut n, mut sum) = (0usize, [[0.0f64; 2]; 2]);
+        let mut worst = [[0.0f64; 2]; 2];
+        for r in 0..=20 {
+            for g in 0..=20 {
+                for b in 0..=20 {
+                    let c = mul_vec(&m, [r, g, b].map(|v| f64::from(v) / 20.0));
+                    if c.iter().all(|v| (0.0..=1.0).contains(v)) || lab(c)[0] < 5.0 {
+                        continue;
+                    }
+                    let want = lab(c);
+                    n += 1;
+                    let clip = c.map(|v| v.clamp(0.0, 1.0));
+                    for (k, got) in [into_gamut(c, w), clip].into_iter().enumerate() {
+                        let got = lab(got);
+                        let e = [(got[0] - want[0]).abs(), dh(hue(got), hue(want))];
+                        for i in 0..2 {
+                            sum[k][i] += e[i];
+                            worst[k][i] = worst[k][i].max(e[i]);
+                        }
+                    }
+                }
+            }
+        }
+        let mean = sum.map(|s| s.map(|v| v / n as f64));
+        eprintln!(
+            "{n} colours outside sRGB: toward grey |dL*| mean {:.2} max {:.2}, |dh| mean {:.2} max {:.2} deg; \
+             per-channel clip |dL*| mean {:.2} max {:.2}, |dh| mean {:.2} max {:.2} deg",
+            mean[0][0], worst[0][0], mean[0][1], worst[0][1],
+            mean[1][0], worst[1][0], mean[1][1], worst[1][1]
+        );
+        assert!(n > 3000, "{n}");
+        // Lightness: exact wherever the luminance is below white.
+        assert!(mean[0][0] < 0.5 * mean[1][0], "{mean:?}");
+        // Hue: closer on average.
+        assert!(mean[0][1] < mean[1][1], "{mean:?}");
     }
 
     #[test]

@@ -34,6 +34,11 @@ pub struct OpenOptions {
     pub exr_part: Option<String>,
     /// How a file's white (OpenEXR `chromaticities`) is brought onto D65.
     pub adaptation: crate::color::Adaptation,
+    /// Bring a file whose primaries reach outside Rec. 709 (OpenEXR `chromaticities`, RGBE
+    /// `PRIMARIES=` or XYZE) into linear Rec. 2020 instead of Rec. 709, so that none of its
+    /// colours is clipped ([`crate::color::WorkingSpace`]); [`crate::ImageInfo::working`]
+    /// says which. Off by default: rows are Rec. 709.
+    pub wide_working: bool,
 }
 
 /// Detects the format from the first bytes of `path`, falling back to the extension for
@@ -99,7 +104,7 @@ pub fn open(path: &Path, options: &OpenOptions) -> Result<Box<dyn RowReader>> {
     match detect_format(path)? {
         InputFormat::Rgbe => {
             let mut r = crate::rgbe::RgbeReader::open(path, &options.limits)?;
-            r.set_adaptation(options.adaptation);
+            r.set_colour(options.adaptation, options.wide_working);
             Ok(Box::new(r))
         }
         InputFormat::Pfm => Ok(Box::new(crate::pfm::PfmReader::open(
@@ -124,7 +129,7 @@ pub fn open_bytes(
         InputFormat::Rgbe => {
             let mut r =
                 crate::rgbe::RgbeReader::from_reader(src, name.to_path_buf(), &options.limits)?;
-            r.set_adaptation(options.adaptation);
+            r.set_colour(options.adaptation, options.wide_working);
             Box::new(r)
         }
         InputFormat::Pfm => Box::new(crate::pfm::PfmReader::from_reader(
@@ -239,6 +244,10 @@ pub struct OutputOptions {
     pub format: Option<OutputFormat>,
     /// PNG and JPEG: the colour space the pixels are converted to and tagged with.
     pub space: crate::OutputSpace,
+    /// The primaries of the linear rows the writer is given: Rec. 709 (the default), or the
+    /// wide working space a reader chose ([`crate::ImageInfo::working`]); PNG, JPEG and
+    /// OpenEXR convert them to `space`, PFM and Radiance take Rec. 709 only.
+    pub working: crate::color::WorkingSpace,
 }
 
 impl Default for OutputOptions {
@@ -249,6 +258,7 @@ impl Default for OutputOptions {
             png_compression: PngCompression::Fast,
             format: None,
             space: crate::OutputSpace::Srgb,
+            working: crate::color::WorkingSpace::Rec709,
         }
     }
 }
@@ -292,13 +302,25 @@ pub fn create_writer(
     } else {
         options
     };
-    // sRGB is encoded by the mapping itself (its fast table); other spaces take linear rows.
+    // sRGB from Rec. 709 is encoded by the mapping itself (its fast table); other spaces, and
+    // rows in the wide working space, take linear rows.
+    let working = options.working;
     let wide = |w: Box<dyn RowWriter>| -> Box<dyn RowWriter> {
-        match options.space {
-            crate::OutputSpace::Srgb => w,
-            space => Box::new(crate::space::SpaceWriter::new(path, w, space, channels)),
+        match (options.space, working) {
+            (crate::OutputSpace::Srgb, crate::color::WorkingSpace::Rec709) => w,
+            (space, _) => Box::new(crate::space::SpaceWriter::new(
+                path, w, space, channels, working,
+            )),
         }
     };
+    if working != crate::color::WorkingSpace::Rec709
+        && matches!(format, OutputFormat::Pfm | OutputFormat::Rgbe)
+    {
+        return Err(Error::usage(
+            path,
+            "PFM and Radiance outputs hold linear Rec. 709: the rows must be too",
+        ));
+    }
     match format {
         OutputFormat::Png => Ok(wide(Box::new(crate::ldr::PngWriter::create(
             path, width, height, channels, options,
@@ -306,12 +328,13 @@ pub fn create_writer(
         OutputFormat::Jpeg => Ok(wide(Box::new(crate::ldr::JpegWriter::create(
             path, width, height, channels, options,
         )?))),
-        OutputFormat::Exr => Ok(Box::new(crate::exr::ExrWriter::create_in(
+        OutputFormat::Exr => Ok(Box::new(crate::exr::ExrWriter::create_from(
             path,
             width,
             height,
             channels,
             options.space,
+            working,
         )?)),
         // PFM and Radiance pictures written here hold linear Rec. 709 and nothing says so
         // (PFM has no header field for it), so they take no other space.

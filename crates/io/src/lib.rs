@@ -61,6 +61,10 @@ pub struct ImageInfo {
     /// and holds the rows as `f16` (lossless, half the bytes of `f32`) when they fit its
     /// memory budget, instead of decoding twice ([`ImageInfo::half_bytes`]).
     pub decode_once: bool,
+    /// The primaries of the decoded rows: Rec. 709, or linear Rec. 2020 when the reader was
+    /// asked for a wide working space and the file's primaries reach outside Rec. 709
+    /// ([`OpenOptions::wide_working`]).
+    pub working: color::WorkingSpace,
 }
 
 impl ImageInfo {

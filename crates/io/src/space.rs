@@ -37,12 +37,7 @@ pub const DISPLAY_P3: Primaries = Primaries {
 };
 
 /// ITU-R BT.2020 primaries, D65 white.
-pub const REC2020: Primaries = Primaries {
-    red: [0.708, 0.292],
-    green: [0.170, 0.797],
-    blue: [0.131, 0.046],
-    white: [0.3127, 0.3290],
-};
+pub use crate::color::REC2020;
 
 impl OutputSpace {
     /// Every space, in the order `--output-space` lists them.
@@ -170,11 +165,22 @@ impl OutputSpace {
     /// The matrix from linear Rec. 709 to linear RGB in this space (both D65: no
     /// adaptation).
     pub fn matrix_from_rec709(self) -> color::Mat3 {
-        let to_xyz = color::rgb_to_xyz(&color::REC709).expect("Rec. 709 is not degenerate");
+        self.matrix_from(color::WorkingSpace::Rec709)
+    }
+
+    /// The matrix from linear RGB in the working space `from` to linear RGB in this space
+    /// (both D65: no adaptation).
+    pub fn matrix_from(self, from: color::WorkingSpace) -> color::Mat3 {
+        let to_xyz = color::rgb_to_xyz(&from.primaries()).expect("not degenerate");
         let from_xyz = color::rgb_to_xyz(&self.primaries())
             .and_then(|m| color::invert(&m))
             .expect("the output primaries are not degenerate");
         color::mul(&from_xyz, &to_xyz)
+    }
+
+    /// The luminance weights of this space's primaries (BT.709's or BT.2020's, Display P3's).
+    pub fn luminance_weights(self) -> [f64; 3] {
+        color::luminance_weights(&self.primaries()).unwrap_or([0.2126, 0.7152, 0.0722])
     }
 }
 
@@ -248,47 +254,53 @@ fn srgb_encode(v: f64) -> f64 {
     }
 }
 
-/// A writer in front of a PNG or JPEG writer for a space other than sRGB: it takes rows of
-/// linear Rec. 709 display values in [0, 1] (so the mapping hands over `f32`), converts them
-/// to the space's primaries, clips to [0, 1] and encodes them with its transfer function to
-/// the inner writer's 8 or 16 bits. Alpha is quantised linearly, as the sRGB path does.
+/// A writer in front of a PNG or JPEG writer for a space other than sRGB, or for rows in the
+/// wide working space: it takes rows of linear display values in [0, 1] in the working
+/// space's primaries (so the mapping hands over `f32`), converts them to the space's
+/// primaries, brings what falls outside into it ([`color::into_gamut`]: toward the grey of
+/// the same luminance; nothing falls outside from Rec. 709 into a wider space) and encodes
+/// them with its transfer function to the inner writer's 8 or 16 bits. Alpha is quantised
+/// linearly, as the sRGB path does.
 pub struct SpaceWriter {
     path: PathBuf,
     inner: Box<dyn RowWriter>,
     space: OutputSpace,
     matrix: [[f32; 3]; 3],
+    weights: [f64; 3],
     channels: usize,
     u8s: Vec<u8>,
     u16s: Vec<u16>,
 }
 
 impl SpaceWriter {
-    /// Wraps `inner` (an 8- or 16-bit writer of `channels` samples a pixel).
+    /// Wraps `inner` (an 8- or 16-bit writer of `channels` samples a pixel) for rows in the
+    /// working space `from`.
     pub fn new(
         path: &Path,
         inner: Box<dyn RowWriter>,
         space: OutputSpace,
         channels: usize,
+        from: color::WorkingSpace,
     ) -> Self {
-        let m = space.matrix_from_rec709();
+        let m = space.matrix_from(from);
         SpaceWriter {
             path: path.to_path_buf(),
             inner,
             space,
             matrix: m.map(|r| r.map(|v| v as f32)),
+            weights: space.luminance_weights(),
             channels,
             u8s: Vec::new(),
             u16s: Vec::new(),
         }
     }
 
-    /// Converts one pixel's linear Rec. 709 RGB to encoded values in [0, 1].
+    /// Converts one pixel's linear working-space RGB to encoded values in [0, 1].
     fn pixel(&self, p: &[f32]) -> [f64; 3] {
         let c = [p[0], p[1], p[2]].map(|v| if v.is_finite() { v } else { 0.0 });
         let m = &self.matrix;
-        self.space.encode_pixel(
-            [0, 1, 2].map(|i| f64::from(m[i][0] * c[0] + m[i][1] * c[1] + m[i][2] * c[2])),
-        )
+        let c = [0, 1, 2].map(|i| f64::from(m[i][0] * c[0] + m[i][1] * c[1] + m[i][2] * c[2]));
+        self.space.encode_pixel(color::into_gamut(c, self.weights))
     }
 }
 

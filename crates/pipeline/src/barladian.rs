@@ -76,9 +76,39 @@ pub(crate) fn run(
     memory: Option<&mut Vec<u8>>,
 ) -> Result<Report> {
     let start = Instant::now();
-    let mut reader = crate::input::open(&job.input, &job.open)?;
+    // The wide working space (linear Rec. 2020 for inputs whose primaries reach outside
+    // Rec. 709) where the output can take it: PNG, JPEG and OpenEXR convert from it to their
+    // space; a gain map, PFM and Radiance outputs stay in Rec. 709.
+    let wide = job.wide_working
+        && job.gain_map.is_none()
+        && job.output.as_deref().is_some_and(|o| {
+            matches!(
+                job.out_options
+                    .format
+                    .or_else(|| hdrtm_io::OutputFormat::from_path(o)),
+                Some(
+                    hdrtm_io::OutputFormat::Png
+                        | hdrtm_io::OutputFormat::Jpeg
+                        | hdrtm_io::OutputFormat::Exr
+                )
+            )
+        });
+    let open = hdrtm_io::OpenOptions {
+        wide_working: wide,
+        ..job.open.clone()
+    };
+    let mut reader = crate::input::open(&job.input, &open)?;
     let info = reader.info().clone();
     let (width, height, sc) = (info.width, info.height, info.channels);
+    // In the wide working space the luminance weights are carried over (the same luminance
+    // for every colour), and the writer converts from it.
+    let mut job = job;
+    if info.working != hdrtm_io::color::WorkingSpace::Rec709 {
+        job.params.luminance_weights = info
+            .working
+            .weights_from_rec709(job.params.luminance_weights);
+        job.out_options.working = info.working;
+    }
     // Without an output only the sampled rows matter: always the streaming pass 1.
     if let Some(out) = job.output.as_deref().filter(|_| job.gain_map.is_some()) {
         check_gain_map(&job, out)?;
@@ -232,7 +262,7 @@ pub(crate) fn run(
         let source = if held_half {
             Source::Half(&half)
         } else if streamed {
-            let reader = crate::input::open(&job.input, &job.open)?;
+            let reader = crate::input::open(&job.input, &open)?;
             check_same(&info, reader.info())?;
             Source::Stream(reader)
         } else {

@@ -61,6 +61,11 @@ pub struct Job {
     /// A ready estimate (e.g. a sequence's temporally filtered one): pass 1 then only
     /// decodes, and a streamed run reads the file once.
     pub estimate: Option<Estimate>,
+    /// Map an input whose primaries reach outside Rec. 709 in linear Rec. 2020 (default
+    /// operator, PNG, JPEG and OpenEXR outputs without a gain map; `--working-space auto`),
+    /// its luminance weights carried over, instead of clipping it to Rec. 709 first.
+    /// [`ImageInfo::working`](hdrtm_io::ImageInfo::working) in the report says which was used.
+    pub wide_working: bool,
 }
 
 impl Job {
@@ -80,6 +85,7 @@ impl Job {
             operator: Operator::Barladian2005,
             op_params: OperatorParams::default(),
             estimate: None,
+            wide_working: true,
         }
     }
 }

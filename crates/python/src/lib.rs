@@ -317,6 +317,7 @@ fn out_options(bit_depth: u8, quality: u8, compression: &str) -> PyResult<hdrtm_
         png_compression: png_compression(compression)?,
         format: None,
         space: hdrtm_io::OutputSpace::Srgb,
+        working: hdrtm_io::color::WorkingSpace::Rec709,
     })
 }
 
@@ -399,7 +400,9 @@ fn write(
 /// (the CLI's `--output-space`); 'rec2100-pq' and 'rec2100-hlg' write the HDR rendition as
 /// 16-bit PNG; `gain_map=True` writes an Ultra HDR gain-map JPEG (`--gain-map`);
 /// `hdr_headroom` (stops, default from the scene) sets the HDR rendition of either;
-/// `chromatic_adaptation` ('bradford', 'cat02', 'none') adapts an OpenEXR file's white to D65.
+/// `chromatic_adaptation` ('bradford', 'cat02', 'none') adapts an OpenEXR file's white to D65;
+/// `working_space` ('auto', 'rec709') is the CLI's `--working-space`: 'auto' maps a file whose
+/// primaries reach outside Rec. 709 in linear Rec. 2020 instead of clipping it first.
 ///
 /// `supersample=N` reads `src` as N×N subpixels per output pixel, as `tonemap` does (the
 /// CLI's `--supersample N`, with any operator). `operator` and `operator_params`
@@ -410,7 +413,8 @@ fn write(
 #[pyo3(signature = (src, dst, *, params=None, keep_alpha=false, bit_depth=8, quality=92,
     png_compression="fast", exr_part=None, streaming=None, luminance_scale=None, estimate=None,
     supersample=1, operator="barladian2005", operator_params=None, output_space="srgb",
-    gain_map=false, hdr_headroom=None, chromatic_adaptation="bradford", **overrides))]
+    gain_map=false, hdr_headroom=None, chromatic_adaptation="bradford", working_space="auto",
+    **overrides))]
 #[allow(clippy::too_many_arguments)]
 fn tonemap_file(
     py: Python<'_>,
@@ -432,6 +436,7 @@ fn tonemap_file(
     gain_map: bool,
     hdr_headroom: Option<f64>,
     chromatic_adaptation: &str,
+    working_space: &str,
     overrides: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<PyEstimate> {
     let p = match &estimate {
@@ -451,6 +456,15 @@ fn tonemap_file(
     let op = operator_arg(operator)?;
     let mut job = hdrtm_pipeline::Job::new(src, Some(dst));
     job.params = p.clone();
+    job.wide_working = match working_space {
+        "auto" => true,
+        "rec709" => false,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "working_space = {other:?}: expected 'auto' or 'rec709'"
+            )))
+        }
+    };
     job.open = hdrtm_io::OpenOptions {
         exr_part,
         adaptation: adaptation_arg(chromatic_adaptation)?,

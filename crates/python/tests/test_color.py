@@ -277,3 +277,62 @@ def test_hdr_pngs_follow_st2084_and_hlg_at_203_cd_m2(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="16-bit PNG"):
         hdrtm.tonemap_file(src, tmp_path / "x.jpg", output_space="rec2100-pq")
     assert not (tmp_path / "x.jpg").exists()
+
+
+# Display P3's primaries and D65 white, as an RGBE PRIMARIES= line gives them.
+P3_PRIMARIES = "0.680 0.320 0.265 0.690 0.150 0.060 0.3127 0.3290"
+
+
+def _write_rgbe(path: Path, rgb: np.ndarray, primaries: str) -> None:
+    """A flat (uncompressed) Radiance picture of `rgb` (H, W, 3) with a PRIMARIES= line,
+    encoded as Radiance's setcolr does (mantissas of the frexp of the largest component)."""
+    h, w, _ = rgb.shape
+    top = rgb.max(axis=-1)
+    frac, exp = np.frexp(top)
+    scale = np.where(top > 1e-32, frac * 256.0 / np.maximum(top, 1e-32), 0.0)
+    px = np.zeros((h, w, 4), np.uint8)
+    px[..., :3] = np.clip(rgb * scale[..., None], 0, 255).astype(np.uint8)
+    px[..., 3] = np.where(top > 1e-32, exp + 128, 0).astype(np.uint8)
+    head = f"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\nPRIMARIES= {primaries}\n\n-Y {h} +X {w}\n"
+    path.write_bytes(head.encode() + px.tobytes())
+
+
+def _lab_d65(png: Path) -> np.ndarray:
+    """CIELAB (D65 white) of a PNG's pixels, by LittleCMS from the PNG's own profile."""
+    with Image.open(png) as im:
+        icc = im.info["icc_profile"]
+        lab = ImageCms.profileToProfile(
+            im.convert("RGB"),
+            ImageCms.ImageCmsProfile(io.BytesIO(icc)),
+            ImageCms.createProfile("LAB", colorTemp=6500),
+            renderingIntent=ImageCms.Intent.ABSOLUTE_COLORIMETRIC,
+            outputMode="LAB",
+        )
+    assert lab is not None
+    v = np.asarray(lab, dtype=np.float64)
+    return np.stack([v[..., 0] * 100.0 / 255.0, v[..., 1] - 128.0, v[..., 2] - 128.0], -1)
+
+
+def test_a_p3_render_keeps_its_chroma_through_the_wide_working_space(tmp_path: Path) -> None:
+    """A Display P3 picture (RGBE PRIMARIES=): P3's pure green and a grey ramp. Mapped in the
+    wide working space (the default), LittleCMS reads the Display P3 output's green as more
+    saturated than when the input is clipped to Rec. 709 first (sRGB green at best), with the
+    same lightness; the greys are the same either way."""
+    w = 32
+    rgb = np.zeros((4, w, 3), np.float32)
+    rgb[:2, :] = np.exp(np.linspace(np.log(0.01), np.log(1.0), w))[None, :, None]
+    rgb[2:, :, 1] = 0.3
+    src = tmp_path / "p3.hdr"
+    _write_rgbe(src, rgb, P3_PRIMARIES)
+    wide, clip = tmp_path / "wide.png", tmp_path / "clip.png"
+    hdrtm.tonemap_file(src, wide, output_space="display-p3")
+    hdrtm.tonemap_file(src, clip, output_space="display-p3", working_space="rec709")
+    a, b = _lab_d65(wide), _lab_d65(clip)
+    chroma = lambda lab: np.hypot(lab[..., 1], lab[..., 2])  # noqa: E731
+    green_a, green_b = chroma(a[2:]).mean(), chroma(b[2:]).mean()
+    assert green_a > green_b + 10.0, (green_a, green_b)
+    assert np.abs(a[2:, :, 0] - b[2:, :, 0]).max() <= 3.0
+    assert np.abs(a[:2] - b[:2]).max() <= 1.5
+    with pytest.raises(ValueError, match="working_space"):
+        hdrtm.tonemap_file(src, tmp_path / "x.png", working_space="acescg")
+    assert not (tmp_path / "x.png").exists()

@@ -151,25 +151,38 @@ fn base_notes(
     notes
 }
 
-/// The matrix to linear Rec.709 when the file's primaries differ (not for luminance only).
+/// The matrix to linear Rec.709 when the file's primaries differ (not for luminance only);
+/// with `wide`, to linear Rec. 2020 when they reach outside Rec. 709
+/// ([`crate::OpenOptions::wide_working`]), and the working space says which.
 fn rec709_matrix(
     path: &Path,
     mode: Mode,
     primaries: Option<Primaries>,
     adaptation: color::Adaptation,
+    wide: bool,
     notes: &mut Vec<(String, String)>,
-) -> Result<Option<[[f32; 3]; 3]>> {
+) -> Result<(Option<[[f32; 3]; 3]>, color::WorkingSpace)> {
     Ok(match (mode, primaries) {
-        (Mode::Luma(_), _) | (_, None) => None,
-        (_, Some(p)) if p.is_rec709() => None,
+        (Mode::Luma(_), _) | (_, None) => (None, color::WorkingSpace::Rec709),
+        (_, Some(p)) if p.is_rec709() => (None, color::WorkingSpace::Rec709),
         (_, Some(p)) => {
-            let m = color::to_rec709(&p, adaptation).ok_or_else(|| {
+            let working = if wide && color::reaches_outside_rec709(&p, adaptation) {
+                color::WorkingSpace::Rec2020
+            } else {
+                color::WorkingSpace::Rec709
+            };
+            let m = color::to_primaries(&p, &working.primaries(), adaptation).ok_or_else(|| {
                 Error::format(path, "the chromaticities attribute is degenerate", None)
             })?;
             notes.push((
                 "chromaticities".to_string(),
                 format!(
-                    "converted to linear Rec.709 from R {:?} G {:?} B {:?} W {:?} (through XYZ, white to D65 by {})",
+                    "converted to linear {} from R {:?} G {:?} B {:?} W {:?} (through XYZ, white to D65 by {})",
+                    match working {
+                        color::WorkingSpace::Rec709 => "Rec.709",
+                        color::WorkingSpace::Rec2020 =>
+                            "Rec.2020, the wide working space (the colours reach outside Rec.709)",
+                    },
                     p.red,
                     p.green,
                     p.blue,
@@ -177,7 +190,7 @@ fn rec709_matrix(
                     if p.is_xyz() { "none: XYZ" } else { adaptation.name() }
                 ),
             ));
-            Some(m.map(|row| row.map(|v| v as f32)))
+            (Some(m.map(|row| row.map(|v| v as f32))), working)
         }
     })
 }
@@ -248,7 +261,14 @@ impl<R: Read + Seek> ExrReader<R> {
         let mode = chosen.mode(path, primaries, &meta.headers, &mut notes)?;
         let alpha = chosen.get("A");
         let channels: usize = if alpha.is_some() { 4 } else { 3 };
-        let matrix = rec709_matrix(path, mode, primaries, options.adaptation, &mut notes)?;
+        let (matrix, working) = rec709_matrix(
+            path,
+            mode,
+            primaries,
+            options.adaptation,
+            options.wide_working,
+            &mut notes,
+        )?;
 
         let luminance_scale = header
             .own_attributes
@@ -292,6 +312,7 @@ impl<R: Read + Seek> ExrReader<R> {
             streaming: true,
             notes,
             decode_once: fast.is_some() && matrix.is_none() && all_half && costly,
+            working,
         };
         let scratch = vec![vec![0.0f32; width]; chosen.slots.len()];
         let LayerChannels {

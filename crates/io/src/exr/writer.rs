@@ -31,8 +31,12 @@ pub struct ExrWriter {
     height: usize,
     channels: usize,
     rows: usize,
-    /// Linear Rec. 709 to the output space's primaries (`None`: Rec. 709 itself).
+    /// Linear Rec. 709 (or the wide working space) to the output space's primaries (`None`:
+    /// the same primaries).
     matrix: Option<[[f32; 3]; 3]>,
+    /// Rows in the wide working space: the output space's luminance weights, to bring what
+    /// falls outside it in ([`crate::color::into_gamut`]).
+    gamut: Option<[f64; 3]>,
     sender: Option<SyncSender<Vec<f32>>>,
     worker: Option<JoinHandle<Result<AtomicFile>>>,
 }
@@ -87,6 +91,27 @@ impl ExrWriter {
         channels: usize,
         space: crate::OutputSpace,
     ) -> Result<Self> {
+        Self::create_from(
+            path,
+            width,
+            height,
+            channels,
+            space,
+            crate::color::WorkingSpace::Rec709,
+        )
+    }
+
+    /// [`ExrWriter::create_in`] for rows in the working space `from`: a wide one's display
+    /// values (in [0, 1]) are converted and brought into `space`'s gamut as the 8- and
+    /// 16-bit outputs are ([`crate::space::SpaceWriter`]).
+    pub fn create_from(
+        path: &Path,
+        width: usize,
+        height: usize,
+        channels: usize,
+        space: crate::OutputSpace,
+        from: crate::color::WorkingSpace,
+    ) -> Result<Self> {
         crate::check_output_shape(path, width, height, channels)?;
         if i32::try_from(width).is_err() || i32::try_from(height).is_err() {
             return Err(Error::usage(
@@ -117,8 +142,10 @@ impl ExrWriter {
             blue: xy(p.blue),
             white: xy(p.white),
         });
-        let matrix = (p != crate::color::REC709)
-            .then(|| space.matrix_from_rec709().map(|r| r.map(|v| v as f32)));
+        let matrix =
+            (p != from.primaries()).then(|| space.matrix_from(from).map(|r| r.map(|v| v as f32)));
+        let gamut = (from != crate::color::WorkingSpace::Rec709 && p != from.primaries())
+            .then(|| space.luminance_weights());
         // Channel order in each line of a block: the sorted names above, as interleaved indices.
         let order: Vec<usize> = if channels == 4 {
             vec![3, 2, 1, 0]
@@ -187,6 +214,7 @@ impl ExrWriter {
             channels,
             rows: 0,
             matrix,
+            gamut,
             sender: Some(sender),
             worker: Some(worker),
         })
@@ -245,6 +273,16 @@ impl RowWriter for ExrWriter {
                 let c = [px[0], px[1], px[2]];
                 for (i, row) in m.iter().enumerate() {
                     px[i] = row[0] * c[0] + row[1] * c[1] + row[2] * c[2];
+                }
+                if let Some(w) = self.gamut {
+                    let c = crate::color::into_gamut(
+                        [px[0], px[1], px[2]]
+                            .map(|v| if v.is_finite() { f64::from(v) } else { 0.0 }),
+                        w,
+                    );
+                    for (d, v) in px.iter_mut().zip(c) {
+                        *d = v as f32;
+                    }
                 }
             }
         }

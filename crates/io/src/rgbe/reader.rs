@@ -5,6 +5,7 @@ use super::header::{parse_header, Orientation, PixelFormat};
 use super::scanline::ScanDecoder;
 use super::Src;
 use crate::atomic;
+use crate::color::{Primaries, WorkingSpace};
 use crate::{Error, ImageInfo, InputFormat, Limits, Result, RowReader};
 use std::fs::File;
 use std::io::Read;
@@ -40,34 +41,54 @@ pub struct RgbeReader<R = File> {
 /// RGBE with `PRIMARIES=` other than Rec. 709's and Radiance's standard ones from those
 /// primaries; `Some(None)` when
 /// nothing is to convert; `None` for degenerate primaries.
+///
+/// With `wide`, pixels whose primaries reach outside Rec. 709 (XYZE always) go to linear
+/// Rec. 2020 instead, and the working space returned says so.
 fn to_rec709(
     format: PixelFormat,
     primaries: Option<[f64; 8]>,
     adaptation: crate::color::Adaptation,
-) -> Option<Option<[[f32; 3]; 3]>> {
-    use crate::color::{invert, mul, Primaries};
+    wide: bool,
+) -> Option<(Option<[[f32; 3]; 3]>, WorkingSpace)> {
+    use crate::color::{invert, mul};
     let prims = |p: [f64; 8]| Primaries {
         red: [p[0], p[1]],
         green: [p[2], p[3]],
         blue: [p[4], p[5]],
         white: [p[6], p[7]],
     };
-    let m = match (format, primaries) {
+    let target = |p: &Primaries| {
+        if wide && crate::color::reaches_outside_rec709(p, adaptation) {
+            WorkingSpace::Rec2020
+        } else {
+            WorkingSpace::Rec709
+        }
+    };
+    let (m, working) = match (format, primaries) {
         (PixelFormat::Xyze, p) => {
             let p = prims(p.unwrap_or(RADIANCE_PRIMARIES));
-            // XYZ → RGB(p) → Rec. 709: the adaptation of p's white, whatever p's primaries.
+            // XYZ → RGB(p) → the working space: the adaptation of p's white, whatever p's
+            // primaries. XYZ holds every colour: wide whenever asked.
             let to_rgb = invert(&crate::color::rgb_to_xyz(&p)?)?;
-            mul(&crate::color::to_rec709(&p, adaptation)?, &to_rgb)
+            let working = if wide {
+                WorkingSpace::Rec2020
+            } else {
+                WorkingSpace::Rec709
+            };
+            let to = crate::color::to_primaries(&p, &working.primaries(), adaptation)?;
+            (mul(&to, &to_rgb), working)
         }
         // Radiance's standard primaries, stated or implied, stay as they were read before
         // (as Rec. 709, as other readers take them): every file without PRIMARIES= is in
         // them too, and a file that states them means the same.
         (PixelFormat::Rgbe, Some(p)) if !prims(p).is_rec709() && !is_standard(&p) => {
-            crate::color::to_rec709(&prims(p), adaptation)?
+            let working = target(&prims(p));
+            let to = crate::color::to_primaries(&prims(p), &working.primaries(), adaptation)?;
+            (to, working)
         }
-        (PixelFormat::Rgbe, _) => return Some(None),
+        (PixelFormat::Rgbe, _) => return Some((None, WorkingSpace::Rec709)),
     };
-    Some(Some(m.map(|row| row.map(|v| v as f32))))
+    Some((Some(m.map(|row| row.map(|v| v as f32))), working))
 }
 
 /// Whether `p` are Radiance's standard primaries (to the 4 decimals headers give).
@@ -82,6 +103,7 @@ fn conversion_note(
     format: PixelFormat,
     primaries: Option<[f64; 8]>,
     adaptation: crate::color::Adaptation,
+    wide: bool,
 ) -> Option<String> {
     let from = match (format, primaries) {
         (PixelFormat::Xyze, Some(_)) => "XYZ, the white of the header's PRIMARIES",
@@ -89,22 +111,35 @@ fn conversion_note(
         (PixelFormat::Rgbe, Some(_)) => "the header's PRIMARIES",
         (PixelFormat::Rgbe, None) => return None,
     };
-    to_rec709(format, primaries, adaptation).flatten().map(|_| {
-        format!(
+    match to_rec709(format, primaries, adaptation, wide)? {
+        (None, _) => None,
+        (Some(_), WorkingSpace::Rec709) => Some(format!(
             "from {from} to Rec. 709 (white to D65: {})",
             adaptation.name()
-        )
-    })
+        )),
+        (Some(_), WorkingSpace::Rec2020) => Some(format!(
+            "from {from} to the wide working space, linear Rec. 2020 (the colours reach outside Rec. 709; white to D65: {})",
+            adaptation.name()
+        )),
+    }
 }
 
 impl<R> RgbeReader<R> {
     /// Sets how a white other than D65 (`PRIMARIES=`) is adapted (Bradford by default),
     /// as `--chromatic-adaptation` does for OpenEXR chromaticities. Call before reading.
     pub fn set_adaptation(&mut self, adaptation: crate::color::Adaptation) {
-        if let Some(m) = to_rec709(self.format, self.primaries, adaptation) {
+        self.set_colour(adaptation, false);
+    }
+
+    /// [`RgbeReader::set_adaptation`], and with `wide` the wide working space for primaries
+    /// that reach outside Rec. 709 ([`crate::OpenOptions::wide_working`]). Call before
+    /// reading.
+    pub fn set_colour(&mut self, adaptation: crate::color::Adaptation, wide: bool) {
+        if let Some((m, working)) = to_rec709(self.format, self.primaries, adaptation, wide) {
             self.xyz_to_rgb = m;
+            self.info.working = working;
         }
-        let note = conversion_note(self.format, self.primaries, adaptation);
+        let note = conversion_note(self.format, self.primaries, adaptation, wide);
         self.info.notes.retain(|n| n.0 != "colour");
         if let Some(note) = note {
             self.info.notes.push(("colour".into(), note));
@@ -145,9 +180,9 @@ impl<R: Read + Send> RgbeReader<R> {
             notes.push(("EXPOSURE (product)".into(), format!("{e}")));
         }
         let adaptation = crate::color::Adaptation::default();
-        let xyz_to_rgb = to_rec709(header.format, header.primaries, adaptation)
+        let (xyz_to_rgb, _) = to_rec709(header.format, header.primaries, adaptation, false)
             .ok_or_else(|| Error::format(&path, "PRIMARIES= are degenerate", None))?;
-        if let Some(note) = conversion_note(header.format, header.primaries, adaptation) {
+        if let Some(note) = conversion_note(header.format, header.primaries, adaptation, false) {
             notes.push(("colour".into(), note));
         }
         notes.push((
@@ -198,6 +233,7 @@ impl<R: Read + Send> RgbeReader<R> {
                 channels: 3,
                 luminance_scale: header.exposure.map(|e| 179.0 / e),
                 streaming: image.is_none(),
+                working: WorkingSpace::Rec709,
                 notes,
                 decode_once: false,
             },

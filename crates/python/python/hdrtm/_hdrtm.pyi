@@ -226,6 +226,7 @@ def tonemap_file(
     gain_map: bool = False,
     hdr_headroom: float | None = None,
     chromatic_adaptation: Literal["bradford", "cat02", "none"] = "bradford",
+    working_space: Literal["auto", "rec709"] = "auto",
     **overrides: Unpack[_Overrides],
 ) -> Estimate: ...
 def tonemap_video(
