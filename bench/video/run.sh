@@ -10,7 +10,8 @@
 # scaled to 2560 wide and panned left to right, k = 179 cd/m² per unit, encoded PQ BT.2020
 # 10-bit HEVC (CRF 12). Environment: HDRTM (the binary, default
 # target/release/hdrtm, built when missing), SRC, OUT (default target/bench-video), EVERY
-# (TMQI on every EVERY-th frame, default 12).
+# (TMQI on every EVERY-th frame, default 12), PRESET (the x264 preset both tools encode
+# with, default medium; veryfast is the one that can keep up with real time on 2 cores).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 cd "$root"
@@ -38,11 +39,12 @@ fi
 seconds() { local t0 t1; t0=$(date +%s.%N); "$@"; t1=$(date +%s.%N); echo "$t1 - $t0" | bc -l; }
 
 echo "timing hdrtm" >&2
-t_hdrtm=$(seconds "$hdrtm" sequence "$clip" -o "$out/hdrtm.mp4" -q)
+preset="${PRESET:-medium}"
+t_hdrtm=$(seconds "$hdrtm" sequence "$clip" -o "$out/hdrtm.mp4" -q --preset "$preset")
 echo "timing ffmpeg zscale+tonemap=hable" >&2
 t_ff=$(seconds ffmpeg -nostdin -v error -y -i "$clip" -vf \
   "zscale=t=linear:npl=100,format=gbrpf32le,zscale=p=bt709,tonemap=tonemap=hable:desat=0,zscale=t=bt709:m=bt709:r=tv,format=yuv420p" \
-  -c:v libx264 -crf 18 -color_primaries bt709 -color_trc bt709 -colorspace bt709 "$out/ffmpeg.mp4")
+  -c:v libx264 -preset "$preset" -crf 18 -color_primaries bt709 -color_trc bt709 -colorspace bt709 "$out/ffmpeg.mp4")
 
 "$py" "$root/bench/video/score.py" "$hdrtm" "$clip" "$frames" "$every" \
   "hdrtm=$out/hdrtm.mp4=$t_hdrtm" "ffmpeg-hable=$out/ffmpeg.mp4=$t_ff"
