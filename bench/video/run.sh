@@ -21,6 +21,7 @@ out="${OUT:-$root/target/bench-video}"
 every="${EVERY:-12}"
 hdrtm="${HDRTM:-$root/target/release/hdrtm}"
 py="$root/.venv/bin/python"
+[ -x "$py" ] || py="$root/bench/.venv/bin/python"
 [ -x "$py" ] || py=python3
 mkdir -p "$out"
 if [ ! -x "$hdrtm" ]; then cargo build --release --quiet -p hdrtm-cli; fi
