@@ -376,13 +376,13 @@ pub const FORMATS: &[FormatSupport] = &[
     FormatSupport {
         name: "Radiance RGBE",
         extensions: "`.hdr` `.pic` `.rgbe`",
-        reads: "new-style RLE, flat and old-style RLE scanlines; all 8 orientations; files without `#?RADIANCE`; `EXPOSURE=` (sets `k`); `PRIMARIES=` (converted to Rec. 709, the white adapted by `--chromatic-adaptation`; Radiance's standard primaries read as Rec. 709, as before); `FORMAT=32-bit_rle_xyze` (converted to Rec. 709, its white adapted likewise)",
+        reads: "new-style RLE, flat and old-style RLE scanlines; all 8 orientations; files without `#?RADIANCE`; `EXPOSURE=` (sets `k`); `PRIMARIES=` (converted to Rec. 709, or to the wide working space Rec. 2020 where they reach outside it, the white adapted by `--chromatic-adaptation`; Radiance's standard primaries read as Rec. 709, as before); `FORMAT=32-bit_rle_xyze` (converted likewise, its white adapted)",
         writes: "linear Rec. 709 display values, RLE (sRGB space only)",
     },
     FormatSupport {
         name: "OpenEXR",
         extensions: "`.exr`",
-        reads: "scanline, tiled, mip/rip-mapped (level 0); half, float, uint; NONE, RLE, ZIPS, ZIP, PIZ, PXR24, B44, B44A, DWAA, DWAB; RGB(A), Y, Y/RY/BY (subsampled chroma); multi-part and multi-view (`--exr-part`); `chromaticities` (converted to Rec. 709, the white adapted to D65 by `--chromatic-adaptation`, Bradford by default); `whiteLuminance` (sets `k`); data window ≠ display window",
+        reads: "scanline, tiled, mip/rip-mapped (level 0); half, float, uint; NONE, RLE, ZIPS, ZIP, PIZ, PXR24, B44, B44A, DWAA, DWAB; RGB(A), Y, Y/RY/BY (subsampled chroma); multi-part and multi-view (`--exr-part`); `chromaticities` (converted to Rec. 709, or to the wide working space Rec. 2020 where they reach outside it, the white adapted to D65 by `--chromatic-adaptation`, Bradford by default); `whiteLuminance` (sets `k`); data window ≠ display window",
         writes: "linear display values, 32-bit float, ZIP; `chromaticities` of `--output-space` (srgb: Rec. 709; display-p3, rec2020: converted to those primaries)",
     },
     FormatSupport {

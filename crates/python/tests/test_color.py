@@ -309,15 +309,18 @@ def _lab_d65(png: Path) -> np.ndarray:
             outputMode="LAB",
         )
     assert lab is not None
-    v = np.asarray(lab, dtype=np.float64)
-    return np.stack([v[..., 0] * 100.0 / 255.0, v[..., 1] - 128.0, v[..., 2] - 128.0], -1)
+    # Pillow's LAB: L over 0..255, a and b as signed bytes.
+    v = np.asarray(lab)
+    ab = v[..., 1:].astype(np.uint8).view(np.int8).astype(np.float64)
+    return np.concatenate([v[..., :1] * 100.0 / 255.0, ab], -1)
 
 
 def test_a_p3_render_keeps_its_chroma_through_the_wide_working_space(tmp_path: Path) -> None:
-    """A Display P3 picture (RGBE PRIMARIES=): P3's pure green and a grey ramp. Mapped in the
-    wide working space (the default), LittleCMS reads the Display P3 output's green as more
-    saturated than when the input is clipped to Rec. 709 first (sRGB green at best), with the
-    same lightness; the greys are the same either way."""
+    """A Display P3 picture (RGBE PRIMARIES=): P3's pure green and a grey ramp, mapped with a
+    fixed adaptation and white (so that both runs share one curve, and the green lands in the
+    mid-tones). In the wide working space (the default) the Display P3 output's green stays
+    pure and LittleCMS reads it as more saturated than when the input is clipped to Rec. 709
+    first (sRGB green at best), at the same lightness; the greys are the same either way."""
     w = 32
     rgb = np.zeros((4, w, 3), np.float32)
     rgb[:2, :] = np.exp(np.linspace(np.log(0.01), np.log(1.0), w))[None, :, None]
@@ -325,11 +328,15 @@ def test_a_p3_render_keeps_its_chroma_through_the_wide_working_space(tmp_path: P
     src = tmp_path / "p3.hdr"
     _write_rgbe(src, rgb, P3_PRIMARIES)
     wide, clip = tmp_path / "wide.png", tmp_path / "clip.png"
-    hdrtm.tonemap_file(src, wide, output_space="display-p3")
-    hdrtm.tonemap_file(src, clip, output_space="display-p3", working_space="rec709")
+    fixed = {"adaptation": 50.0, "white": 1000.0}
+    hdrtm.tonemap_file(src, wide, output_space="display-p3", **fixed)
+    hdrtm.tonemap_file(src, clip, output_space="display-p3", working_space="rec709", **fixed)
+    green = np.asarray(Image.open(wide).convert("RGB"), np.int16)[2:]
+    assert green[..., 1].min() > 100
+    assert green[..., [0, 2]].max() <= 3
     a, b = _lab_d65(wide), _lab_d65(clip)
-    chroma = lambda lab: np.hypot(lab[..., 1], lab[..., 2])  # noqa: E731
-    green_a, green_b = chroma(a[2:]).mean(), chroma(b[2:]).mean()
+    green_a = np.hypot(a[2:, :, 1], a[2:, :, 2]).mean()
+    green_b = np.hypot(b[2:, :, 1], b[2:, :, 2]).mean()
     assert green_a > green_b + 10.0, (green_a, green_b)
     assert np.abs(a[2:, :, 0] - b[2:, :, 0]).max() <= 3.0
     assert np.abs(a[:2] - b[:2]).max() <= 1.5
