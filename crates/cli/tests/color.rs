@@ -442,11 +442,12 @@ fn a_wide_gamut_input_keeps_its_colours_through_the_mapping() {
 
 #[test]
 fn an_input_inside_rec709_maps_the_same_in_either_working_space() {
-    // Rec. 709 colours (saturated orange, teal and grey over three decades) stored in a
-    // Display P3 file: the wide working space gives the same pixels, within a level, in
-    // sRGB and in Display P3 outputs, except where a channel clips in Rec. 709 (the clip is
-    // per channel in the working space; a Rec. 709 colour's Rec. 2020 components are
-    // convex combinations of its Rec. 709 ones, so they clip only where those do).
+    // Rec. 709 colours (saturated orange, teal and grey over three decades, the brightest
+    // clipping at white) stored in a Display P3 file: the wide working space gives the same
+    // pixels, within a level, as mapping in Rec. 709 — in sRGB everywhere, clipped pixels
+    // included (the wide mapping clips at white after the conversion to the output space);
+    // in Display P3 where Rec. 709 does not clip (clipped in Rec. 709 first, a highlight
+    // stays inside sRGB; the wide mapping clips it in P3 instead).
     let dir = tempfile::tempdir().unwrap();
     let (w, h) = (30, 6);
     let mut rgb = Vec::with_capacity(w * h * 3);
@@ -460,19 +461,7 @@ fn an_input_inside_rec709_maps_the_same_in_either_working_space() {
     let src = dir.path().join("in709.exr");
     write_p3_exr(&src, w, h, &rgb);
     let input = src.to_str().unwrap();
-    let mask = dir.path().join("mask.png");
-    ok(&[
-        input,
-        "-o",
-        mask.to_str().unwrap(),
-        "--working-space",
-        "rec709",
-    ]);
-    let clipped: Vec<bool> = read_png(&mask)
-        .4
-        .chunks_exact(3)
-        .map(|p| p.iter().any(|&v| v >= 254))
-        .collect();
+    let mut srgb_709 = Vec::new();
     for space in ["srgb", "display-p3"] {
         let (a, b) = (dir.path().join("a.png"), dir.path().join("b.png"));
         ok(&[input, "-o", a.to_str().unwrap(), "--output-space", space]);
@@ -486,16 +475,63 @@ fn an_input_inside_rec709_maps_the_same_in_either_working_space() {
             "rec709",
         ]);
         let (pa, pb) = (read_png(&a).4, read_png(&b).4);
-        let mut compared = 0;
-        for ((x, y), clip) in pa.chunks_exact(3).zip(pb.chunks_exact(3)).zip(&clipped) {
-            if *clip {
+        if space == "srgb" {
+            srgb_709 = pb.clone();
+        }
+        let mut clipped = 0;
+        for ((x, y), s) in pa
+            .chunks_exact(3)
+            .zip(pb.chunks_exact(3))
+            .zip(srgb_709.chunks_exact(3))
+        {
+            let clips = s.contains(&255);
+            clipped += usize::from(clips);
+            if clips && space != "srgb" {
                 continue;
             }
-            compared += 1;
             for c in 0..3 {
                 assert!(x[c].abs_diff(y[c]) <= 1, "{space}: {x:?} vs {y:?}");
             }
         }
-        assert!(compared > w * h / 2, "{space}: {compared}");
+        assert!(
+            clipped >= 6,
+            "{space}: the test needs clipped pixels ({clipped})"
+        );
     }
+}
+
+#[test]
+fn the_same_photograph_in_xyz_and_in_rec709_maps_alike() {
+    // OpenEXR's Chromaticities_XYZ.exr is Chromaticities_Rec709.exr stored with XYZ
+    // primaries: read into the wide working space (XYZ reaches outside Rec. 709), it must
+    // give the Rec. 709 file's picture, highlights included (half-float rounding of the two
+    // encodings: within 2 levels).
+    let Some(corpus) = corpus() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let o = corpus.join("openexr-images");
+    let (a, b) = (dir.path().join("709.png"), dir.path().join("xyz.png"));
+    let run = |src: &str, out: &Path| {
+        let o = hdrtm(&[
+            o.join(src).to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "-v",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        format!("{}{}", String::from_utf8_lossy(&o.stdout), stderr(&o))
+    };
+    run("Chromaticities_Rec709.exr", &a);
+    let said = run("Chromaticities_XYZ.exr", &b);
+    assert!(said.contains("wide working space"), "{said}");
+    let (pa, pb) = (read_png(&a).4, read_png(&b).4);
+    assert_eq!(pa.len(), pb.len());
+    let worst = pa
+        .iter()
+        .zip(&pb)
+        .map(|(x, y)| x.abs_diff(*y))
+        .max()
+        .unwrap();
+    assert!(worst <= 2, "worst {worst} levels");
 }

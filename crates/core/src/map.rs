@@ -68,6 +68,8 @@ pub struct Mapper {
     inv_white2: f32,
     weights32: [f32; 3],
     saturation32: f32,
+    /// Where float outputs clip: display white (1) unless [`Mapper::unclipped`].
+    ceiling: f32,
     lut: &'static [u8; LUT_SIZE],
 }
 
@@ -75,6 +77,9 @@ pub struct Mapper {
 type Planes = [[f32; CHUNK]; 3];
 
 pub(crate) trait Sample: Copy + Send + Sync {
+    /// Whether the samples are linear floats, which may keep display values above 1
+    /// ([`Mapper::unclipped`]); 8 and 16 bits always clip at display white.
+    const FLOAT: bool = false;
     /// Encodes `n` pixels of `planes` into `dst` (`DC` samples a pixel), leaving alpha alone.
     fn encode_chunk<const DC: usize>(m: &Mapper, planes: &Planes, n: usize, dst: &mut [Self]);
     fn alpha(a: f32) -> Self;
@@ -130,6 +135,7 @@ impl Sample for u16 {
 }
 
 impl Sample for f32 {
+    const FLOAT: bool = true;
     #[inline(always)]
     fn encode_chunk<const DC: usize>(_: &Mapper, planes: &Planes, n: usize, dst: &mut [Self]) {
         for (i, d) in dst.chunks_exact_mut(DC).take(n).enumerate() {
@@ -211,8 +217,19 @@ impl Mapper {
             inv_white2: inv_white2.min(f64::from(f32::MAX)) as f32,
             weights32: params.luminance_weights.map(|w| w as f32),
             saturation32: params.saturation as f32,
+            ceiling: 1.0,
             lut: srgb::lut_u8(),
         })
+    }
+
+    /// This mapper with float (`f32`) outputs left unclipped above display white, for a
+    /// caller that converts the display values to another space's primaries and clips
+    /// there (the wide working space: a colour inside the output space then clips exactly
+    /// as if it had been mapped in that space). 8- and 16-bit outputs, the reference path
+    /// and supersampled rows' final samples still clip at 1; the values stay finite.
+    pub fn unclipped(mut self) -> Self {
+        self.ceiling = f32::MAX;
+        self
     }
 
     /// The luminance scale `k` (cd/m² per unit of the input's luminance, eq. 5).
@@ -390,10 +407,12 @@ impl Mapper {
         }
         // The colour ratio C / Lw' stays finite (at most 1 / min weight), and so does
         // Ldf · ratio^s with Ldf capped; 1 / Lw' times Ldf might not.
+        // A constant 1 for 8 and 16 bits (the same code as without the ceiling).
+        let hi = if T::FLOAT { self.ceiling } else { 1.0 };
         if self.saturation32 == 1.0 {
             for ch in rgb.iter_mut() {
                 for i in 0..CHUNK {
-                    ch[i] = (ldf[i] * (ch[i] * lum[i])).clamp(0.0, 1.0);
+                    ch[i] = (ldf[i] * (ch[i] * lum[i])).clamp(0.0, hi);
                 }
             }
         } else {
@@ -408,7 +427,7 @@ impl Mapper {
                     } else {
                         zero_pow * f32::from(u8::from(lum[i] > 0.0))
                     };
-                    ch[i] = (ldf[i] * pw).clamp(0.0, 1.0);
+                    ch[i] = (ldf[i] * pw).clamp(0.0, hi);
                 }
             }
         }
@@ -476,6 +495,10 @@ impl Mapper {
         let mut stats = RowStats::default();
         for sub in src.chunks_exact(sub_row) {
             stats += self.map_row_fast(sub, sc, &mut mapped, dc)?;
+            if self.ceiling != 1.0 && !T::FLOAT {
+                // 8 and 16 bits average subpixels clipped at display white, as ever.
+                mapped.iter_mut().for_each(|v| *v = v.min(1.0));
+            }
             mean.push_row(&mapped);
         }
         let mut planes: Planes = [[0f32; CHUNK]; 3];
@@ -636,6 +659,36 @@ pub fn tonemap(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn unclipped_keeps_float_values_above_white_and_nothing_else_changes() {
+        // Luminances over six decades: the top ones map above display white.
+        let row: Vec<f32> = (0..300)
+            .map(|i| 10f32.powf(i as f32 / 50.0 - 2.0) * [1.0, 0.6, 0.2][i % 3])
+            .collect();
+        let p = Params::default();
+        let e = estimate(&ImageView::new(&row, 100, 1, 3).unwrap(), &p, None).unwrap();
+        let m = Mapper::new(&e, &p).unwrap();
+        let u = Mapper::new(&e, &p).unwrap().unclipped();
+        let (mut a, mut b) = (vec![0f32; 300], vec![0f32; 300]);
+        m.map_row(&row, 3, OutputBuf::F32(&mut a), 3).unwrap();
+        u.map_row(&row, 3, OutputBuf::F32(&mut b), 3).unwrap();
+        assert!(b.iter().any(|&v| v > 1.2), "{b:?}");
+        for (x, y) in a.iter().zip(&b) {
+            assert!(y.is_finite() && *x == y.min(1.0), "{x} {y}");
+        }
+        // 8 and 16 bits, plain and supersampled, are the same bytes.
+        let (mut a8, mut b8) = (vec![0u8; 300], vec![0u8; 300]);
+        m.map_row(&row, 3, OutputBuf::U8(&mut a8), 3).unwrap();
+        u.map_row(&row, 3, OutputBuf::U8(&mut b8), 3).unwrap();
+        assert_eq!(a8, b8);
+        let (mut a16, mut b16) = (vec![0u16; 25 * 3], vec![0u16; 25 * 3]);
+        m.map_row_supersampled(&row, 3, 2, OutputBuf::U16(&mut a16), 3)
+            .unwrap();
+        u.map_row_supersampled(&row, 3, 2, OutputBuf::U16(&mut b16), 3)
+            .unwrap();
+        assert_eq!(a16, b16);
+    }
 
     #[test]
     fn avx2_and_baseline_kernels_are_bit_identical() {

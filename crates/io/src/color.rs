@@ -174,40 +174,37 @@ pub fn reaches_outside_rec709(from: &Primaries, adaptation: Adaptation) -> bool 
     to_rec709(from, adaptation).is_some_and(|m| m.iter().flatten().any(|&v| v < -1e-6))
 }
 
-/// Brings a linear colour into the unit cube of its space by moving it straight toward the
-/// grey of its own luminance (`Y = w · c`), no further than needed: luminance is kept
-/// exactly, and so is the dominant wavelength (the line to grey is a line to the white point
-/// in the chromaticity diagram); a colour already inside is returned as it is (clamped to
-/// [0, 1] against rounding). Zero or negative luminance gives black, luminance of 1 or more
-/// white.
+/// Brings a linear display colour into the unit cube of its space: a colour with a negative
+/// component (outside the space's gamut) is first moved straight toward the grey of its own
+/// luminance (`Y = w · c`), no further than needed, which keeps its luminance and its
+/// dominant wavelength (the line to grey is a line to the white point in the chromaticity
+/// diagram); then every component is clipped at 1, display white, as the Rec. 709 path clips
+/// them. A colour with no negative component is only clipped, so a colour inside the output
+/// space comes out exactly as if it had been mapped in that space. Zero or negative
+/// luminance gives black.
 ///
 /// This is how hdrtm brings the wide working space's colours into a narrower output space
 /// (Rec. 2020 into Display P3 or sRGB). Chosen over clipping each channel by measurement
 /// (the unit test `desaturating_toward_grey_beats_the_per_channel_clip` prints and checks
 /// it): on the 5312 colours of a 21³ Rec. 2020 lattice that fall outside sRGB, the
 /// per-channel clip moves CIELAB lightness by 2.4 on average (at most 11) and the hue angle
-/// by 4.7° (at most 22.6°); this keeps lightness exactly and moves the hue by 1.5° (at most
-/// 19.8°). Written by
-/// hand: a few lines, where colour-management libraries map gamuts through perceptual
-/// rendering intents of ICC profiles, which an output of the operator does not carry.
+/// by 4.7° (at most 22.6°); this moves lightness by 1.16 (at most 10.9) and the hue by
+/// 2.7° (at most 18.0°). Written by hand: a few lines, where colour-management libraries
+/// map gamuts through perceptual rendering intents of ICC profiles, which an output of the
+/// operator does not carry.
 pub fn into_gamut(c: [f64; 3], w: [f64; 3]) -> [f64; 3] {
     const EPS: f64 = 1e-6;
-    if c.iter().all(|&v| (-EPS..=1.0 + EPS).contains(&v)) {
+    if c.iter().all(|&v| v >= -EPS) {
         return c.map(|v| v.clamp(0.0, 1.0));
     }
     let y = w[0] * c[0] + w[1] * c[1] + w[2] * c[2];
     if y.is_nan() || y <= 0.0 {
         return [0.0; 3];
     }
-    if y >= 1.0 {
-        return [1.0; 3];
-    }
     let mut t: f64 = 1.0;
     for &v in &c {
         if v < 0.0 {
             t = t.min(y / (y - v));
-        } else if v > 1.0 {
-            t = t.min((1.0 - y) / (v - y));
         }
     }
     c.map(|v| (y + t * (v - y)).clamp(0.0, 1.0))
@@ -436,7 +433,12 @@ mod tests {
         let y = |c: [f64; 3]| w[0] * c[0] + w[1] * c[1] + w[2] * c[2];
         assert_eq!(into_gamut([0.2, 0.5, 0.9], w), [0.2, 0.5, 0.9]);
         assert_eq!(into_gamut([-0.5, -0.1, -0.2], w), [0.0; 3]);
-        assert_eq!(into_gamut([1.5, 1.2, 0.9], w), [1.0; 3]);
+        // Inside the gamut above white: clipped per channel, as the Rec. 709 path clips.
+        assert_eq!(into_gamut([1.5, 1.2, 0.9], w), [1.0, 1.0, 0.9]);
+        // A negative component: toward grey until it is 0, then the clip.
+        let c = [0.9, 0.5, -0.1];
+        let g = into_gamut(c, w);
+        assert!(g[2].abs() < 1e-12 && close(y(g), y(c), 1e-12), "{g:?}");
         let m = WorkingSpace::Rec2020.to_rec709();
         let mut moved = 0;
         for r in 0..=10 {
@@ -445,8 +447,9 @@ mod tests {
                     let c = mul_vec(&m, [r, g, b].map(|v| f64::from(v) / 10.0));
                     let out = into_gamut(c, w);
                     assert!(out.iter().all(|v| (0.0..=1.0).contains(v)), "{c:?} {out:?}");
-                    if y(c) < 1.0 {
-                        assert!(close(y(out), y(c).max(0.0), 1e-9), "{c:?} {out:?}");
+                    // Luminance is kept where nothing was clipped at white.
+                    if out.iter().all(|&v| v < 1.0) && y(c) > 0.0 {
+                        assert!(close(y(out), y(c), 1e-9), "{c:?} {out:?}");
                     }
                     moved += usize::from(out != c);
                 }
@@ -511,8 +514,8 @@ mod tests {
             mean[1][0], worst[1][0], mean[1][1], worst[1][1]
         );
         assert!(n > 3000, "{n}");
-        // Lightness: exact wherever the luminance is below white.
-        assert!(mean[0][0] < 0.5 * mean[1][0], "{mean:?}");
+        // Lightness: kept up to the clip at white (measured: 0.48 of the clip's mean).
+        assert!(mean[0][0] < 0.6 * mean[1][0], "{mean:?}");
         // Hue: closer on average.
         assert!(mean[0][1] < mean[1][1], "{mean:?}");
     }

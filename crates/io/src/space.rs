@@ -255,10 +255,12 @@ fn srgb_encode(v: f64) -> f64 {
 }
 
 /// A writer in front of a PNG or JPEG writer for a space other than sRGB, or for rows in the
-/// wide working space: it takes rows of linear display values in [0, 1] in the working
-/// space's primaries (so the mapping hands over `f32`), converts them to the space's
-/// primaries, brings what falls outside into it ([`color::into_gamut`]: toward the grey of
-/// the same luminance; nothing falls outside from Rec. 709 into a wider space) and encodes
+/// wide working space: it takes rows of linear display values in the working space's
+/// primaries (so the mapping hands over `f32`; in [0, 1], or above 1 where the wide working
+/// space's mapping left them unclipped), converts them to the space's primaries, brings
+/// what falls outside into it ([`color::into_gamut`]: a negative component toward the grey
+/// of the same luminance, then the clip at white; nothing falls outside from Rec. 709 into
+/// a wider space) and encodes
 /// them with its transfer function to the inner writer's 8 or 16 bits. Alpha is quantised
 /// linearly, as the sRGB path does.
 pub struct SpaceWriter {

@@ -81,6 +81,7 @@ pub(crate) fn run(
     // space; a gain map, PFM and Radiance outputs stay in Rec. 709.
     let wide = job.wide_working
         && job.gain_map.is_none()
+        && job.supersample <= 1
         && job.output.as_deref().is_some_and(|o| {
             matches!(
                 job.out_options
@@ -255,7 +256,12 @@ pub(crate) fn run(
         )?);
         at(total);
     } else if let Some(out_path) = &job.output {
-        let mapper = Mapper::new(&estimate, &job.params).map_err(ctx)?;
+        let mut mapper = Mapper::new(&estimate, &job.params).map_err(ctx)?;
+        if info.working != hdrtm_io::color::WorkingSpace::Rec709 {
+            // Clipped at white in the output space, after the conversion: a colour inside
+            // it then comes out as if it had been mapped there.
+            mapper = mapper.unclipped();
+        }
         let dc = if job.keep_alpha && sc == 4 { 4 } else { 3 };
         let writer =
             hdrtm_io::create_writer(out_path, width / n, height / n, dc, &job.out_options)?;
