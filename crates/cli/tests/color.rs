@@ -429,6 +429,22 @@ fn a_wide_gamut_input_keeps_its_colours_through_the_mapping() {
         let a = at(&wide_srgb, 13, y);
         assert!(a[0] > a[1] + 60 && a[0] > a[2] + 60, "{a:?}");
     }
+    // An estimate-only run estimates as the mapping run does (in the wide working space).
+    let json = |extra: &[&str]| -> serde_json::Value {
+        let mut args = vec![input, "--json"];
+        args.extend(extra);
+        let o = hdrtm(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let png = dir.path().join("j.png");
+    let (alone, mapped) = (json(&[]), json(&["-o", png.to_str().unwrap()]));
+    assert_eq!(alone["estimate"], mapped["estimate"]);
+    let clipped_first = json(&["--working-space", "rec709"]);
+    assert_ne!(
+        alone["estimate"]["adaptation"],
+        clipped_first["estimate"]["adaptation"]
+    );
     // -v says which working space was used.
     let o = hdrtm(&[
         input,

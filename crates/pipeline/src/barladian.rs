@@ -78,11 +78,12 @@ pub(crate) fn run(
     let start = Instant::now();
     // The wide working space (linear Rec. 2020 for inputs whose primaries reach outside
     // Rec. 709) where the output can take it: PNG, JPEG and OpenEXR convert from it to their
-    // space; a gain map, PFM and Radiance outputs stay in Rec. 709.
+    // space; a gain map, PFM and Radiance outputs stay in Rec. 709. An estimate-only run
+    // estimates as the default outputs do.
     let wide = job.wide_working
         && job.gain_map.is_none()
         && job.supersample <= 1
-        && job.output.as_deref().is_some_and(|o| {
+        && job.output.as_deref().is_none_or(|o| {
             matches!(
                 job.out_options
                     .format

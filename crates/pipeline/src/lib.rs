@@ -62,7 +62,8 @@ pub struct Job {
     /// decodes, and a streamed run reads the file once.
     pub estimate: Option<Estimate>,
     /// Map an input whose primaries reach outside Rec. 709 in linear Rec. 2020 (default
-    /// operator, PNG, JPEG and OpenEXR outputs without a gain map; `--working-space auto`),
+    /// operator, PNG, JPEG and OpenEXR outputs or none, without a gain map or supersampling;
+    /// `--working-space auto`),
     /// its luminance weights carried over, instead of clipping it to Rec. 709 first.
     /// [`ImageInfo::working`](hdrtm_io::ImageInfo::working) in the report says which was used.
     pub wide_working: bool,
