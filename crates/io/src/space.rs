@@ -171,11 +171,12 @@ impl OutputSpace {
     /// The matrix from linear RGB in the working space `from` to linear RGB in this space
     /// (both D65: no adaptation).
     pub fn matrix_from(self, from: color::WorkingSpace) -> color::Mat3 {
-        let to_xyz = color::rgb_to_xyz(&from.primaries()).expect("not degenerate");
-        let from_xyz = color::rgb_to_xyz(&self.primaries())
-            .and_then(|m| color::invert(&m))
-            .expect("the output primaries are not degenerate");
-        color::mul(&from_xyz, &to_xyz)
+        color::to_primaries(
+            &from.primaries(),
+            &self.primaries(),
+            color::Adaptation::None,
+        )
+        .expect("the working and output primaries are not degenerate")
     }
 
     /// The luminance weights of this space's primaries (BT.709's or BT.2020's, Display P3's).
