@@ -366,6 +366,16 @@ fn run_video_input(args: &SequenceArgs, setup: &Setup, input: &Path, video_out: 
         Ok(i) => i,
         Err(e) => return fail(e.into()),
     };
+    if setup.verbose {
+        say!(
+            "{}: {}×{} at {:.3} frames/s, {}",
+            input.display(),
+            info.width,
+            info.height,
+            info.fps(),
+            info.decoding()
+        );
+    }
     let mut m = video::VideoMapping::new(setup.params.clone());
     m.operator = setup.operator;
     m.op_params = setup.op_params;

@@ -26,6 +26,8 @@ use std::sync::{Mutex, MutexGuard, PoisonError};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
+mod yuv;
+
 /// The ffmpeg processes not yet waited for, by id.
 static CHILDREN: Mutex<Vec<(u64, Child)>> = Mutex::new(Vec::new());
 static NEXT_CHILD: AtomicU64 = AtomicU64::new(0);
@@ -306,14 +308,46 @@ pub struct VideoInfo {
     pub matrix: String,
     /// ffprobe's `color_range` (`tv`, `pc`; empty: untagged).
     pub range: String,
+    /// ffprobe's `pix_fmt`, the decoder's own sample layout (`yuv420p10le`, …).
+    pub pix_fmt: String,
+    /// ffprobe's `chroma_location` (`left`, `topleft`, …; `unspecified`).
+    pub chroma_location: String,
     /// Whether the file has an audio stream.
     pub audio: bool,
 }
 
 impl VideoInfo {
+    /// An untagged PQ stream of `width × height` in `pix_fmt`, for tests.
+    #[cfg(test)]
+    fn for_test(width: usize, height: usize, pix_fmt: &str) -> Self {
+        VideoInfo {
+            width,
+            height,
+            rate: (24, 1),
+            transfer_name: "smpte2084".into(),
+            primaries: String::new(),
+            matrix: String::new(),
+            range: String::new(),
+            pix_fmt: pix_fmt.into(),
+            chroma_location: String::new(),
+            audio: false,
+        }
+    }
+
     /// Frames per second.
     pub fn fps(&self) -> f64 {
         self.rate.0 as f64 / self.rate.1.max(1) as f64
+    }
+
+    /// How the frames are decoded to linear RGB, for `-v`: a PQ stream in a planar YUV format
+    /// of HDR10 as the decoder gives it, converted by hdrtm; anything else through zscale.
+    pub fn decoding(&self) -> String {
+        match yuv::Yuv::new(self) {
+            Some(y) if self.transfer_name == "smpte2084" => {
+                format!("{} converted by hdrtm (PQ)", y.pix_fmt)
+            }
+            _ => format!("{} through ffmpeg's zscale", self.pix_fmt),
+        }
     }
 
     /// The HDR transfer, or an error for SDR and untagged streams.
@@ -347,7 +381,7 @@ pub fn probe(path: &Path) -> Result<VideoInfo> {
     let prog = ffprobe();
     let mut cmd = Command::new(&prog);
     cmd.args(["-v", "error", "-show_entries"])
-        .arg("stream=codec_type,width,height,r_frame_rate,avg_frame_rate,color_transfer,color_primaries,color_space,color_range")
+        .arg("stream=codec_type,width,height,pix_fmt,chroma_location,r_frame_rate,avg_frame_rate,color_transfer,color_primaries,color_space,color_range")
         .args(["-of", "json"])
         .arg(path)
         .stdin(Stdio::null())
@@ -396,21 +430,89 @@ pub fn probe(path: &Path) -> Result<VideoInfo> {
         primaries: text("color_primaries"),
         matrix: text("color_space"),
         range: text("color_range"),
+        pix_fmt: text("pix_fmt"),
+        chroma_location: text("chroma_location"),
         audio,
     })
 }
 
-/// Decodes a video's frames to linear BT.709 RGB in cd/m² (ffmpeg's zscale: PQ exactly, HLG
-/// scaled to its nominal peak).
+/// How ffmpeg hands a frame over, and how it becomes linear BT.709 RGB in cd/m².
+#[derive(Debug, Clone)]
+enum Wire {
+    /// zscale's linear float RGB (planes G, B, R), `scale` cd/m² per unit.
+    Float {
+        width: usize,
+        height: usize,
+        scale: f32,
+    },
+    /// A PQ stream's own planar YUV, as decoded, converted here ([`yuv`]).
+    Yuv(yuv::Yuv),
+}
+
+impl Wire {
+    /// Width and height of a frame.
+    fn size(&self) -> (usize, usize) {
+        match self {
+            Wire::Float { width, height, .. } => (*width, *height),
+            Wire::Yuv(y) => y.size(),
+        }
+    }
+
+    /// Bytes of one frame.
+    fn frame_bytes(&self) -> usize {
+        match self {
+            Wire::Float { width, height, .. } => width * height * 12,
+            Wire::Yuv(y) => y.frame_bytes(),
+        }
+    }
+
+    /// Row `y` of the frame in `raw` into `out` (`width × 3` interleaved RGB).
+    fn row(&self, raw: &[u8], y: usize, out: &mut [f32], scratch: &mut Vec<f32>) {
+        match self {
+            Wire::Float {
+                width,
+                height,
+                scale,
+            } => {
+                let n = width * height * 4;
+                let plane = |p: usize| {
+                    raw[p * n + y * width * 4..p * n + (y + 1) * width * 4].chunks_exact(4)
+                };
+                let f = |b: &[u8]| f32::from_le_bytes([b[0], b[1], b[2], b[3]]) * scale;
+                for (((px, g), b), r) in out
+                    .chunks_exact_mut(3)
+                    .zip(plane(0))
+                    .zip(plane(1))
+                    .zip(plane(2))
+                {
+                    px[0] = f(r);
+                    px[1] = f(g);
+                    px[2] = f(b);
+                }
+            }
+            Wire::Yuv(yuv) => yuv.row(raw, y, out, scratch),
+        }
+    }
+
+    /// The whole frame in `raw` into `rgb`, rows in parallel.
+    fn frame(&self, raw: &[u8], rgb: &mut [f32]) {
+        use rayon::prelude::*;
+        rgb.par_chunks_mut(self.size().0 * 3)
+            .enumerate()
+            .for_each_init(Vec::new, |scratch, (y, row)| self.row(raw, y, row, scratch));
+    }
+}
+
+/// Decodes a video's frames to linear BT.709 RGB in cd/m²: a PQ stream in one of the
+/// planar YUV formats of HDR10 (10 or 12 bits, 4:2:0, 4:2:2 or 4:4:4) comes over as decoded
+/// and is converted here (ST 2084's EOTF exactly); anything else goes through ffmpeg's zscale
+/// (HLG scaled to its nominal peak).
 pub struct Decoder {
     proc: Process,
     out: BufReader<ChildStdout>,
     path: PathBuf,
-    width: usize,
-    height: usize,
-    /// cd/m² per unit of zscale's output (its `npl`).
-    scale: f32,
-    planar: Vec<u8>,
+    wire: Wire,
+    raw: Vec<u8>,
     frames: u64,
 }
 
@@ -422,39 +524,61 @@ const HLG_NPL: f64 = 1000.0;
 impl Decoder {
     /// Starts decoding `path` (probed as `info`); HLG is scaled to `hlg_peak` cd/m².
     pub fn open(path: &Path, info: &VideoInfo, hlg_peak: f64) -> Result<Self> {
-        // zscale's HLG is BT.2100's reference display (OOTF gamma 1.2, peak 1000 cd/m²)
-        // whatever its npl: 1000 cd/m² out is the nominal peak, scaled to `hlg_peak`.
-        let (tin, npl, scale) = match info.transfer(path)? {
-            Transfer::Pq => ("smpte2084", PQ_NPL, PQ_NPL),
-            Transfer::Hlg => ("arib-std-b67", HLG_NPL, hlg_peak),
+        Self::open_with(path, info, hlg_peak, false)
+    }
+
+    /// As [`Decoder::open`]; `zscale` sends every stream through zscale (to compare).
+    pub(crate) fn open_with(
+        path: &Path,
+        info: &VideoInfo,
+        hlg_peak: f64,
+        zscale: bool,
+    ) -> Result<Self> {
+        let transfer = info.transfer(path)?;
+        let yuv = match transfer {
+            Transfer::Pq if !zscale => yuv::Yuv::new(info),
+            _ => None,
         };
-        // Untagged primaries, matrix and range: what HDR video is made with.
-        let mut zs = format!("zscale=tin={tin}:t=linear:npl={npl}:p=bt709");
-        if info.primaries.is_empty() || info.primaries == "unknown" {
-            zs.push_str(":pin=2020");
-        }
-        if info.matrix.is_empty() || info.matrix == "unknown" {
-            zs.push_str(":min=2020_ncl");
-        }
-        if info.range.is_empty() || info.range == "unknown" {
-            zs.push_str(":rin=limited");
-        }
         let prog = ffmpeg();
         let mut cmd = Command::new(&prog);
         cmd.args(["-nostdin", "-hide_banner", "-v", "error", "-i"])
             .arg(path)
             // Every decoded frame once, as it comes (no frame rate conversion).
-            .args([
-                "-map",
-                "0:v:0",
-                "-an",
-                "-sn",
-                "-vsync",
-                "passthrough",
-                "-vf",
-            ])
-            .arg(format!("{zs},format=gbrpf32le"))
-            .args(["-f", "rawvideo", "-pix_fmt", "gbrpf32le", "pipe:1"])
+            .args(["-map", "0:v:0", "-an", "-sn", "-vsync", "passthrough"]);
+        let wire = if let Some(yuv) = yuv {
+            cmd.args(["-f", "rawvideo", "-pix_fmt", yuv.pix_fmt]);
+            Wire::Yuv(yuv)
+        } else {
+            // zscale's HLG is BT.2100's reference display (OOTF gamma 1.2, peak 1000 cd/m²)
+            // whatever its npl: 1000 cd/m² out is the nominal peak, scaled to `hlg_peak`.
+            let (tin, npl, scale) = match transfer {
+                Transfer::Pq => ("smpte2084", PQ_NPL, PQ_NPL),
+                Transfer::Hlg => ("arib-std-b67", HLG_NPL, hlg_peak),
+            };
+            // Untagged primaries, matrix and range: what HDR video is made with.
+            let mut zs = format!("zscale=tin={tin}:t=linear:npl={npl}:p=bt709");
+            if info.primaries.is_empty() || info.primaries == "unknown" {
+                zs.push_str(":pin=2020");
+            }
+            if info.matrix.is_empty() || info.matrix == "unknown" {
+                zs.push_str(":min=2020_ncl");
+            }
+            if info.range.is_empty() || info.range == "unknown" {
+                zs.push_str(":rin=limited");
+            }
+            cmd.arg("-vf").arg(format!("{zs},format=gbrpf32le")).args([
+                "-f",
+                "rawvideo",
+                "-pix_fmt",
+                "gbrpf32le",
+            ]);
+            Wire::Float {
+                width: info.width,
+                height: info.height,
+                scale: scale as f32,
+            }
+        };
+        cmd.arg("pipe:1")
             .stdin(Stdio::null())
             .stdout(Stdio::piped());
         let (proc, _, out) = Process::spawn(cmd, &prog, path)?;
@@ -463,23 +587,40 @@ impl Decoder {
             proc,
             out: BufReader::with_capacity(1 << 20, out),
             path: path.to_path_buf(),
-            width: info.width,
-            height: info.height,
-            scale: scale as f32,
-            planar: vec![0; info.width * info.height * 12],
+            raw: Vec::new(),
+            wire,
             frames: 0,
         })
+    }
+
+    /// How the frames come over and are converted.
+    fn wire(&self) -> &Wire {
+        &self.wire
     }
 
     /// Reads the next frame into `rgb` (`width × height × 3`, interleaved): `Ok(false)` after
     /// the last one. A frame cut short, or ffmpeg failing, is an error naming the file and
     /// the frame.
     pub fn read_frame(&mut self, rgb: &mut [f32]) -> Result<bool> {
-        let n = self.width * self.height;
-        assert_eq!(rgb.len(), n * 3, "a frame of {n} RGB pixels");
+        let mut raw = std::mem::take(&mut self.raw);
+        raw.resize(self.wire.frame_bytes(), 0);
+        let got = self.read_raw(&mut raw);
+        if let Ok(true) = got {
+            let (w, h) = self.wire.size();
+            assert_eq!(rgb.len(), w * h * 3, "a frame of {w}×{h} RGB pixels");
+            self.wire.frame(&raw, rgb);
+        }
+        self.raw = raw;
+        got
+    }
+
+    /// Reads the next frame as it comes over ([`Wire::frame_bytes`] bytes): `Ok(false)`
+    /// after the last one.
+    fn read_raw(&mut self, raw: &mut [u8]) -> Result<bool> {
+        assert_eq!(raw.len(), self.wire.frame_bytes(), "one frame's bytes");
         let mut got = 0;
-        while got < self.planar.len() {
-            match self.out.read(&mut self.planar[got..]) {
+        while got < raw.len() {
+            match self.out.read(&mut raw[got..]) {
                 Ok(0) => break,
                 Ok(k) => got += k,
                 Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
@@ -491,7 +632,7 @@ impl Decoder {
                 }
             }
         }
-        if got < self.planar.len() {
+        if got < raw.len() {
             // The end, cleanly or not: ffmpeg's status decides.
             let frame = self.frames;
             let messages = self
@@ -511,31 +652,13 @@ impl Decoder {
             if got > 0 {
                 return Err(video_error(
                     &self.path,
-                    format!(
-                        "frame {frame} is cut short ({got} of {} bytes)",
-                        self.planar.len()
-                    ),
+                    format!("frame {frame} is cut short ({got} of {} bytes)", raw.len()),
                 ));
             }
             if frame == 0 {
                 return Err(video_error(&self.path, "the video has no frames"));
             }
             return Ok(false);
-        }
-        // gbrpf32le: three planes, G, B, R.
-        let plane = |p: usize, i: usize| {
-            let o = (p * n + i) * 4;
-            f32::from_le_bytes([
-                self.planar[o],
-                self.planar[o + 1],
-                self.planar[o + 2],
-                self.planar[o + 3],
-            ])
-        };
-        for (i, px) in rgb.chunks_exact_mut(3).enumerate() {
-            px[0] = plane(2, i) * self.scale;
-            px[1] = plane(0, i) * self.scale;
-            px[2] = plane(1, i) * self.scale;
         }
         self.frames += 1;
         Ok(true)
@@ -1001,30 +1124,46 @@ const VIDEO_SCALE: Option<f64> = Some(1.0);
 /// Frames decoded ahead of the stage that uses them.
 const AHEAD: usize = 2;
 
-/// Runs `each` on every decoded frame of `path` in order, decoding on another thread (the
-/// decoder's process and this thread overlap). Returns the frames read.
+/// One decoded frame: as it came over, and converted to RGB unless only rows are wanted.
+struct Frame {
+    raw: Vec<u8>,
+    rgb: Vec<f32>,
+}
+
+/// Runs `each` on every decoded frame of `path` in order, decoding (and, when `rgb`,
+/// converting the whole frame) on another thread: the decoder's process, that thread and this
+/// one overlap. Returns the frames read.
 fn for_each_frame(
     path: &Path,
     info: &VideoInfo,
     m: &VideoMapping,
-    each: &mut dyn FnMut(u64, &[f32]) -> Result<()>,
+    rgb: bool,
+    each: &mut dyn FnMut(u64, &Wire, &Frame) -> Result<()>,
 ) -> Result<u64> {
     let (w, h) = (info.width as u64, info.height as u64);
     m.limits.check_dimensions(path, w, h)?;
-    // A frame in flight is its planar copy and up to three interleaved ones, 12 bytes a pixel.
+    // A frame in flight is its raw copy and up to three interleaved ones, 12 bytes a pixel.
     m.limits
         .check_alloc(path, w * h * 12 * (AHEAD as u64 + 2))?;
     let mut decoder = Decoder::open(path, info, m.hlg_peak)?;
-    let len = info.width * info.height * 3;
+    let wire = decoder.wire().clone();
+    let len = if rgb { info.width * info.height * 3 } else { 0 };
+    let bytes = wire.frame_bytes();
     std::thread::scope(|scope| {
-        let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Vec<f32>>>(AHEAD);
-        let (free_tx, free_rx) = std::sync::mpsc::channel::<Vec<f32>>();
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Frame>>(AHEAD);
+        let (free_tx, free_rx) = std::sync::mpsc::channel::<Frame>();
         let reader = scope.spawn(move || {
             loop {
-                let mut buf = free_rx.try_recv().unwrap_or_else(|_| vec![0f32; len]);
-                match decoder.read_frame(&mut buf) {
+                let mut f = free_rx.try_recv().unwrap_or_else(|_| Frame {
+                    raw: vec![0; bytes],
+                    rgb: vec![0.0; len],
+                });
+                match decoder.read_raw(&mut f.raw) {
                     Ok(true) => {
-                        if tx.send(Ok(buf)).is_err() {
+                        if rgb {
+                            decoder.wire().frame(&f.raw, &mut f.rgb);
+                        }
+                        if tx.send(Ok(f)).is_err() {
                             break;
                         }
                     }
@@ -1042,7 +1181,7 @@ fn for_each_frame(
         let mut result = Ok(());
         for frame in rx.iter() {
             let step = frame.and_then(|f| {
-                let r = each(n, &f);
+                let r = each(n, &wire, &f);
                 let _ = free_tx.send(f);
                 r
             });
@@ -1058,8 +1197,9 @@ fn for_each_frame(
     })
 }
 
-/// Pass 1: every frame's own estimate of the default operator (from the rows the sparse grid
-/// samples, as for an image). `progress` gets the frames done.
+/// Pass 1: every frame's own estimate of the default operator, from the rows the sparse grid
+/// samples as for an image (only those rows are converted to RGB). `progress` gets the
+/// frames done.
 pub fn estimate_video(
     path: &Path,
     info: &VideoInfo,
@@ -1067,12 +1207,19 @@ pub fn estimate_video(
     progress: &dyn Fn(u64),
 ) -> Result<Vec<Estimate>> {
     let mut out = Vec::new();
-    for_each_frame(path, info, m, &mut |i, rgb| {
-        let view =
-            ImageView::new(rgb, info.width, info.height, 3).map_err(|e| Error::core(path, e))?;
-        let e = hdrtm_core::estimate(&view, &m.params, VIDEO_SCALE)
-            .map_err(|e| video_error(path, format!("frame {i}: {e}")))?;
-        out.push(e);
+    let mut row = vec![0f32; info.width * 3];
+    let mut scratch = Vec::new();
+    for_each_frame(path, info, m, false, &mut |i, wire, frame| {
+        let fail = |e: hdrtm_core::CoreError| video_error(path, format!("frame {i}: {e}"));
+        let mut sampler = hdrtm_core::Sampler::new(info.width, info.height, &m.params, VIDEO_SCALE)
+            .map_err(fail)?;
+        for y in 0..info.height {
+            if sampler.wants_row(y) {
+                wire.row(&frame.raw, y, &mut row, &mut scratch);
+                sampler.push_row(y, &row, 3).map_err(fail)?;
+            }
+        }
+        out.push(sampler.finish());
         progress(i + 1);
         Ok(())
     })?;
@@ -1099,7 +1246,8 @@ pub fn map_video(
             }
             Ok(())
         });
-        let mapped = for_each_frame(path, info, m, &mut |i, rgb| {
+        let mapped = for_each_frame(path, info, m, true, &mut |i, _, frame| {
+            let rgb = &frame.rgb;
             let est = estimates.get(i as usize).ok_or_else(|| {
                 video_error(
                     path,
@@ -1207,6 +1355,8 @@ mod tests {
             primaries: String::new(),
             matrix: String::new(),
             range: String::new(),
+            pix_fmt: String::new(),
+            chroma_location: String::new(),
             audio: false,
         };
         let p = Path::new("v.mkv");
@@ -1223,5 +1373,126 @@ mod tests {
             .to_string()
             .contains("no colour transfer"));
         assert_eq!(info.fps(), 25.0);
+    }
+
+    /// Whether ffmpeg and ffprobe run; without them a test skips (counted by the test
+    /// script), and fails when `CI` is set.
+    fn ffmpeg_runs(test: &str) -> bool {
+        let runs = |p: &str| {
+            Command::new(p)
+                .arg("-version")
+                .output()
+                .is_ok_and(|o| o.status.success())
+        };
+        if runs("ffmpeg") && runs("ffprobe") {
+            return true;
+        }
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "ffmpeg/ffprobe not found; required when CI is set"
+        );
+        eprintln!("note: skipping: ffmpeg not found");
+        if let Some(log) = std::env::var_os("HDRTM_SKIP_LOG") {
+            let line = format!("hdrtm_pipeline::video::tests::{test}\tffmpeg not found\n");
+            let _ = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(log)
+                .and_then(|mut f| f.write_all(line.as_bytes()));
+        }
+        false
+    }
+
+    #[test]
+    fn the_yuv_conversion_equals_zscales_for_every_format_range_and_siting() {
+        if !ffmpeg_runs("the_yuv_conversion_equals_zscales_for_every_format_range_and_siting") {
+            return;
+        }
+        let dir = tempfile::tempdir().unwrap();
+        // Colour bars and a gradient with hard chroma edges (where a wrong siting or edge
+        // rule shows), PQ up to 4000 cd/m²; odd sizes in 4:4:4 (ffmpeg's filters keep 4:2:0
+        // and 4:2:2 even).
+        let cases = [
+            ("yuv420p10le", "left", "tv", "bt2020nc", 64, 36),
+            ("yuv420p10le", "topleft", "tv", "bt2020nc", 96, 54),
+            ("yuv420p10le", "center", "pc", "bt2020nc", 64, 36),
+            ("yuv420p12le", "left", "tv", "bt709", 64, 36),
+            ("yuv422p10le", "topleft", "tv", "bt2020nc", 66, 36),
+            ("yuv444p12le", "left", "pc", "bt2020nc", 63, 37),
+        ];
+        for (k, (fmt, loc, range, matrix, w, h)) in cases.into_iter().enumerate() {
+            let clip = dir.path().join(format!("c{k}.mkv"));
+            let zrange = if range == "tv" { "limited" } else { "full" };
+            let zmatrix = if matrix == "bt709" { "709" } else { "2020_ncl" };
+            let out = Command::new("ffmpeg")
+                .args(["-nostdin", "-v", "error", "-y", "-f", "lavfi", "-i"])
+                .arg(format!("testsrc2=s={}x{}:d=0.2:r=10", w + w % 2, h + h % 2))
+                .arg("-vf")
+                .arg(format!(
+                    "format=gbrpf32le,crop={w}:{h}:0:0,zscale=tin=linear:pin=709:npl=4000:t=smpte2084:p=2020:m={zmatrix}:r={zrange},format={fmt}"
+                ))
+                .args(["-c:v", "ffv1", "-chroma_sample_location", loc])
+                .args(["-color_trc", "smpte2084", "-color_primaries", "bt2020"])
+                .args(["-colorspace", matrix, "-color_range", range])
+                .arg(&clip)
+                .output()
+                .unwrap();
+            assert!(
+                out.status.success(),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            let info = probe(&clip).unwrap();
+            assert_eq!(
+                (
+                    info.pix_fmt.as_str(),
+                    info.chroma_location.as_str(),
+                    info.width,
+                    info.height
+                ),
+                (fmt, loc, w, h)
+            );
+            assert!(
+                info.decoding().contains("converted by hdrtm"),
+                "{}",
+                info.decoding()
+            );
+            let mut ours = Decoder::open(&clip, &info, 1000.0).unwrap();
+            assert!(matches!(ours.wire(), Wire::Yuv(_)));
+            let mut theirs = Decoder::open_with(&clip, &info, 1000.0, true).unwrap();
+            let (mut a, mut b) = (vec![0f32; w * h * 3], vec![0f32; w * h * 3]);
+            let mut frames = 0;
+            while ours.read_frame(&mut a).unwrap() {
+                assert!(theirs.read_frame(&mut b).unwrap());
+                // zimg's own EOTF is within 5·10⁻⁴ of ST 2084's; a chroma sample taken from
+                // the wrong place is off by tens of percent at the bars' edges.
+                // Relative to the pixel's largest channel: the negative channels of colours
+                // outside BT.709 are differences of large values.
+                let mut worst = (0f32, 0);
+                for (p, (pa, pb)) in a.chunks_exact(3).zip(b.chunks_exact(3)).enumerate() {
+                    let top = pb.iter().fold(0.05f32, |m, v| m.max(v.abs()));
+                    for c in 0..3 {
+                        let err = (pa[c] - pb[c]).abs() / top;
+                        if err > worst.0 {
+                            worst = (err, 3 * p + c);
+                        }
+                    }
+                }
+                let (err, i) = worst;
+                let px = i / 3;
+                assert!(
+                    err < 1.5e-3,
+                    "{fmt} {loc} {range} {matrix}: frame {frames}, pixel ({}, {}) channel {}: {} vs zscale's {}",
+                    px % w,
+                    px / w,
+                    i % 3,
+                    a[i],
+                    b[i]
+                );
+                frames += 1;
+            }
+            assert!(!theirs.read_frame(&mut b).unwrap());
+            assert_eq!(frames, 2);
+        }
     }
 }
