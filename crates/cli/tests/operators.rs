@@ -96,6 +96,7 @@ fn streaming_operators_write_the_in_memory_bytes() {
             "ward1997",
             "durand2002",
             "reinhard2002-local",
+            "barladian2005-local",
             "agx",
             "khronos-pbr-neutral",
         ] {

@@ -1,10 +1,10 @@
 //! The other papers' operators (`hdrtm_core::operators`, `--operator NAME`) from a file to a
 //! file. Those that stream
 //! (`hdrtm_core::operators::streaming`: tumblin1999, reinhard2002, drago2003, ward1997,
-//! reinhard2002-local, durand2002, agx, khronos-pbr-neutral) do so when the image is large or
-//! `--streaming always` says so (as the default operator does): the file is read once per
-//! pass, and memory is what the operator keeps between rows. fattal2002 and
-//! barladian2005-local (and any file that cannot stream) are decoded into
+//! reinhard2002-local, barladian2005-local, durand2002, agx, khronos-pbr-neutral) do so when
+//! the image is large or `--streaming always` says so (as the default operator does): the file
+//! is read once per pass, and memory is what the operator keeps between rows. fattal2002 (and
+//! any file that cannot stream) is decoded into
 //! memory, mapped by `hdrtm_core::operators` and encoded row by row. Both paths run the same
 //! passes, so their outputs are the same bytes. `--supersample N` maps every subpixel so,
 //! then averages each N×N block in linear display values as the default operator does

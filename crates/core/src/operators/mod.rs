@@ -205,7 +205,7 @@ pub fn run(
 /// `display_max`, `log_offset` and `saturation` for [`Operator::Tumblin1999`]. The other
 /// operators take theirs from `op_params`.
 ///
-/// Every operator but barladian2005, barladian2005-local and fattal2002 runs through the
+/// Every operator but barladian2005 and fattal2002 runs through the
 /// passes of [`streaming`] (over the rows in memory), so a streamed run gives the same bits.
 /// barladian2005-local takes all of `params`, as barladian2005 does.
 pub fn run_with(
@@ -259,11 +259,12 @@ fn colour_of(luminance_scale: f64, params: &Params) -> Colour {
 /// The first pass of `op` over the rows of a `width × height` image of `channels`-valued
 /// pixels (3 or 4), for every operator that streams: the global ones (tumblin1999,
 /// reinhard2002, drago2003: statistics, then row by row), ward1997 (the fovea image, then
-/// row by row), reinhard2002-local (statistics, then a window of rows) and durand2002 (four
-/// passes, memory the bilateral grid), and the view transforms agx and khronos-pbr-neutral
-/// (the paper's sampled estimate for the exposure, then row by row). `None` for barladian2005
-/// (it streams through [`crate::Sampler`] and [`Mapper`]), barladian2005-local (its guided
-/// filter runs in memory) and fattal2002 (its Poisson solve needs the whole image).
+/// row by row), reinhard2002-local (statistics, then a window of rows), barladian2005-local
+/// (the paper's sampled estimate, then a window of `2r + 2` rows for its guided filter) and
+/// durand2002 (four passes, memory the bilateral grid), and the view transforms agx and
+/// khronos-pbr-neutral (the paper's sampled estimate for the exposure, then row by row).
+/// `None` for barladian2005 (it streams through [`crate::Sampler`] and [`Mapper`]) and
+/// fattal2002 (its Poisson solve needs the whole image).
 /// Arguments as for [`run_with`].
 pub fn streaming(
     op: Operator,
@@ -274,7 +275,7 @@ pub fn streaming(
     params: &Params,
     op_params: &OperatorParams,
 ) -> Result<Option<Box<dyn Gather>>, CoreError> {
-    if matches!(op, Operator::Barladian2005 | Operator::Barladian2005Local) {
+    if op == Operator::Barladian2005 {
         return Ok(None);
     }
     params.validate()?;
@@ -338,9 +339,15 @@ pub fn streaming(
             luminance_scale,
             params,
         )?,
-        Operator::Barladian2005 | Operator::Barladian2005Local | Operator::Fattal2002 => {
-            return Ok(None)
-        }
+        Operator::Barladian2005Local => barladian2005_local::gather(
+            width,
+            height,
+            c,
+            luminance_scale,
+            params,
+            &op_params.barladian2005_local,
+        )?,
+        Operator::Barladian2005 | Operator::Fattal2002 => return Ok(None),
     };
     Ok(Some(g))
 }
