@@ -28,7 +28,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use super::common::Colour;
-use super::stream::{Emit, Gather, Pass};
+use super::stream::{Emit, Gather, Pass, SampledGather};
 use super::OperatorOutput;
 use crate::{CoreError, ImageView, Mapper, Params, Sampler};
 use rayon::prelude::*;
@@ -95,51 +95,10 @@ pub(crate) fn gather(
     };
     p.validate()?;
     let sampler = Sampler::new(width, height, &p, None)?;
-    Ok(Box::new(LocalGather {
-        sampler,
-        p,
-        local: *local,
-        width,
-        height,
-        channels,
-        y: 0,
-    }))
-}
-
-/// Pass 1: the sampler sees the rows it wants.
-struct LocalGather {
-    sampler: Sampler,
-    p: Params,
-    local: Barladian2005LocalParams,
-    width: usize,
-    height: usize,
-    channels: usize,
-    y: usize,
-}
-
-impl Gather for LocalGather {
-    fn push_row(&mut self, row: &[f32]) {
-        if self.sampler.wants_row(self.y) {
-            self.sampler
-                .push_row(self.y, row, self.channels)
-                .expect("rows of width × channels values, 3 or 4 channels");
-        }
-        self.y += 1;
-    }
-
-    fn finish(self: Box<Self>) -> Pass {
-        let LocalGather {
-            sampler,
-            p,
-            local,
-            width: w,
-            height: h,
-            channels,
-            ..
-        } = *self;
-        let e = sampler.finish();
-        let mapper =
-            Mapper::new(&e, &p).expect("a sampler's estimate, parameters checked in gather");
+    let local = *local;
+    let (w, h, c) = (width, height, channels);
+    Ok(Box::new(SampledGather::new(sampler, c, move |e| {
+        let mapper = Mapper::new(&e, &p).expect("a sampler's estimate, parameters checked");
         let colour = Colour {
             luminance_scale: e.luminance_scale,
             weights: p.luminance_weights,
@@ -163,7 +122,7 @@ impl Gather for LocalGather {
             mapper,
             colour,
             width: w,
-            channels,
+            channels: c,
             eps: local.epsilon as f32,
             detail: local.detail,
             rows: VecDeque::new(),
@@ -173,7 +132,7 @@ impl Gather for LocalGather {
             mean_b: RunningBox::new(w, h, r),
             params,
         }))
-    }
+    })))
 }
 
 /// Pass 2: rows through the guided filter's box means, each a [`RunningBox`]; an output row

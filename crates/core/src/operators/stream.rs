@@ -8,7 +8,7 @@
 //! each value on its own, so results do not depend on the number of threads.
 
 use super::common::{Colour, LumStats, RowMapper};
-use crate::ImageView;
+use crate::{Estimate, ImageView, Sampler};
 use rayon::prelude::*;
 
 /// A gathering pass: sees every row once, top to bottom.
@@ -39,6 +39,42 @@ pub trait Emit: Send {
     /// Writes the next output row (linear display RGB in [0, 1], `3 × width` values) into
     /// `out` and returns true, or returns false if it is not ready yet (or all were popped).
     fn pop_row(&mut self, out: &mut [f32]) -> bool;
+}
+
+/// A gathering pass that shows the paper's [`Sampler`] the rows it wants, then makes the next
+/// pass from its estimate (the operators that start from the paper's estimation).
+pub(crate) struct SampledGather<F> {
+    sampler: Sampler,
+    channels: usize,
+    y: usize,
+    make: F,
+}
+
+impl<F: FnOnce(Estimate) -> Pass + Send> SampledGather<F> {
+    pub(crate) fn new(sampler: Sampler, channels: usize, make: F) -> Self {
+        SampledGather {
+            sampler,
+            channels,
+            y: 0,
+            make,
+        }
+    }
+}
+
+impl<F: FnOnce(Estimate) -> Pass + Send> Gather for SampledGather<F> {
+    fn push_row(&mut self, row: &[f32]) {
+        if self.sampler.wants_row(self.y) {
+            self.sampler
+                .push_row(self.y, row, self.channels)
+                .expect("rows of width × channels values, 3 or 4 channels");
+        }
+        self.y += 1;
+    }
+
+    fn finish(self: Box<Self>) -> Pass {
+        let s = *self;
+        (s.make)(s.sampler.finish())
+    }
 }
 
 /// Drives `first` and the passes after it over `image` (each pass reads every row), and

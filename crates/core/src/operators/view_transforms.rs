@@ -31,7 +31,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use super::common::clean;
-use super::stream::{par_pixels, Emit, Gather, Pass, PendingRow};
+use super::stream::{par_pixels, Emit, Gather, Pass, PendingRow, SampledGather};
 use crate::{CoreError, Params, Sampler};
 
 /// Middle grey: the exposure maps `Lwa` to it.
@@ -185,39 +185,14 @@ pub(crate) fn gather(
         luminance_scale: Some(luminance_scale),
         ..params.clone()
     };
-    Ok(Box::new(ExposureGather {
-        sampler: Sampler::new(width, height, &p, None)?,
-        transform,
-        channels,
-        y: 0,
-    }))
-}
-
-/// Pass 1: the sampler sees the rows it wants.
-struct ExposureGather {
-    sampler: Sampler,
-    transform: ViewTransform,
-    channels: usize,
-    y: usize,
-}
-
-impl Gather for ExposureGather {
-    fn push_row(&mut self, row: &[f32]) {
-        if self.sampler.wants_row(self.y) {
-            self.sampler
-                .push_row(self.y, row, self.channels)
-                .expect("rows of width × channels values, 3 or 4 channels");
-        }
-        self.y += 1;
-    }
-
-    fn finish(self: Box<Self>) -> Pass {
-        let e = self.sampler.finish();
+    let sampler = Sampler::new(width, height, &p, None)?;
+    // Pass 1: the sampler sees the rows it wants.
+    Ok(Box::new(SampledGather::new(sampler, channels, move |e| {
         let exposure = exposure(e.adaptation, e.luminance_scale);
         Pass::Emit(Box::new(ViewEmit {
-            transform: self.transform,
+            transform,
             exposure,
-            channels: self.channels,
+            channels,
             params: vec![
                 ("adaptation", e.adaptation),
                 ("exposure", exposure),
@@ -225,7 +200,7 @@ impl Gather for ExposureGather {
             ],
             row: PendingRow::default(),
         }))
-    }
+    })))
 }
 
 /// Pass 2: each row on its own.
