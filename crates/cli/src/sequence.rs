@@ -382,6 +382,10 @@ fn run_video_input(args: &SequenceArgs, setup: &Setup, input: &Path, video_out: 
     m.hlg_peak = args.hlg_peak;
     m.limits = setup.open.limits;
 
+    let filter = temporal_filter(args, info.fps());
+    if video_out && filter.is_causal() {
+        return run_video_one_pass(args, setup, input, &info, &m, &filter);
+    }
     let bar = frames_bar(setup, None, "frames estimated");
     let own = video::estimate_video(input, &info, &m, &|n| {
         if let Some(b) = &bar {
@@ -397,7 +401,7 @@ fn run_video_input(args: &SequenceArgs, setup: &Setup, input: &Path, video_out: 
     };
     let n = own.len();
     let fps = info.fps();
-    let filtered = temporal_filter(args, fps).apply(&own, &setup.params);
+    let filtered = filter.apply(&own, &setup.params);
     let numbered: Vec<(PathBuf, Option<u64>)> = (0..n as u64)
         .map(|i| (input.to_path_buf(), Some(i)))
         .collect();
@@ -456,6 +460,72 @@ fn run_video_input(args: &SequenceArgs, setup: &Setup, input: &Path, video_out: 
     match result {
         Ok(_) => ExitCode::SUCCESS,
         Err(e) => fail(e.into()),
+    }
+}
+
+/// A video to a video with a causal filter (`--filter causal` or `--no-temporal`): one
+/// decoding pass, each frame estimated, filtered from the frames before it and mapped
+/// ([`video::map_video_causal`]: the same frames as the two passes); `--params-out` and
+/// `--plot` after the video is written.
+fn run_video_one_pass(
+    args: &SequenceArgs,
+    setup: &Setup,
+    input: &Path,
+    info: &video::VideoInfo,
+    m: &video::VideoMapping,
+    filter: &TemporalFilter,
+) -> ExitCode {
+    let out = Path::new(&args.output);
+    let mut opts = encode_options(args, info.rate);
+    opts.audio_from = (info.audio && !args.no_audio).then(|| input.to_path_buf());
+    let bar = frames_bar(setup, None, "frames mapped");
+    let progress = |i: u64| {
+        if let Some(b) = &bar {
+            b.set_position(i);
+        }
+    };
+    let result = video::Encoder::create(out, info.width, info.height, &opts).and_then(|mut enc| {
+        let kind = enc.sample_kind();
+        let est = video::map_video_causal(
+            input,
+            info,
+            m,
+            filter,
+            kind,
+            &mut |_, f| enc.write_frame(&f),
+            &progress,
+        )?;
+        enc.finish()?;
+        Ok(est)
+    });
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let (own, filtered) = match result {
+        Ok(e) => e,
+        Err(e) => {
+            setup.error(&e.into());
+            return ExitCode::from(1);
+        }
+    };
+    if setup.verbose {
+        say!(
+            "{}: {} frames written in one pass",
+            out.display(),
+            own.len()
+        );
+    }
+    let frames: Vec<Frame> = (0..own.len() as u64)
+        .map(|i| Frame {
+            input: input.to_path_buf(),
+            number: Some(i),
+            output: out.to_path_buf(),
+        })
+        .collect();
+    let ok: Vec<usize> = (0..own.len()).collect();
+    match report_estimates(args, &frames, &ok, &own, &filtered, info.fps()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(code) => code,
     }
 }
 

@@ -805,3 +805,96 @@ fn sigterm_kills_and_waits_ffmpeg() {
     assert!(!alive(pid), "ffmpeg ({pid}) outlived hdrtm");
     assert!(!out.exists() && temporaries(dir.path()).is_empty());
 }
+
+/// A `--params-out` CSV without its `output` column (the file names differ between runs).
+fn estimates_without_outputs(csv: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(csv).unwrap();
+    let head: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let col = head.iter().position(|h| *h == "output").unwrap();
+    text.lines()
+        .map(|l| {
+            let mut f: Vec<&str> = l.split(',').collect();
+            f.remove(col);
+            f.join(",")
+        })
+        .collect()
+}
+
+#[test]
+fn a_causal_filter_maps_a_video_in_one_pass_with_the_two_pass_estimates() {
+    if !ffmpeg_present() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    // A scene brightening by steps, with a blink in the middle; and a single frame.
+    let frames: Vec<Vec<f32>> = (0..9)
+        .map(|i| {
+            scene(
+                200.0 * 1.25f32.powi(i),
+                if i == 4 { 20000.0 } else { 3000.0 },
+            )
+        })
+        .collect();
+    let clip = dir.path().join("pq.mkv");
+    make_pq_video(&clip, &frames, 24, false);
+    let one = dir.path().join("one.mkv");
+    make_pq_video(&one, &frames[..1], 24, false);
+    std::fs::create_dir(dir.path().join("png")).unwrap();
+    let pattern = format!("{}/png/%04d.png", dir.path().display());
+    for (input, filter) in [
+        (&clip, "--filter=causal"),
+        (&clip, "--no-temporal"),
+        (&one, "--filter=causal"),
+    ] {
+        // Video out: one pass, said with -v.
+        let (a, b) = (dir.path().join("a.csv"), dir.path().join("b.csv"));
+        let out = dir.path().join("out.mp4");
+        let o = hdrtm_os([
+            "sequence".as_ref(),
+            input.as_os_str(),
+            "-o".as_ref(),
+            out.as_os_str(),
+            filter.as_ref(),
+            "--params-out".as_ref(),
+            a.as_os_str(),
+            "-v".as_ref(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(stderr(&o).contains("in one pass"), "{}", stderr(&o));
+        let (s, _) = probe(&out);
+        assert_eq!(
+            s["nb_read_frames"],
+            if input == &one { "1" } else { "9" },
+            "{filter}"
+        );
+        // Pictures out: the two passes. The same estimates, own and filtered, to the digit.
+        let o = hdrtm_os([
+            "sequence".as_ref(),
+            input.as_os_str(),
+            "-o".as_ref(),
+            pattern.as_ref(),
+            filter.as_ref(),
+            "--params-out".as_ref(),
+            b.as_os_str(),
+            "--force".as_ref(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert_eq!(
+            estimates_without_outputs(&a),
+            estimates_without_outputs(&b),
+            "{filter} {}",
+            input.display()
+        );
+    }
+    // The zero-lag filter needs every frame first: two passes.
+    let out = dir.path().join("zl.mp4");
+    let o = hdrtm_os([
+        "sequence".as_ref(),
+        clip.as_os_str(),
+        "-o".as_ref(),
+        out.as_os_str(),
+        "-v".as_ref(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("in one pass"), "{}", stderr(&o));
+}

@@ -100,6 +100,51 @@ impl TemporalFilter {
     }
 }
 
+impl TemporalFilter {
+    /// Whether a frame's filtered estimate depends on the frames before it only: the causal
+    /// filter, or any filter with `α ≥ 1` (no smoothing: `time_constant` 0). Such a filter
+    /// runs one frame at a time ([`TemporalFilter::causal`]), so a video needs one pass.
+    pub fn is_causal(&self) -> bool {
+        self.kind == FilterKind::Causal || self.alpha() >= 1.0
+    }
+
+    /// The filter one frame at a time, when [`TemporalFilter::is_causal`].
+    pub fn causal(&self, params: &Params) -> Option<CausalFilter> {
+        self.is_causal().then(|| CausalFilter {
+            alpha: self.alpha(),
+            params: params.clone(),
+            last: None,
+        })
+    }
+}
+
+/// [`TemporalFilter::apply`] one frame at a time, for a causal filter: [`CausalFilter::push`]
+/// gives each frame exactly what `apply` gives it over the whole series, when the series has
+/// two frames or more (`apply` leaves a single frame as it is; the caller that does not yet
+/// know the length holds the first frame back until the second comes).
+#[derive(Debug, Clone)]
+pub struct CausalFilter {
+    alpha: f64,
+    params: Params,
+    /// The filtered ln Lwa and ln W of the last frame.
+    last: Option<(f64, f64)>,
+}
+
+impl CausalFilter {
+    /// The next frame's filtered estimate, from its own (`e`) and the frames before it.
+    pub fn push(&mut self, e: &Estimate) -> Estimate {
+        let a = self.alpha;
+        let x = (e.adaptation.ln(), physical_white(e, &self.params).ln());
+        // `forward`'s step, the same operations.
+        let y = match self.last {
+            None => x,
+            Some((ya, yw)) => (ya + a * (x.0 - ya), yw + a * (x.1 - yw)),
+        };
+        self.last = Some(y);
+        with_white(e, y.0.exp(), y.1.exp(), &self.params)
+    }
+}
+
 /// The forward exponential pass, starting at the first value.
 fn forward(x: &[f64], a: f64) -> Vec<f64> {
     let mut y = x.to_vec();
@@ -311,5 +356,51 @@ mod tests {
             .fold(0.0, f64::max);
         // An alternation of amplitude 1 keeps a swing of about α²/(2 − α)² ≈ 0.2 %.
         assert!(swing < 0.01, "{swing}");
+    }
+
+    #[test]
+    fn the_causal_filter_one_frame_at_a_time_is_apply_over_the_series() {
+        // A rising, flickering series of estimates with finite and infinite white points.
+        let params = Params::default();
+        let series: Vec<Estimate> = (0..40)
+            .map(|i| {
+                let l = 50.0 * (1.0 + 0.05 * i as f64) * (1.0 + 0.2 * (i as f64 * 1.3).sin());
+                let img: Vec<f32> = (0..64 * 64 * 3)
+                    .map(|k| (l * (1.0 + (k % 17) as f64 / 4.0)) as f32 / 179.0)
+                    .collect();
+                let mut img = img;
+                if i % 7 == 3 {
+                    img[..3].fill(1e6);
+                }
+                let view = crate::ImageView::new(&img, 64, 64, 3).unwrap();
+                crate::estimate(&view, &params, None).unwrap()
+            })
+            .collect();
+        for filter in [
+            TemporalFilter {
+                kind: FilterKind::Causal,
+                ..Default::default()
+            },
+            TemporalFilter {
+                kind: FilterKind::Causal,
+                fps: 60.0,
+                time_constant: 2.0,
+            },
+            // No smoothing, either kind.
+            TemporalFilter {
+                time_constant: 0.0,
+                ..Default::default()
+            },
+        ] {
+            assert!(filter.is_causal());
+            for n in [2, 3, 17, 40] {
+                let want = filter.apply(&series[..n], &params);
+                let mut c = filter.causal(&params).unwrap();
+                let got: Vec<Estimate> = series[..n].iter().map(|e| c.push(e)).collect();
+                assert_eq!(got, want, "{filter:?}, {n} frames");
+            }
+        }
+        let zero_lag = TemporalFilter::default();
+        assert!(!zero_lag.is_causal() && zero_lag.causal(&params).is_none());
     }
 }

@@ -1238,16 +1238,8 @@ pub fn map_video(
     sink: &mut (dyn FnMut(u64, Mapped) -> Result<()> + Send),
     progress: &dyn Fn(u64),
 ) -> Result<u64> {
-    std::thread::scope(|scope| {
-        let (tx, rx) = std::sync::mpsc::sync_channel::<(u64, Mapped)>(AHEAD);
-        let writer = scope.spawn(move || -> Result<()> {
-            for (i, frame) in rx {
-                sink(i, frame)?;
-            }
-            Ok(())
-        });
-        let mapped = for_each_frame(path, info, m, true, &mut |i, _, frame| {
-            let rgb = &frame.rgb;
+    let n = with_sink(sink, &mut |send| {
+        for_each_frame(path, info, m, true, &mut |i, _, frame| {
             let est = estimates.get(i as usize).ok_or_else(|| {
                 video_error(
                     path,
@@ -1257,38 +1249,129 @@ pub fn map_video(
                     ),
                 )
             })?;
-            let view = ImageView::new(rgb, info.width, info.height, 3)
-                .map_err(|e| Error::core(path, e))?;
-            let mut mapping = crate::Mapping::new(m.operator, &m.params, &m.op_params);
-            mapping.estimate = Some(est);
-            mapping.file_scale = VIDEO_SCALE;
-            mapping.kind = kind;
-            let out = crate::map_image(&view, &mapping)
-                .map_err(|e| video_error(path, format!("frame {i}: {e}")))?;
-            if tx.send((i, out.data)).is_err() {
-                // The sink failed: its error is reported below.
-                return Err(video_error(path, "stopped"));
-            }
+            send(i, map_frame(path, info, m, i, &frame.rgb, est, kind)?)?;
             progress(i + 1);
             Ok(())
+        })
+    })?;
+    if n as usize != estimates.len() {
+        return Err(video_error(
+            path,
+            format!(
+                "the video changed: {n} frames now, {} in pass 1",
+                estimates.len()
+            ),
+        ));
+    }
+    Ok(n)
+}
+
+/// Hands frame `i`, mapped, to the sink's thread.
+type SendFrame<'a> = dyn Fn(u64, Mapped) -> Result<()> + 'a;
+
+/// Runs `body` with a `send` that hands mapped frames to `sink` on another thread, in order
+/// (so that encoding overlaps mapping); a failed sink stops `body`'s sends, and its error is
+/// the one returned.
+fn with_sink<R: Send>(
+    sink: &mut (dyn FnMut(u64, Mapped) -> Result<()> + Send),
+    body: &mut dyn FnMut(&SendFrame<'_>) -> Result<R>,
+) -> Result<R> {
+    std::thread::scope(|scope| {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<(u64, Mapped)>(AHEAD);
+        let writer = scope.spawn(move || -> Result<()> {
+            for (i, frame) in rx {
+                sink(i, frame)?;
+            }
+            Ok(())
         });
+        let send = |i: u64, out: Mapped| {
+            tx.send((i, out))
+                .map_err(|_| Error::usage(Path::new("<video sink>"), "stopped"))
+        };
+        let result = body(&send);
         drop(tx);
         let written = writer
             .join()
             .unwrap_or_else(|p| std::panic::resume_unwind(p));
         written?;
-        let n = mapped?;
-        if n as usize != estimates.len() {
-            return Err(video_error(
-                path,
-                format!(
-                    "the video changed: {n} frames now, {} in pass 1",
-                    estimates.len()
-                ),
-            ));
-        }
-        Ok(n)
+        result
     })
+}
+
+/// Frame `i` (`rgb`, linear cd/m²) mapped with `est` into `kind` samples.
+fn map_frame(
+    path: &Path,
+    info: &VideoInfo,
+    m: &VideoMapping,
+    i: u64,
+    rgb: &[f32],
+    est: &Estimate,
+    kind: SampleKind,
+) -> Result<Mapped> {
+    let view = ImageView::new(rgb, info.width, info.height, 3).map_err(|e| Error::core(path, e))?;
+    let mut mapping = crate::Mapping::new(m.operator, &m.params, &m.op_params);
+    mapping.estimate = Some(est);
+    mapping.file_scale = VIDEO_SCALE;
+    mapping.kind = kind;
+    let out = crate::map_image(&view, &mapping)
+        .map_err(|e| video_error(path, format!("frame {i}: {e}")))?;
+    Ok(out.data)
+}
+
+/// The two passes in one, for a causal filter ([`TemporalFilter::is_causal`]: `--filter
+/// causal`, or none): each frame is decoded once, estimated from its sampled rows as in pass
+/// 1, filtered from the frames before it ([`hdrtm_core::temporal::CausalFilter`]), mapped
+/// and handed to `sink` in order (on another thread). The first frame waits for the second,
+/// so that a video of one frame keeps its own estimate as [`TemporalFilter::apply`] leaves
+/// it: the frames are then those of [`estimate_video`], the filter and [`map_video`]. Returns
+/// the frames' own estimates and the filtered ones.
+pub fn map_video_causal(
+    path: &Path,
+    info: &VideoInfo,
+    m: &VideoMapping,
+    filter: &TemporalFilter,
+    kind: SampleKind,
+    sink: &mut (dyn FnMut(u64, Mapped) -> Result<()> + Send),
+    progress: &dyn Fn(u64),
+) -> Result<(Vec<Estimate>, Vec<Estimate>)> {
+    let mut causal = filter
+        .causal(&m.params)
+        .ok_or_else(|| Error::usage(path, "one pass needs a causal filter"))?;
+    let (mut own, mut filtered) = (Vec::new(), Vec::new());
+    with_sink(sink, &mut |send| {
+        let mut first: Option<Vec<f32>> = None;
+        for_each_frame(path, info, m, true, &mut |i, _, frame| {
+            let rgb = &frame.rgb;
+            let view = ImageView::new(rgb, info.width, info.height, 3)
+                .map_err(|e| Error::core(path, e))?;
+            let e = hdrtm_core::estimate(&view, &m.params, VIDEO_SCALE)
+                .map_err(|e| video_error(path, format!("frame {i}: {e}")))?;
+            own.push(e);
+            if i == 0 {
+                first = Some(rgb.clone());
+                return Ok(());
+            }
+            if let Some(rgb0) = first.take() {
+                let f0 = causal.push(&own[0]);
+                send(0, map_frame(path, info, m, 0, &rgb0, &f0, kind)?)?;
+                filtered.push(f0);
+                progress(1);
+            }
+            let f = causal.push(&own[i as usize]);
+            send(i, map_frame(path, info, m, i, rgb, &f, kind)?)?;
+            filtered.push(f);
+            progress(i + 1);
+            Ok(())
+        })?;
+        if let Some(rgb0) = first.take() {
+            // One frame: its own estimate.
+            send(0, map_frame(path, info, m, 0, &rgb0, &own[0], kind)?)?;
+            filtered.push(own[0].clone());
+            progress(1);
+        }
+        Ok(())
+    })?;
+    Ok((own, filtered))
 }
 
 /// A whole video to a video: probe, pass 1, the temporal filter (at the video's own frame
