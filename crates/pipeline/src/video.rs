@@ -1375,8 +1375,8 @@ pub fn map_video_causal(
 }
 
 /// A whole video to a video: probe, pass 1, the temporal filter (at the video's own frame
-/// rate), pass 2 into an [`Encoder`] (audio copied when `audio`). Returns the estimates the
-/// frames were mapped with.
+/// rate), pass 2 into an [`Encoder`] (audio copied when `audio`); one pass for a causal
+/// filter ([`map_video_causal`]). Returns the estimates the frames were mapped with.
 pub fn tonemap_video(
     input: &Path,
     output: &Path,
@@ -1388,25 +1388,29 @@ pub fn tonemap_video(
 ) -> Result<Vec<Estimate>> {
     let info = probe(input)?;
     info.transfer(input)?;
-    let own = estimate_video(input, &info, m, &|_| {})?;
     let mut filter = *filter;
     filter.fps = info.fps();
-    let filtered = filter.apply(&own, &m.params);
     let mut opts = EncodeOptions::new(info.rate);
     opts.codec = codec;
     opts.crf = crf;
     opts.audio_from = (audio && info.audio).then(|| input.to_path_buf());
+    // Two passes unless causal: every frame's own estimate first, then the filter.
+    let filtered = if filter.is_causal() {
+        None
+    } else {
+        let own = estimate_video(input, &info, m, &|_| {})?;
+        Some(filter.apply(&own, &m.params))
+    };
     let mut enc = Encoder::create(output, info.width, info.height, &opts)?;
     let kind = enc.sample_kind();
-    map_video(
-        input,
-        &info,
-        m,
-        &filtered,
-        kind,
-        &mut |_, f| enc.write_frame(&f),
-        &|_| {},
-    )?;
+    let sink = &mut |_, f: Mapped| enc.write_frame(&f);
+    let filtered = match filtered {
+        Some(filtered) => {
+            map_video(input, &info, m, &filtered, kind, sink, &|_| {})?;
+            filtered
+        }
+        None => map_video_causal(input, &info, m, &filter, kind, sink, &|_| {})?.1,
+    };
     enc.finish()?;
     Ok(filtered)
 }

@@ -512,7 +512,8 @@ fn tonemap_file(
 /// command line `hdrtm sequence SRC -o DST` does (the same `hdrtm_pipeline::video` code):
 /// every frame estimated (pass 1), the estimates filtered over time at the video's own frame
 /// rate (`time_constant`, `filter` as for `filter_estimates`; `temporal=False` maps every
-/// frame with its own), every frame decoded again and mapped (pass 2), encoded by ffmpeg into
+/// frame with its own), every frame decoded again and mapped (pass 2; one pass in all when
+/// `filter='causal'` or `temporal=False`, with the same estimates), encoded by ffmpeg into
 /// `dst` (`.mp4`, `.mkv`, `.mov`, `.webm`) with `codec` ('h264', 'hevc', 'prores', 'av1';
 /// None: H.264, AV1 for WebM) at `crf`, audio copied unless `audio=False`. PQ is absolute
 /// (cd/m², the luminance scale 1); HLG's peak is `hlg_peak` cd/m². Returns the estimates the

@@ -76,6 +76,20 @@ def test_tonemap_video_matches_the_cli(tmp_path: Path, ffmpeg: str, hdrtm_bin: P
     assert cli == pytest.approx(lwa, rel=1e-12)
     assert cli_out.read_bytes() == out.read_bytes()
 
+    # A causal filter in one pass, as the CLI's: the same estimates and bytes.
+    causal, cli_causal = tmp_path / "causal.mp4", tmp_path / "cli-causal.mp4"
+    ests_c = hdrtm.tonemap_video(clip, causal, filter="causal")
+    subprocess.run(
+        [str(hdrtm_bin), "sequence", str(clip), "-o", str(cli_causal), "--filter", "causal",
+         "--params-out", str(table), "-q"],
+        check=True,
+    )  # fmt: skip
+    with table.open() as f:
+        cli_c = [float(r["adaptation_filtered"]) for r in csv.DictReader(f)]
+    assert cli_c == pytest.approx([e.adaptation for e in ests_c], rel=1e-12)
+    assert cli_c != pytest.approx(lwa, rel=1e-6)
+    assert cli_causal.read_bytes() == causal.read_bytes()
+
     # hdrtm.dask.tonemap_sequence with a video path runs the same.
     out2 = tmp_path / "dask.mkv"
     ests2 = hdrtm.dask.tonemap_sequence(str(clip), str(out2))
