@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# HDR10 → SDR H.264 side by side: hdrtm (`hdrtm sequence clip.mkv -o out.mp4`) and ffmpeg's
+# HDR10 → SDR H.264 side by side: hdrtm (`hdrtm sequence clip.mkv -o out.mp4`, and with
+# `--filter causal`, which decodes once) and ffmpeg's
 # fixed curve (`zscale=t=linear,tonemap=hable,zscale=t=bt709`), on the same 1920×1080 clip:
 # frames per second, mean TMQI over sampled frames, and the flicker measure (mean absolute
 # change from one frame to the next of the mean output level). Not a test: numbers only.
@@ -42,10 +43,13 @@ seconds() { local t0 t1; t0=$(date +%s.%N); "$@"; t1=$(date +%s.%N); echo "$t1 -
 echo "timing hdrtm" >&2
 preset="${PRESET:-medium}"
 t_hdrtm=$(seconds "$hdrtm" sequence "$clip" -o "$out/hdrtm.mp4" -q --preset "$preset")
+echo "timing hdrtm --filter causal (one decoding pass)" >&2
+t_causal=$(seconds "$hdrtm" sequence "$clip" -o "$out/hdrtm-causal.mp4" -q --preset "$preset" --filter causal)
 echo "timing ffmpeg zscale+tonemap=hable" >&2
 t_ff=$(seconds ffmpeg -nostdin -v error -y -i "$clip" -vf \
   "zscale=t=linear:npl=100,format=gbrpf32le,zscale=p=bt709,tonemap=tonemap=hable:desat=0,zscale=t=bt709:m=bt709:r=tv,format=yuv420p" \
   -c:v libx264 -preset "$preset" -crf 18 -color_primaries bt709 -color_trc bt709 -colorspace bt709 "$out/ffmpeg.mp4")
 
 "$py" "$root/bench/video/score.py" "$hdrtm" "$clip" "$frames" "$every" \
-  "hdrtm=$out/hdrtm.mp4=$t_hdrtm" "ffmpeg-hable=$out/ffmpeg.mp4=$t_ff"
+  "hdrtm=$out/hdrtm.mp4=$t_hdrtm" "hdrtm-causal=$out/hdrtm-causal.mp4=$t_causal" \
+  "ffmpeg-hable=$out/ffmpeg.mp4=$t_ff"
