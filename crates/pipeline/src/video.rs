@@ -342,11 +342,18 @@ impl VideoInfo {
     /// How the frames are decoded to linear RGB, for `-v`: a PQ stream in a planar YUV format
     /// of HDR10 as the decoder gives it, converted by hdrtm; anything else through zscale.
     pub fn decoding(&self) -> String {
-        match yuv::Yuv::new(self) {
-            Some(y) if self.transfer_name == "smpte2084" => {
-                format!("{} converted by hdrtm (PQ)", y.pix_fmt)
-            }
-            _ => format!("{} through ffmpeg's zscale", self.pix_fmt),
+        match self.converted_here() {
+            Some(y) => format!("{} converted by hdrtm (PQ)", y.pix_fmt),
+            None => format!("{} through ffmpeg's zscale", self.pix_fmt),
+        }
+    }
+
+    /// hdrtm's own conversion of this stream's planes: a PQ stream in a format and with tags
+    /// [`yuv::Yuv`] takes; `None` for everything zscale converts.
+    fn converted_here(&self) -> Option<yuv::Yuv> {
+        match self.transfer(Path::new("")) {
+            Ok(Transfer::Pq) => yuv::Yuv::new(self),
+            _ => None,
         }
     }
 
@@ -368,6 +375,11 @@ impl VideoInfo {
             )),
         }
     }
+}
+
+/// Whether an ffprobe colour tag says nothing: empty, `unknown` or `unspecified`.
+fn untagged(tag: &str) -> bool {
+    tag.is_empty() || tag == "unknown" || tag == "unspecified"
 }
 
 /// Largest frame accepted (pixels), as for images: 2¹⁶ on a side.
@@ -535,10 +547,7 @@ impl Decoder {
         zscale: bool,
     ) -> Result<Self> {
         let transfer = info.transfer(path)?;
-        let yuv = match transfer {
-            Transfer::Pq if !zscale => yuv::Yuv::new(info),
-            _ => None,
-        };
+        let yuv = if zscale { None } else { info.converted_here() };
         let prog = ffmpeg();
         let mut cmd = Command::new(&prog);
         cmd.args(["-nostdin", "-hide_banner", "-v", "error", "-i"])
@@ -557,13 +566,13 @@ impl Decoder {
             };
             // Untagged primaries, matrix and range: what HDR video is made with.
             let mut zs = format!("zscale=tin={tin}:t=linear:npl={npl}:p=bt709");
-            if info.primaries.is_empty() || info.primaries == "unknown" {
+            if untagged(&info.primaries) {
                 zs.push_str(":pin=2020");
             }
-            if info.matrix.is_empty() || info.matrix == "unknown" {
+            if untagged(&info.matrix) {
                 zs.push_str(":min=2020_ncl");
             }
-            if info.range.is_empty() || info.range == "unknown" {
+            if untagged(&info.range) {
                 zs.push_str(":rin=limited");
             }
             cmd.arg("-vf").arg(format!("{zs},format=gbrpf32le")).args([
@@ -1463,7 +1472,8 @@ mod tests {
     }
 
     /// Whether ffmpeg and ffprobe run; without them a test skips (counted by the test
-    /// script), and fails when `CI` is set.
+    /// script), and fails when `CI` is set. The CLI tests' `common::ffmpeg_present` does the
+    /// same; a unit test cannot reach it (it lives in another crate's test tree).
     fn ffmpeg_runs(test: &str) -> bool {
         let runs = |p: &str| {
             Command::new(p)

@@ -18,7 +18,7 @@
 //! 0.3 cd/m². Its 16 KiB fit the first-level cache: a table four times finer and as exact
 //! without the root ran 1.4× slower.
 
-use super::VideoInfo;
+use super::{untagged, VideoInfo};
 use hdrtm_io::color::{to_primaries, Adaptation, REC2020, REC709};
 
 /// Intervals of the EOTF table over code values 0 to 1.
@@ -109,7 +109,6 @@ impl Yuv {
     /// are not ones converted here (zscale converts those).
     pub(super) fn new(info: &VideoInfo) -> Option<Self> {
         let &(pix_fmt, bits, fx, fy) = FORMATS.iter().find(|f| f.0 == info.pix_fmt)?;
-        let untagged = |s: &str| s.is_empty() || s == "unknown" || s == "unspecified";
         // Untagged primaries, matrix and range: what HDR video is made with (as for zscale).
         let primaries = if untagged(&info.primaries) || info.primaries == "bt2020" {
             REC2020
