@@ -191,6 +191,15 @@ pub struct Common {
     #[arg(long, value_enum, default_value_t = WorkingArg::Auto)]
     pub working_space: WorkingArg,
 
+    /// How the wide working space's colours outside the output space are brought into it
+    /// (see --working-space): 'toward-grey' moves them toward the grey of the same luminance
+    /// and keeps every colour inside the output space exactly; 'compress' compresses
+    /// saturation smoothly near the boundary (ACES 1.3's reference gamut compression), so
+    /// saturated gradients keep their steps, at the cost of moving saturated colours inside
+    /// a little; 'clip' clips each component.
+    #[arg(long, value_enum, default_value_t = GamutArg::TowardGrey)]
+    pub gamut_mapping: GamutArg,
+
     /// OpenEXR: the part (name or index) or view/layer (e.g. 'right') to read.
     #[arg(long, value_name = "NAME|INDEX")]
     pub exr_part: Option<String>,
@@ -273,6 +282,27 @@ pub enum AdaptArg {
     None,
 }
 
+/// `--gamut-mapping` choices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum GamutArg {
+    /// Toward the grey of the same luminance, then the clip at white (default).
+    TowardGrey,
+    /// ACES-style smooth compression of the distance from the neutral axis.
+    Compress,
+    /// Each component clipped to [0, 1].
+    Clip,
+}
+
+impl GamutArg {
+    pub fn mapping(self) -> hdrtm_io::color::GamutMapping {
+        match self {
+            GamutArg::TowardGrey => hdrtm_io::color::GamutMapping::TowardGrey,
+            GamutArg::Compress => hdrtm_io::color::GamutMapping::Compress,
+            GamutArg::Clip => hdrtm_io::color::GamutMapping::Clip,
+        }
+    }
+}
+
 /// `--working-space` choices.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum WorkingArg {
@@ -282,12 +312,16 @@ pub enum WorkingArg {
     Rec709,
 }
 
-fn parse_headroom(s: &str) -> Result<f64, String> {
+/// The HDR headroom a user may ask for, in stops above SDR white.
+pub(crate) const HEADROOM_RANGE: (f64, f64) = (0.5, 6.0);
+
+pub(crate) fn parse_headroom(s: &str) -> Result<f64, String> {
     let v: f64 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
-    if (0.5..=6.0).contains(&v) {
+    let (lo, hi) = HEADROOM_RANGE;
+    if (lo..=hi).contains(&v) {
         Ok(v)
     } else {
-        Err(format!("{v} is outside 0.5 to 6 stops"))
+        Err(format!("{v} is outside {lo} to {hi} stops"))
     }
 }
 

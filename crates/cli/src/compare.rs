@@ -29,6 +29,7 @@ Examples:
   hdrtm compare memorial.hdr -o sheet.png
   hdrtm compare memorial.hdr -o sheet.png --operators barladian2005,reinhard2002,drago2003
   hdrtm compare --score-table corpus/ -o table.md
+  hdrtm compare memorial.hdr -o sheet.png --gain-map    with the gain map and its HDR rendition
 
 Inputs larger than --max-size are downscaled first (area average in linear light), and every
 operator runs on the downscaled image, for speed: the times, parameters and TMQI scores on the
@@ -70,6 +71,17 @@ pub struct CompareArgs {
     /// Print the sheet's layout, parameters, times and scores as JSON on stdout.
     #[arg(long)]
     pub json: bool,
+
+    /// Add the default operator's gain map (what `hdrtm INPUT -o OUT.jpg --gain-map` stores
+    /// beside the SDR picture) and the HDR rendition it gives a display with the full
+    /// headroom, shown that many stops darker so that it fits the sheet.
+    #[arg(long, conflicts_with = "score_table")]
+    pub gain_map: bool,
+
+    /// With --gain-map: the HDR rendition's headroom in stops, 0.5 to 6 (default: from the
+    /// scene, 1 to 3 stops, as for the file).
+    #[arg(long, value_name = "STOPS", requires = "gain_map", value_parser = crate::args::parse_headroom)]
+    pub hdr_headroom: Option<f64>,
 
     #[command(flatten)]
     pub params: crate::args::ParamArgs,
@@ -161,9 +173,41 @@ fn prepare(path: &Path, max_size: usize, params: &Params) -> anyhow::Result<Prep
     })
 }
 
-/// What one operator gave on a prepared input.
+/// What a panel shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum PanelKind {
+    /// An operator's result.
+    Operator(Operator),
+    /// The default operator's gain map (`--gain-map`), its codes as grey levels.
+    GainMap,
+    /// The HDR rendition the gain map gives at full headroom, shown darker by the headroom.
+    HdrRendition,
+}
+
+impl PanelKind {
+    fn name(self) -> &'static str {
+        match self {
+            PanelKind::Operator(op) => op.name(),
+            PanelKind::GainMap => "gain map",
+            PanelKind::HdrRendition => "HDR rendition",
+        }
+    }
+
+    /// The JSON `kind`.
+    fn key(self) -> &'static str {
+        match self {
+            PanelKind::Operator(_) => "operator",
+            PanelKind::GainMap => "gain-map",
+            PanelKind::HdrRendition => "hdr-rendition",
+        }
+    }
+}
+
+/// What one operator (or the gain map) gave on a prepared input.
 struct Panel {
-    op: Operator,
+    kind: PanelKind,
+    /// What the panel shows, in place of the score (the gain-map panels).
+    note: Option<String>,
     /// 8-bit sRGB, `height × width × 3`; `None` when the operator failed.
     srgb: Option<Vec<u8>>,
     params: Vec<(&'static str, f64)>,
@@ -193,7 +237,8 @@ fn run_operator(op: Operator, p: &Prepared, params: &Params) -> Panel {
             let ldr_y = tmqi::ldr_luminance(&srgb, 3).expect("RGB buffer");
             let score = tmqi::tmqi(&p.hdr_y, &ldr_y, p.width, p.height).map_err(|e| e.to_string());
             Panel {
-                op,
+                kind: PanelKind::Operator(op),
+                note: None,
                 srgb: Some(srgb),
                 params: o.operator_params,
                 seconds,
@@ -202,7 +247,8 @@ fn run_operator(op: Operator, p: &Prepared, params: &Params) -> Panel {
             }
         }
         Err(e) => Panel {
-            op,
+            kind: PanelKind::Operator(op),
+            note: None,
             srgb: None,
             params: Vec::new(),
             seconds,
@@ -210,4 +256,67 @@ fn run_operator(op: Operator, p: &Prepared, params: &Params) -> Panel {
             error: Some(e.to_string()),
         },
     }
+}
+
+/// `--gain-map`'s two panels: the default operator's gain map on the prepared input (the
+/// codes the file's second picture holds, before its JPEG compression) and what it gives a
+/// display with the full headroom, [`hdrtm_pipeline::reconstruct`] of the SDR rendition and
+/// the map, divided by `2^headroom` (SDR white drawn at that fraction, the brightest pixel
+/// near white) and encoded as sRGB.
+fn gain_map_panels(
+    p: &Prepared,
+    params: &Params,
+    headroom: Option<f64>,
+) -> anyhow::Result<(Vec<Panel>, hdrtm_pipeline::GainMapReport)> {
+    let view = ImageView::new(&p.rgb, p.width, p.height, 3)?;
+    let t0 = Instant::now();
+    let g = hdrtm_pipeline::gain_map_images(
+        &view,
+        &p.estimate,
+        params,
+        hdrtm_pipeline::GainMap { headroom },
+    )?;
+    let seconds = t0.elapsed().as_secs_f64();
+    let r = g.report;
+    let m = r.metadata;
+    let grey: Vec<u8> = g.map.iter().flat_map(|&c| [c; 3]).collect();
+    let hdr = hdrtm_pipeline::reconstruct(&g.sdr, &g.map, &m, r.headroom);
+    let scale = (-r.headroom).exp2() as f32;
+    let shown: Vec<f32> = hdr.iter().map(|v| (v * scale).clamp(0.0, 1.0)).collect();
+    let mut srgb = vec![0u8; shown.len()];
+    hdrtm_core::srgb::encode_row_u8(&shown, &mut srgb);
+    let params = vec![
+        ("headroom", r.headroom),
+        ("log2 boost min", m.gain_min),
+        ("log2 boost max", m.gain_max),
+        ("capacity", m.capacity_max),
+    ];
+    let stops = draw::short(r.headroom);
+    let panels = vec![
+        Panel {
+            kind: PanelKind::GainMap,
+            note: Some(format!(
+                "log2 boost {} (black) to {} (white)",
+                draw::short(m.gain_min),
+                draw::short(m.gain_max)
+            )),
+            srgb: Some(grey),
+            params: params.clone(),
+            seconds,
+            tmqi: Err("not scored".into()),
+            error: None,
+        },
+        Panel {
+            kind: PanelKind::HdrRendition,
+            note: Some(format!(
+                "on a display {stops} stops above SDR white, shown {stops} stops darker"
+            )),
+            srgb: Some(srgb),
+            params,
+            seconds,
+            tmqi: Err("not scored".into()),
+            error: None,
+        },
+    ];
+    Ok((panels, r))
 }

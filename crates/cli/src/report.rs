@@ -170,6 +170,18 @@ pub fn table(r: &Report) -> String {
         }
         line("  used", used.join(", "));
     }
+    if let Some(g) = &r.gain_map {
+        let m = &g.metadata;
+        line(
+            "gain map",
+            format!(
+                "headroom {} stops; log2 boost {} to {}",
+                num(g.headroom),
+                num(m.gain_min),
+                num(m.gain_max)
+            ),
+        );
+    }
     if let Some(o) = &r.output {
         line(
             "output",
@@ -221,7 +233,24 @@ pub fn json(r: &Report) -> Value {
         "params": r.params,
         "estimate": r.estimate,
         "pixels": r.pixels.map(|p| json!({"nonfinite": p.nonfinite, "negative": p.negative})),
+        "gain_map": r.gain_map.as_ref().map(gain_map_json),
         "seconds": {"estimate": r.seconds_estimate, "total": r.seconds_total},
         "notes": r.info.notes.iter().map(|(k, v)| json!([k, v])).collect::<Vec<_>>(),
+    })
+}
+
+/// A gain map's headroom and metadata (ISO 21496-1's fields, log2 units), as `--json` and
+/// `hdrtm compare --json` print them.
+pub fn gain_map_json(g: &hdrtm_pipeline::GainMapReport) -> Value {
+    let m = &g.metadata;
+    json!({
+        "headroom": g.headroom,
+        "gain_min": m.gain_min,
+        "gain_max": m.gain_max,
+        "gamma": m.gamma,
+        "offset_sdr": m.offset_sdr,
+        "offset_hdr": m.offset_hdr,
+        "capacity_min": m.capacity_min,
+        "capacity_max": m.capacity_max,
     })
 }

@@ -82,6 +82,7 @@ impl Setup {
                     .and_then(hdrtm_io::OutputFormat::from_name),
                 space: c.output_space.space(),
                 working: hdrtm_io::color::WorkingSpace::Rec709,
+                gamut: c.gamut_mapping.mapping(),
             },
             stream: match c.streaming {
                 Streaming::Auto => None,

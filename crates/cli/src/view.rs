@@ -97,6 +97,12 @@ pub struct ViewArgs {
     #[arg(long, value_name = "LIMITS")]
     pub limits: Option<String>,
 
+    /// As for the main command: 'auto' maps an input whose primaries reach outside Rec. 709
+    /// in linear Rec. 2020 (shown on a Display P3 canvas where the browser has one, and so
+    /// exported); 'rec709' converts every input to Rec. 709 first.
+    #[arg(long, value_enum, default_value_t = crate::args::WorkingArg::Auto)]
+    pub working_space: crate::args::WorkingArg,
+
     #[command(flatten)]
     pub params: ParamArgs,
 }

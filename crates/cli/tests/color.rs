@@ -457,6 +457,100 @@ fn a_wide_gamut_input_keeps_its_colours_through_the_mapping() {
 }
 
 #[test]
+fn gamut_mappings_agree_inside_and_compress_keeps_saturated_steps() {
+    // Each row a ramp from grey to one of P3's primaries (64 steps of saturation, the same
+    // P3 level), in a P3 file: the steps near the end leave sRGB. Into sRGB, 'toward-grey'
+    // (default), 'compress' and 'clip' must agree on the greys and the pale colours, and
+    // 'compress' must keep more of the saturated steps apart.
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (64, 6);
+    let mut rgb = Vec::with_capacity(w * h * 3);
+    let mut outside = vec![false; w * h];
+    for y in 0..h {
+        let p = P3_PRIMARIES_IN_709[y % 3];
+        for x in 0..w {
+            let t = x as f32 / (w - 1) as f32;
+            // (1 − t)·grey + t·primary, in P3: the grey (1, 1, 1) is (1, 1, 1) in Rec. 709.
+            let c: [f32; 3] = [0, 1, 2].map(|k| 0.25 * ((1.0 - t) + t * p[k]));
+            outside[y * w + x] = c.iter().any(|&v| v < 0.0);
+            rgb.extend(c);
+        }
+    }
+    let src = dir.path().join("ramps.exr");
+    write_p3_exr(&src, w, h, &rgb);
+    let run = |mapping: Option<&str>| {
+        let p = dir
+            .path()
+            .join(format!("{}.png", mapping.unwrap_or("default")));
+        let mut args = vec![src.to_str().unwrap(), "-o", p.to_str().unwrap()];
+        if let Some(m) = mapping {
+            args.extend(["--gamut-mapping", m]);
+        }
+        // The same fixed curve for every run (the estimate does not depend on the mapping
+        // either, but a fixed one keeps the comparison to the gamut step alone).
+        args.extend(["--adaptation", "20", "--white", "200"]);
+        ok(&args);
+        read_png(&p).4
+    };
+    let (default, grey, compress, clip) = (
+        run(None),
+        run(Some("toward-grey")),
+        run(Some("compress")),
+        run(Some("clip")),
+    );
+    assert_eq!(default, grey, "toward-grey is the default");
+    let px = |img: &[u16], i: usize| [img[3 * i], img[3 * i + 1], img[3 * i + 2]];
+    let n_out = outside.iter().filter(|&&o| o).count();
+    assert!(n_out > 20, "{n_out} pixels outside sRGB");
+    for (i, &out) in outside.iter().enumerate() {
+        let x = i % w;
+        // The grey end and the pale colours (a quarter of the way to the primary, far inside
+        // sRGB and under the compression's threshold): the same in all three.
+        if x < 16 {
+            assert_eq!(px(&grey, i), px(&compress, i), "pixel {i}");
+            assert_eq!(px(&grey, i), px(&clip, i), "pixel {i}");
+        }
+        // Inside sRGB, toward-grey and the clip leave a colour alone.
+        if !out {
+            assert_eq!(px(&grey, i), px(&clip, i), "pixel {i}");
+        }
+    }
+    let distinct = |img: &[u16]| {
+        (0..w * h)
+            .filter(|&i| outside[i])
+            .map(|i| px(img, i))
+            .collect::<std::collections::HashSet<_>>()
+            .len()
+    };
+    let (dg, dc, dk) = (distinct(&grey), distinct(&compress), distinct(&clip));
+    eprintln!("distinct saturated colours: compress {dc}, toward grey {dg}, clip {dk} of {n_out}");
+    assert!(
+        dc > dg && dc > dk,
+        "distinct saturated colours: compress {dc}, toward grey {dg}, clip {dk}"
+    );
+    // And compress is strictly monotone along each ramp in its primary's channel
+    // ordering: no two neighbouring steps outside sRGB share a colour.
+    for y in 0..h {
+        for x in 1..w {
+            let i = y * w + x;
+            if outside[i] && outside[i - 1] {
+                assert_ne!(px(&compress, i), px(&compress, i - 1), "row {y}, step {x}");
+            }
+        }
+    }
+    // A bad name is a usage error naming the choices.
+    let o = hdrtm(&[
+        src.to_str().unwrap(),
+        "-o",
+        "x.png",
+        "--gamut-mapping",
+        "nope",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("toward-grey"), "{}", stderr(&o));
+}
+
+#[test]
 fn an_input_inside_rec709_maps_the_same_in_either_working_space() {
     // Rec. 709 colours (saturated orange, teal and grey over three decades, the brightest
     // clipping at white) stored in a Display P3 file: the wide working space gives the same

@@ -185,6 +185,129 @@ fn big_inputs_are_downscaled_to_fit() {
     assert!(s.width >= 640 + 2 * 20);
 }
 
+/// sRGB decode of an 8-bit code.
+fn decode(c: u16) -> f64 {
+    let v = f64::from(c) / 255.0;
+    if v <= 0.04045 {
+        v / 12.92
+    } else {
+        ((v + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+#[test]
+fn gain_map_panels_show_the_files_map_and_its_hdr_rendition() {
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (200, 170);
+    let input = dir.path().join("scene.pfm");
+    let pixels = scene(w, h);
+    write_pfm(&input, w, h, &pixels);
+    let sheet = dir.path().join("sheet.png");
+    let j = run_json(&[
+        "compare",
+        input.to_str().unwrap(),
+        "-o",
+        sheet.to_str().unwrap(),
+        "--operators",
+        "barladian2005",
+        "--gain-map",
+        "--json",
+    ]);
+    let panels = j["panels"].as_array().unwrap();
+    let kinds: Vec<&str> = panels.iter().map(|p| p["kind"].as_str().unwrap()).collect();
+    assert_eq!(kinds, ["operator", "gain-map", "hdr-rendition"]);
+    assert_eq!(panels[1]["name"], "gain map");
+    assert!(panels[1]["operator"].is_null());
+    let s = Sheet::read(&sheet);
+    for p in panels {
+        assert_eq!(rect(&p["image"]).2, w);
+        assert!(s.dark_pixels(&p["label"], None) > 200, "{p}");
+    }
+    // The metadata is the file's: the same run to a gain-map JPEG reports the same numbers
+    // (no downscaling at this size).
+    let jpg = dir.path().join("g.jpg");
+    let o = hdrtm_os([
+        input.as_os_str(),
+        "-o".as_ref(),
+        jpg.as_os_str(),
+        "--gain-map".as_ref(),
+        "--json".as_ref(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let file: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        j["gain_map"], file["gain_map"],
+        "the sheet's and the file's metadata"
+    );
+    let g = &j["gain_map"];
+    let headroom = g["headroom"].as_f64().unwrap();
+    assert!((1.0..=3.0).contains(&headroom), "{g}");
+    assert_eq!(g["capacity_max"], g["headroom"]);
+
+    // Pixel by pixel: where the SDR panel is below the knee (half SDR white), the HDR
+    // rendition is the SDR one, shown 2^-headroom times (within 1 level: the map's code
+    // step and the 8-bit encodes); where the SDR panel clips to white, the HDR rendition
+    // keeps the scene's order of luminance and spreads over many levels.
+    let at = |p: &Value, x: usize, y: usize| {
+        let (px, py, _, _) = rect(&p["image"]);
+        s.px(px + x, py + y)
+    };
+    let encode = |v: f64| {
+        let e = if v <= 0.003_130_8 {
+            12.92 * v
+        } else {
+            1.055 * v.powf(1.0 / 2.4) - 0.055
+        };
+        (e * 255.0).round()
+    };
+    let scale = (-headroom).exp2();
+    let (mut below, mut clipped) = (0, Vec::new());
+    for y in 0..h {
+        for x in 0..w {
+            let sdr = at(&panels[0], x, y);
+            let hdr = at(&panels[2], x, y);
+            let lum =
+                |c: [u16; 3]| 0.2126 * decode(c[0]) + 0.7152 * decode(c[1]) + 0.0722 * decode(c[2]);
+            if lum(sdr) < 0.45 {
+                for k in 0..3 {
+                    let want = encode(decode(sdr[k]) * scale);
+                    assert!(
+                        (f64::from(hdr[k]) - want).abs() <= 1.0,
+                        "({x}, {y}): {hdr:?} against {sdr:?} shown 2^-{headroom}"
+                    );
+                }
+                below += 1;
+            } else if sdr[0] == 255 {
+                // Red, the scene's largest component, clipped by the SDR rendition.
+                let i = (y * w + x) * 3;
+                let scene_y = 0.2126 * pixels[i] + 0.7152 * pixels[i + 1] + 0.0722 * pixels[i + 2];
+                clipped.push((scene_y, lum(hdr), hdr[0]));
+            }
+        }
+    }
+    assert!(below > 5000, "{below} pixels below the knee");
+    assert!(clipped.len() > 500, "{} pixels clipped", clipped.len());
+    clipped.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // Order: no clipped pixel's HDR luminance more than 2 % below that of a darker scene
+    // pixel (the panel's 8-bit levels are 0.5–1 % apart here, the map's code step 0.4 %),
+    // and the clipped pixels spread over more than 20 levels of red where the SDR
+    // rendition has one.
+    let mut top: f64 = 0.0;
+    for &(_, y, _) in &clipped {
+        assert!(y >= 0.98 * top, "order lost: {y} after {top}");
+        top = top.max(y);
+    }
+    let reds: Vec<u16> = clipped.iter().map(|c| c.2).collect();
+    let (lo, hi) = (reds.iter().min().unwrap(), reds.iter().max().unwrap());
+    assert!(hi - lo > 20, "{lo}..{hi}");
+    // Red at or above SDR white shown at the same scale.
+    let white = encode(scale);
+    assert!(
+        reds.iter().all(|&r| f64::from(r) >= white - 1.0),
+        "{lo} < {white}"
+    );
+}
+
 #[test]
 fn usage_errors() {
     let o = hdrtm(&["compare", "x.hdr"]);
@@ -193,6 +316,19 @@ fn usage_errors() {
     assert_eq!(o.status.code(), Some(2));
     let o = hdrtm(&["compare", "x.hdr", "-o", "s.jpg"]);
     assert_eq!(o.status.code(), Some(2));
+    // --hdr-headroom needs --gain-map, and a headroom in range.
+    let o = hdrtm(&["compare", "x.hdr", "-o", "s.png", "--hdr-headroom", "2"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let o = hdrtm(&[
+        "compare",
+        "x.hdr",
+        "-o",
+        "s.png",
+        "--gain-map",
+        "--hdr-headroom",
+        "9",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     let o = hdrtm(&[
         "compare",
         "/nonexistent/x.hdr",

@@ -461,6 +461,179 @@ fn export_writes_gain_maps_and_tagged_spaces() {
 }
 
 #[test]
+fn hdr_preview_is_a_gain_map_jpeg_of_the_preview() {
+    let dir = tempfile::tempdir().unwrap();
+    scene(dir.path(), "a.pfm", 600, 300);
+    let s = start(dir.path(), &["a.pfm", "--preview-size", "200"]);
+    let r = s.get("/api/gainmap", "max_contrast=40");
+    assert_eq!(r.status, 200, "{}", r.text());
+    assert_eq!(r.header("Content-Type"), Some("image/jpeg"));
+    let has = |n: &[u8]| r.body.windows(n.len()).any(|w| w == n);
+    assert!(has(b"hdrgm:Version") && has(b"MPF\0") && has(b"urn:iso:std:iso:ts:21496:-1"));
+    let num = |r: &Reply, k: &str| r.header(k).unwrap().parse::<f64>().unwrap();
+    let h = num(&r, "X-Headroom");
+    assert!((1.0..=3.0).contains(&h), "{h}");
+    assert!(num(&r, "X-Gain-Max") > num(&r, "X-Gain-Min"));
+    // Its primary picture is the preview the page draws (same settings), within the JPEG's
+    // loss: the SDR picture of an HDR preview is the SDR preview.
+    let mut dec = zune_jpeg::JpegDecoder::new(std::io::Cursor::new(&r.body));
+    let primary = dec.decode().expect("the primary decodes");
+    let info = dec.info().unwrap();
+    assert_eq!((info.width, info.height), (200, 100));
+    let p = s.get("/api/preview", "max_contrast=40");
+    let png = png::Decoder::new(std::io::Cursor::new(&p.body));
+    let mut reader = png.read_info().unwrap();
+    let mut want = vec![0u8; reader.output_buffer_size().unwrap()];
+    reader.next_frame(&mut want).unwrap();
+    assert_eq!(primary.len(), want.len());
+    let diff: Vec<i32> = primary
+        .iter()
+        .zip(&want)
+        .map(|(&a, &b)| (i32::from(a) - i32::from(b)).abs())
+        .collect();
+    let mean = f64::from(diff.iter().sum::<i32>()) / diff.len() as f64;
+    assert!(mean < 1.5, "mean |JPEG − PNG| {mean}");
+    // Another headroom is kept; a bad one, another operator: 400 with the reason.
+    let r2 = s.get("/api/gainmap", "headroom=2");
+    assert_eq!(r2.status, 200, "{}", r2.text());
+    assert_eq!(num(&r2, "X-Headroom"), 2.0);
+    for (q, says) in [
+        ("headroom=9", "headroom"),
+        ("headroom=abc", "headroom"),
+        ("op=reinhard2002", "default operator"),
+    ] {
+        let r = s.get("/api/gainmap", q);
+        assert_eq!(r.status, 400, "{q}: {}", r.text());
+        assert!(r.text().contains(says), "{q}: {}", r.text());
+    }
+}
+
+/// A flat (uncompressed) Radiance picture tagged with Display P3's primaries: the left half
+/// a grey ramp over two decades, the right half P3's pure green (0, 0.3, 0).
+fn p3_rgbe(dir: &Path, width: usize, height: usize) -> PathBuf {
+    let mut v = format!(
+        "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\nPRIMARIES= 0.680 0.320 0.265 0.690 0.150 0.060 0.3127 0.3290\n\n-Y {height} +X {width}\n"
+    )
+    .into_bytes();
+    let rgbe = |c: [f32; 3]| -> [u8; 4] {
+        let m = c[0].max(c[1]).max(c[2]);
+        if m < 1e-32 {
+            return [0; 4];
+        }
+        let e = m.log2().floor() as i32 + 1;
+        let scale = 256.0 / 2f32.powi(e);
+        [
+            (c[0] * scale) as u8,
+            (c[1] * scale) as u8,
+            (c[2] * scale) as u8,
+            (e + 128) as u8,
+        ]
+    };
+    for _ in 0..height {
+        for x in 0..width {
+            let c = if x < width / 2 {
+                [10f32.powf(2.0 * x as f32 / (width / 2) as f32 - 1.5); 3]
+            } else {
+                [0.0, 0.3, 0.0]
+            };
+            v.extend(rgbe(c));
+        }
+    }
+    let path = dir.join("p3.hdr");
+    std::fs::write(&path, v).unwrap();
+    path
+}
+
+fn decode_png(r: &Reply) -> (Vec<u8>, bool, bool) {
+    assert_eq!(r.status, 200, "{}", r.text());
+    let has = |n: &[u8]| r.body.windows(n.len()).any(|w| w == n);
+    let mut reader = png::Decoder::new(std::io::Cursor::new(&r.body))
+        .read_info()
+        .unwrap();
+    let mut px = vec![0u8; reader.output_buffer_size().unwrap()];
+    reader.next_frame(&mut px).unwrap();
+    (px, has(b"iCCP") && has(b"cICP"), has(b"sRGB"))
+}
+
+#[test]
+fn a_wide_input_shows_its_colours_on_a_display_p3_canvas() {
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (40, 10);
+    p3_rgbe(dir.path(), w, h);
+    let green = |px: &[u8]| -> Vec<[u8; 3]> {
+        (0..h)
+            .flat_map(|y| (w / 2 + 2..w).map(move |x| (y * w + x) * 3))
+            .map(|i| [px[i], px[i + 1], px[i + 2]])
+            .collect()
+    };
+    let s = start(dir.path(), &["p3.hdr"]);
+    // On a Display P3 canvas, P3's green stays pure: the wide working space kept it.
+    let (p3, tagged, _) = decode_png(&s.get("/api/preview", "space=display-p3"));
+    assert!(tagged, "a Display P3 preview carries its profile and cICP");
+    for c in green(&p3) {
+        assert!(
+            c[1] > 100 && c[0] <= 3 && c[2] <= 3,
+            "P3 green on a P3 canvas: {c:?}"
+        );
+    }
+    // The tile at full resolution is the same picture (the preview is the whole image here).
+    let (tile, _, _) = decode_png(&s.get("/api/tile", "z=0&x=0&y=0&space=display-p3"));
+    assert_eq!(tile, p3);
+    // On an sRGB canvas: tagged sRGB, green brought into sRGB (toward grey), still green.
+    let (srgb, tagged, is_srgb) = decode_png(&s.get("/api/preview", ""));
+    assert!(!tagged && is_srgb);
+    for c in green(&srgb) {
+        assert!(c[1] > c[0] + 60 && c[1] > c[2] + 60, "{c:?}");
+    }
+    // The sRGB export of the wide input is the command line's output (the file pipeline,
+    // wide working space), pixel for pixel within a level; the greys are neutral.
+    let r = s.export("img=0", "wide.png", false);
+    assert_eq!(r.status, 200, "{}", r.text());
+    let v: serde_json::Value = serde_json::from_slice(&r.body).unwrap();
+    assert!(
+        !v["command"].as_str().unwrap().contains("--working-space"),
+        "{v}"
+    );
+    let cli = dir.path().join("cli.png");
+    let o = Command::new(binary())
+        .args(["p3.hdr", "-o", cli.to_str().unwrap(), "-q"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let read = |p: &Path| {
+        let mut reader =
+            png::Decoder::new(std::io::BufReader::new(std::fs::File::open(p).unwrap()))
+                .read_info()
+                .unwrap();
+        let mut px = vec![0u8; reader.output_buffer_size().unwrap()];
+        reader.next_frame(&mut px).unwrap();
+        px
+    };
+    let (a, b) = (read(&dir.path().join("wide.png")), read(&cli));
+    let worst = a.iter().zip(&b).map(|(x, y)| x.abs_diff(*y)).max().unwrap();
+    assert!(worst <= 1, "export against the CLI: {worst} levels");
+    // The canvas's space is checked.
+    let r = s.get("/api/preview", "space=rec2020");
+    assert_eq!(r.status, 400);
+    assert!(r.text().contains("space"), "{}", r.text());
+    drop(s);
+    // With --working-space rec709 the input is clipped to Rec. 709 first: on the P3 canvas
+    // the green is sRGB's green, which has red and blue in P3; the command says so.
+    let s = start(dir.path(), &["p3.hdr", "--working-space", "rec709"]);
+    let (p3, _, _) = decode_png(&s.get("/api/preview", "space=display-p3"));
+    for c in green(&p3) {
+        assert!(c[0] >= 20 && c[2] >= 20, "clipped first: {c:?}");
+    }
+    let cmd = s.get("/api/command", "");
+    assert!(
+        cmd.text().ends_with("--working-space rec709"),
+        "{}",
+        cmd.text()
+    );
+}
+
+#[test]
 fn export_is_atomic_and_never_overwrites_an_input() {
     let dir = tempfile::tempdir().unwrap();
     scene(dir.path(), "a.pfm", 300, 120);

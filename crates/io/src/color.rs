@@ -210,6 +210,177 @@ pub fn into_gamut(c: [f64; 3], w: [f64; 3]) -> [f64; 3] {
     c.map(|v| (y + t * (v - y)).clamp(0.0, 1.0))
 }
 
+/// How a colour outside the output space is brought into it (`--gamut-mapping`), when the
+/// wide working space's colours go to a narrower output space.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum GamutMapping {
+    /// [`into_gamut`]: toward the grey of the same luminance, then the clip at white. Every
+    /// colour inside the output space is kept exactly; the colours outside on one line to
+    /// grey land on the same boundary colour.
+    #[default]
+    TowardGrey,
+    /// [`GamutCompression`]: the distance from the achromatic axis compressed smoothly near
+    /// the boundary, as the ACES Reference Gamut Compression does. Saturated gradients that
+    /// leave the output space keep their steps; saturated colours inside it move a little.
+    Compress,
+    /// Each component clipped to [0, 1].
+    Clip,
+}
+
+impl GamutMapping {
+    /// Every mapping, in the order `--gamut-mapping` lists them.
+    pub const ALL: [GamutMapping; 3] = [
+        GamutMapping::TowardGrey,
+        GamutMapping::Compress,
+        GamutMapping::Clip,
+    ];
+
+    /// The command-line name: `toward-grey`, `compress`, `clip`.
+    pub fn name(self) -> &'static str {
+        match self {
+            GamutMapping::TowardGrey => "toward-grey",
+            GamutMapping::Compress => "compress",
+            GamutMapping::Clip => "clip",
+        }
+    }
+
+    /// The mapping named `name` (as [`GamutMapping::name`] gives it).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.name() == name)
+    }
+}
+
+/// The parametric compression of ACES 1.3's Reference Gamut Compression (the ACES Gamut
+/// Mapping Virtual Working Group's `GamutCompress`, github.com/ampas/aces-vwg-gamut-mapping-2020):
+/// for each component `c` of a colour
+/// whose largest component is `a`, the distance `d = (a − c) / a` from the achromatic axis
+/// (0 on it, 1 on the gamut boundary, above 1 outside) is kept below the threshold `t` and
+/// compressed above it by `t + (d − t) / (1 + ((d − t)/s)^p)^(1/p)`, where `s` is chosen so
+/// that the limit `l` maps to 1: the farthest colour lands on the boundary, and the curve
+/// is smooth and strictly increasing, so distinct colours stay distinct. ACES's power
+/// `p = 1.2` and a threshold `t = 0.8` (its three are 0.80–0.88); the limits are not ACES's
+/// (set for camera gamuts into ACEScg) but computed for the two spaces at hand: per
+/// component, the largest distance a colour of the working space's unit cube reaches in the
+/// output space, so nothing of the source gamut is left outside. Written by hand: a formula
+/// of a few lines, where the libraries that carry it (OpenColorIO) are C++ colour pipelines.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GamutCompression {
+    threshold: f64,
+    power: f64,
+    /// Per component: `s`, or `None` where nothing reaches outside.
+    scale: [Option<f64>; 3],
+    limit: [f64; 3],
+}
+
+impl GamutCompression {
+    /// ACES's power.
+    pub const POWER: f64 = 1.2;
+    /// The threshold below which a distance is kept.
+    pub const THRESHOLD: f64 = 0.8;
+
+    /// The compression from the unit cube of a working space into an output space, `m` the
+    /// matrix between their linear RGB.
+    pub fn new(m: &Mat3) -> Self {
+        const N: usize = 48;
+        let mut limit = [0.0f64; 3];
+        // The distances are largest on the cube's surface: every face on an N×N grid.
+        for face in 0..6 {
+            let (axis, value) = (face / 2, (face % 2) as f64);
+            for i in 0..=N {
+                for j in 0..=N {
+                    let (u, v) = (i as f64 / N as f64, j as f64 / N as f64);
+                    let mut c = [0.0; 3];
+                    c[axis] = value;
+                    c[(axis + 1) % 3] = u;
+                    c[(axis + 2) % 3] = v;
+                    let o = mul_vec(m, c);
+                    let a = o[0].max(o[1]).max(o[2]);
+                    if a > 1e-9 {
+                        for k in 0..3 {
+                            limit[k] = limit[k].max((a - o[k]) / a);
+                        }
+                    }
+                }
+            }
+        }
+        let t = Self::THRESHOLD;
+        let p = Self::POWER;
+        let scale = limit.map(|l| {
+            (l > 1.0 + 1e-6).then(|| (l - t) / (((1.0 - t) / (l - t)).powf(-p) - 1.0).powf(1.0 / p))
+        });
+        GamutCompression {
+            threshold: t,
+            power: p,
+            scale,
+            limit,
+        }
+    }
+
+    /// The per-component limits found (distances at or below 1: that component never falls
+    /// outside).
+    pub fn limits(&self) -> [f64; 3] {
+        self.limit
+    }
+
+    /// One compressed distance.
+    fn distance(&self, d: f64, s: f64) -> f64 {
+        let t = self.threshold;
+        if d <= t {
+            return d;
+        }
+        let x = (d - t) / s;
+        t + (d - t) / (1.0 + x.powf(self.power)).powf(1.0 / self.power)
+    }
+
+    /// Compresses one linear colour of the output space toward its achromatic axis, then
+    /// clips at 0 (beyond the limits) and at display white.
+    pub fn apply(&self, c: [f64; 3]) -> [f64; 3] {
+        let a = c[0].max(c[1]).max(c[2]);
+        if a.is_nan() || a <= 0.0 {
+            return [0.0; 3];
+        }
+        let mut out = c;
+        for k in 0..3 {
+            if let Some(s) = self.scale[k] {
+                let d = (a - c[k]) / a;
+                if d > self.threshold {
+                    out[k] = a - self.distance(d, s) * a;
+                }
+            }
+        }
+        out.map(|v| v.clamp(0.0, 1.0))
+    }
+}
+
+/// A [`GamutMapping`] set up for one pair of spaces.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum GamutMapper {
+    TowardGrey([f64; 3]),
+    Compress(GamutCompression),
+    Clip,
+}
+
+impl GamutMapper {
+    /// `mapping` for colours converted by `m` from a working space to an output space whose
+    /// luminance weights are `w`.
+    pub fn new(mapping: GamutMapping, m: &Mat3, w: [f64; 3]) -> Self {
+        match mapping {
+            GamutMapping::TowardGrey => GamutMapper::TowardGrey(w),
+            GamutMapping::Compress => GamutMapper::Compress(GamutCompression::new(m)),
+            GamutMapping::Clip => GamutMapper::Clip,
+        }
+    }
+
+    /// One colour of the output space (linear, possibly outside it) into its unit cube.
+    pub fn apply(&self, c: [f64; 3]) -> [f64; 3] {
+        match self {
+            GamutMapper::TowardGrey(w) => into_gamut(c, *w),
+            GamutMapper::Compress(g) => g.apply(c),
+            GamutMapper::Clip => c.map(|v| if v.is_nan() { 0.0 } else { v.clamp(0.0, 1.0) }),
+        }
+    }
+}
+
 /// The matrix from linear RGB in `from` to linear RGB in `to`, through XYZ, with `from`'s
 /// white adapted to `to`'s by `adaptation`; XYZ "primaries" are never adapted.
 pub fn to_primaries(from: &Primaries, to: &Primaries, adaptation: Adaptation) -> Option<Mat3> {
@@ -478,13 +649,15 @@ mod tests {
     fn desaturating_toward_grey_beats_the_per_channel_clip() {
         // Every Rec. 2020 colour of a 21³ lattice (the mapping's outputs in the wide working
         // space) that falls outside sRGB: how far each method moves its CIELAB lightness and
-        // hue angle (the chroma must shrink either way).
+        // hue angle (the chroma must shrink either way). The smooth compression is measured
+        // beside them (its case is gradients, below).
         let w = [0.2126, 0.7152, 0.0722];
         let m = WorkingSpace::Rec2020.to_rec709();
+        let compress = GamutMapper::new(GamutMapping::Compress, &m, w);
         let hue = |l: [f64; 3]| l[2].atan2(l[1]).to_degrees();
         let dh = |a: f64, b: f64| ((a - b + 540.0) % 360.0 - 180.0).abs();
-        let (mut n, mut sum) = (0usize, [[0.0f64; 2]; 2]);
-        let mut worst = [[0.0f64; 2]; 2];
+        let (mut n, mut sum) = (0usize, [[0.0f64; 2]; 3]);
+        let mut worst = [[0.0f64; 2]; 3];
         for r in 0..=20 {
             for g in 0..=20 {
                 for b in 0..=20 {
@@ -495,7 +668,10 @@ mod tests {
                     let want = lab(c);
                     n += 1;
                     let clip = c.map(|v| v.clamp(0.0, 1.0));
-                    for (k, got) in [into_gamut(c, w), clip].into_iter().enumerate() {
+                    for (k, got) in [into_gamut(c, w), clip, compress.apply(c)]
+                        .into_iter()
+                        .enumerate()
+                    {
                         let got = lab(got);
                         let e = [(got[0] - want[0]).abs(), dh(hue(got), hue(want))];
                         for i in 0..2 {
@@ -507,17 +683,169 @@ mod tests {
             }
         }
         let mean = sum.map(|s| s.map(|v| v / n as f64));
-        eprintln!(
-            "{n} colours outside sRGB: toward grey |dL*| mean {:.2} max {:.2}, |dh| mean {:.2} max {:.2} deg; \
-             per-channel clip |dL*| mean {:.2} max {:.2}, |dh| mean {:.2} max {:.2} deg",
-            mean[0][0], worst[0][0], mean[0][1], worst[0][1],
-            mean[1][0], worst[1][0], mean[1][1], worst[1][1]
-        );
+        for (k, name) in ["toward grey", "per-channel clip", "compress"]
+            .iter()
+            .enumerate()
+        {
+            eprintln!(
+                "{n} colours outside sRGB, {name}: |dL*| mean {:.2} max {:.2}, |dh| mean {:.2} max {:.2} deg",
+                mean[k][0], worst[k][0], mean[k][1], worst[k][1]
+            );
+        }
         assert!(n > 3000, "{n}");
         // Lightness: kept up to the clip at white (measured: 0.48 of the clip's mean).
         assert!(mean[0][0] < 0.6 * mean[1][0], "{mean:?}");
         // Hue: closer on average.
         assert!(mean[0][1] < mean[1][1], "{mean:?}");
+    }
+
+    /// The six ramps from grey to Rec. 2020's primaries and secondaries (`steps + 1` colours
+    /// each, the largest component 0.9), in sRGB's linear RGB.
+    fn saturation_ramps(steps: usize) -> Vec<Vec<[f64; 3]>> {
+        let m = WorkingSpace::Rec2020.to_rec709();
+        let hues = [
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [0.0, 1.0, 1.0],
+            [1.0, 0.0, 1.0],
+            [1.0, 1.0, 0.0],
+        ];
+        hues.iter()
+            .map(|h| {
+                (0..=steps)
+                    .map(|i| {
+                        let t = i as f64 / steps as f64;
+                        let c = h.map(|v| 0.9 * ((1.0 - t) + t * v));
+                        mul_vec(&m, c)
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn compression_keeps_the_steps_of_saturated_gradients() {
+        // Along each ramp from grey to a Rec. 2020 primary or secondary, 8-bit sRGB: how
+        // many of the steps that leave sRGB stay distinct colours. The clip and "toward grey"
+        // pile them onto the boundary (what a saturated sunset or neon loses: its gradient
+        // becomes a flat band); the compression keeps them apart, its curve strictly
+        // increasing up to the limit.
+        let w = [0.2126, 0.7152, 0.0722];
+        let m = WorkingSpace::Rec2020.to_rec709();
+        let methods = GamutMapping::ALL.map(|g| GamutMapper::new(g, &m, w));
+        let encode = |c: [f64; 3]| {
+            c.map(|v| {
+                let e = if v <= 0.003_130_8 {
+                    12.92 * v
+                } else {
+                    1.055 * v.powf(1.0 / 2.4) - 0.055
+                };
+                (e * 255.0).round() as u8
+            })
+        };
+        let mut distinct = [0usize; 3];
+        let mut outside = 0;
+        for ramp in saturation_ramps(256) {
+            let out: Vec<&[f64; 3]> = ramp.iter().filter(|c| c.iter().any(|&v| v < 0.0)).collect();
+            outside += out.len();
+            for (k, g) in methods.iter().enumerate() {
+                let set: std::collections::HashSet<[u8; 3]> =
+                    out.iter().map(|c| encode(g.apply(**c))).collect();
+                distinct[k] += set.len();
+            }
+        }
+        eprintln!(
+            "{outside} ramp steps outside sRGB, distinct 8-bit colours: toward grey {}, compress {}, clip {}",
+            distinct[0], distinct[1], distinct[2]
+        );
+        assert!(outside > 300, "{outside}");
+        assert!(
+            distinct[1] > 2 * distinct[0].max(distinct[2]),
+            "{distinct:?}"
+        );
+    }
+
+    #[test]
+    fn compression_leaves_the_core_alone_and_fills_the_boundary() {
+        let m = WorkingSpace::Rec2020.to_rec709();
+        let g = GamutCompression::new(&m);
+        // Rec. 2020 reaches below 0 in every sRGB component: all three limits above 1.
+        let l = g.limits();
+        assert!(l.iter().all(|&v| v > 1.0 && v < 2.0), "{l:?}");
+        // A colour whose distances all stay below the threshold is kept exactly.
+        for c in [
+            [0.5f64, 0.45, 0.4],
+            [0.9, 0.2, 0.3],
+            [0.0; 3],
+            [0.3, 0.3, 0.3],
+        ] {
+            let a = c[0].max(c[1]).max(c[2]);
+            if c.iter()
+                .all(|&v| a == 0.0 || (a - v) / a <= GamutCompression::THRESHOLD)
+            {
+                assert_eq!(g.apply(c), c.map(|v: f64| v.clamp(0.0, 1.0)), "{c:?}");
+            }
+        }
+        // Every colour of the Rec. 2020 cube's surface (the grid the limits come from, and
+        // the ramps) lands inside sRGB without the clip at 0 doing anything, and for each
+        // component the farthest colour reaches the boundary (that component at 0).
+        let n = 48;
+        let mut surface = saturation_ramps(64).concat();
+        for face in 0..6 {
+            for i in 0..=n {
+                for j in 0..=n {
+                    let mut c = [0.0; 3];
+                    c[face / 2] = (face % 2) as f64;
+                    c[(face / 2 + 1) % 3] = f64::from(i) / f64::from(n);
+                    c[(face / 2 + 2) % 3] = f64::from(j) / f64::from(n);
+                    surface.push(mul_vec(&m, c));
+                }
+            }
+        }
+        let mut lowest = [f64::INFINITY; 3];
+        for c in surface {
+            let a = c[0].max(c[1]).max(c[2]);
+            if a <= 0.0 {
+                continue;
+            }
+            for k in 0..3 {
+                let d = (a - c[k]) / a;
+                let s = g.scale[k].unwrap();
+                let out = if d > GamutCompression::THRESHOLD {
+                    a - g.distance(d, s) * a
+                } else {
+                    c[k]
+                };
+                assert!(out >= -1e-9, "{c:?}: component {k} at {out}");
+                lowest[k] = lowest[k].min(out);
+            }
+        }
+        assert!(lowest.iter().all(|v| v.abs() < 1e-9), "{lowest:?}");
+        // The curve is strictly increasing above the threshold and 1 at the limit.
+        let s = g.scale[0].unwrap();
+        let mut prev = 0.0;
+        for i in 0..=1000 {
+            let d = l[0] * f64::from(i) / 1000.0;
+            let v = g.distance(d, s);
+            assert!(v > prev || i == 0, "{d}: {v} after {prev}");
+            prev = v;
+        }
+        assert!((g.distance(l[0], s) - 1.0).abs() < 1e-12);
+        // ACES 1.3's cyan settings (limit 1.147, threshold 0.815, power 1.2): scale 0.327302,
+        // d = 1 → 0.946643, d = 0.9 → 0.888104, the limit → 1 (worked separately in Python
+        // from the VWG's DCTL formula).
+        let aces = GamutCompression {
+            threshold: 0.815,
+            power: 1.2,
+            scale: [None; 3],
+            limit: [1.147; 3],
+        };
+        let sa = (1.147 - 0.815) / ((0.185f64 / 0.332).powf(-1.2) - 1.0).powf(1.0 / 1.2);
+        assert!((sa - 0.327_301_877).abs() < 1e-8, "{sa}");
+        for (d, want) in [(1.0, 0.946_643_344), (0.9, 0.888_104_121), (1.147, 1.0)] {
+            assert!((aces.distance(d, sa) - want).abs() < 1e-8, "{d}");
+        }
     }
 
     #[test]

@@ -248,6 +248,9 @@ pub struct OutputOptions {
     /// wide working space a reader chose ([`crate::ImageInfo::working`]); PNG, JPEG and
     /// OpenEXR convert them to `space`, PFM and Radiance take Rec. 709 only.
     pub working: crate::color::WorkingSpace,
+    /// How colours of the working space outside `space` are brought into it (PNG, JPEG and
+    /// OpenEXR outputs of rows in the wide working space).
+    pub gamut: crate::color::GamutMapping,
 }
 
 impl Default for OutputOptions {
@@ -259,6 +262,7 @@ impl Default for OutputOptions {
             format: None,
             space: crate::OutputSpace::Srgb,
             working: crate::color::WorkingSpace::Rec709,
+            gamut: crate::color::GamutMapping::TowardGrey,
         }
     }
 }
@@ -308,9 +312,10 @@ pub fn create_writer(
     let wide = |w: Box<dyn RowWriter>| -> Box<dyn RowWriter> {
         match (options.space, working) {
             (crate::OutputSpace::Srgb, crate::color::WorkingSpace::Rec709) => w,
-            (space, _) => Box::new(crate::space::SpaceWriter::new(
-                path, w, space, channels, working,
-            )),
+            (space, _) => Box::new(
+                crate::space::SpaceWriter::new(path, w, space, channels, working)
+                    .with_gamut(options.gamut),
+            ),
         }
     };
     if working != crate::color::WorkingSpace::Rec709
@@ -335,6 +340,7 @@ pub fn create_writer(
             channels,
             options.space,
             working,
+            options.gamut,
         )?)),
         // PFM and Radiance pictures written here hold linear Rec. 709 and nothing says so
         // (PFM has no header field for it), so they take no other space.

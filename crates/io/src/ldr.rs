@@ -33,6 +33,14 @@ fn zlib(path: &Path, data: &[u8]) -> Result<Vec<u8>> {
     Ok(out)
 }
 
+/// The payload of a PNG `iCCP` chunk holding `space`'s ICC profile (name, compression
+/// method 0, the zlib stream). `path` names the output in errors.
+pub fn iccp_payload(path: &Path, space: crate::OutputSpace) -> Result<Vec<u8>> {
+    let mut iccp = b"hdrtm\0\0".to_vec();
+    iccp.extend(zlib(path, space.icc_profile())?);
+    Ok(iccp)
+}
+
 /// Encodes 8-bit RGB (or grey, `grey`) `pixels` as a baseline JPEG in memory at `quality`
 /// (4:4:4 at 90 and above), with the APP segments `segments` (number, payload) after JFIF's
 /// APP0, in order. `path` names the output in errors.
@@ -151,8 +159,7 @@ impl PngWriter {
         let mut writer = enc.write_header().map_err(|e| png_err(path, e))?;
         if space != crate::OutputSpace::Srgb {
             // iCCP and cICP both precede the image data; readers that know cICP prefer it.
-            let mut iccp = b"hdrtm\0\0".to_vec();
-            iccp.extend(zlib(path, space.icc_profile())?);
+            let iccp = iccp_payload(path, space)?;
             writer
                 .write_chunk(png::chunk::ChunkType(*b"iCCP"), &iccp)
                 .map_err(|e| png_err(path, e))?;

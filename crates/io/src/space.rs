@@ -255,6 +255,46 @@ fn srgb_encode(v: f64) -> f64 {
     }
 }
 
+/// Converts linear display values in a working space's primaries to encoded values of an
+/// output space, as [`SpaceWriter`] does for files: the matrix, the gamut mapping, the
+/// transfer function. For pictures in memory (`hdrtm view`'s previews).
+#[derive(Debug, Clone, Copy)]
+pub struct SpaceConverter {
+    space: OutputSpace,
+    matrix: [[f32; 3]; 3],
+    gamut: color::GamutMapper,
+}
+
+impl SpaceConverter {
+    /// From linear RGB in `from` to `space`, colours outside it brought in by `gamut`.
+    pub fn new(space: OutputSpace, from: color::WorkingSpace, gamut: color::GamutMapping) -> Self {
+        let m = space.matrix_from(from);
+        SpaceConverter {
+            space,
+            matrix: m.map(|r| r.map(|v| v as f32)),
+            gamut: color::GamutMapper::new(gamut, &m, space.luminance_weights()),
+        }
+    }
+
+    /// One pixel's linear RGB (non-finite components as 0) to encoded values in [0, 1].
+    pub fn pixel(&self, p: &[f32]) -> [f64; 3] {
+        let c = [p[0], p[1], p[2]].map(|v| if v.is_finite() { v } else { 0.0 });
+        let m = &self.matrix;
+        let c = [0, 1, 2].map(|i| f64::from(m[i][0] * c[0] + m[i][1] * c[1] + m[i][2] * c[2]));
+        self.space.encode_pixel(self.gamut.apply(c))
+    }
+
+    /// A row of `channels`-sample pixels to 8-bit RGB (alpha dropped).
+    pub fn row_u8(&self, src: &[f32], channels: usize, dst: &mut [u8]) {
+        for (d, p) in dst.chunks_exact_mut(3).zip(src.chunks_exact(channels)) {
+            let e = self.pixel(p);
+            for (d, v) in d.iter_mut().zip(e) {
+                *d = (v * 255.0).round() as u8;
+            }
+        }
+    }
+}
+
 /// A writer in front of a PNG or JPEG writer for a space other than sRGB, or for rows in the
 /// wide working space: it takes rows of linear display values in the working space's
 /// primaries (so the mapping hands over `f32`; in [0, 1], or above 1 where the wide working
@@ -267,9 +307,7 @@ fn srgb_encode(v: f64) -> f64 {
 pub struct SpaceWriter {
     path: PathBuf,
     inner: Box<dyn RowWriter>,
-    space: OutputSpace,
-    matrix: [[f32; 3]; 3],
-    weights: [f64; 3],
+    converter: SpaceConverter,
     channels: usize,
     u8s: Vec<u8>,
     u16s: Vec<u16>,
@@ -285,25 +323,27 @@ impl SpaceWriter {
         channels: usize,
         from: color::WorkingSpace,
     ) -> Self {
-        let m = space.matrix_from(from);
         SpaceWriter {
             path: path.to_path_buf(),
             inner,
-            space,
-            matrix: m.map(|r| r.map(|v| v as f32)),
-            weights: space.luminance_weights(),
+            converter: SpaceConverter::new(space, from, color::GamutMapping::TowardGrey),
             channels,
             u8s: Vec::new(),
             u16s: Vec::new(),
         }
     }
 
+    /// Brings colours outside the output space in by `mapping` (default: toward grey).
+    pub fn with_gamut(mut self, mapping: color::GamutMapping) -> Self {
+        let c = &self.converter;
+        let m = c.matrix.map(|r| r.map(f64::from));
+        self.converter.gamut = color::GamutMapper::new(mapping, &m, c.space.luminance_weights());
+        self
+    }
+
     /// Converts one pixel's linear working-space RGB to encoded values in [0, 1].
     fn pixel(&self, p: &[f32]) -> [f64; 3] {
-        let c = [p[0], p[1], p[2]].map(|v| if v.is_finite() { v } else { 0.0 });
-        let m = &self.matrix;
-        let c = [0, 1, 2].map(|i| f64::from(m[i][0] * c[0] + m[i][1] * c[1] + m[i][2] * c[2]));
-        self.space.encode_pixel(color::into_gamut(c, self.weights))
+        self.converter.pixel(p)
     }
 }
 

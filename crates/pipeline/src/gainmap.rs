@@ -17,7 +17,7 @@
 //! laptop displays show over a 203 cd/m² SDR white).
 
 use crate::{Error, Result};
-use hdrtm_core::{srgb, Mapper, OutputBuf, Params, RowStats};
+use hdrtm_core::{srgb, CoreError, Estimate, ImageView, Mapper, OutputBuf, Params, RowStats};
 use hdrtm_io::gainmap::GainMapMetadata;
 use rayon::prelude::*;
 use std::path::Path;
@@ -263,24 +263,91 @@ fn solve_kappa(r: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
-/// Maps `image` (`width × height × sc`, in memory) to the SDR rendition and its gain map and
-/// encodes the gain-map JPEG. The SDR pixels are the fast kernel's, as without a gain map.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn encode(
-    path: &Path,
+/// The two pictures of a gain-map file before their JPEG compression: the SDR rendition
+/// (the primary) and the gain map, with the metadata that says how to read the map.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GainMapImages {
+    pub width: usize,
+    pub height: usize,
+    /// The SDR rendition, 8-bit sRGB, `height × width × 3`: the pixels the plain JPEG holds.
+    pub sdr: Vec<u8>,
+    /// The gain map's codes, `height × width` (0: `gain_min`, 255: `gain_max`).
+    pub map: Vec<u8>,
+    pub report: GainMapReport,
+}
+
+/// The SDR rendition of `image` and its gain map, in memory: what `--gain-map` encodes,
+/// for a picture already decoded (`hdrtm compare`'s panels, `hdrtm view`'s HDR preview).
+/// `estimate` is the default operator's (the image's own, or a sequence's filtered one).
+pub fn gain_map_images(
+    image: &ImageView<'_>,
+    estimate: &Estimate,
+    params: &Params,
+    settings: GainMap,
+) -> std::result::Result<GainMapImages, CoreError> {
+    let mapper = Mapper::new(estimate, params)?;
+    let (w, h, sc) = (image.width(), image.height(), image.channels());
+    // A strided view is packed first: the rendition reads the pixels as one slice.
+    let packed: std::borrow::Cow<'_, [f32]> = match image.packed_rows(0, h) {
+        Some(p) => p.into(),
+        None => (0..h).flat_map(|y| image.row(y)).copied().collect(),
+    };
+    compute(&mapper, params, &packed, (w, h, sc), settings).map(|(images, _)| images)
+}
+
+/// What a display with `display_headroom` stops above SDR white shows of a gain-map file
+/// (ISO 21496-1 § 5.2, the same as Adobe's gain map specification): linear Rec. 709 in
+/// units of SDR white, `height × width × 3`. The weight of the map is
+/// `(display_headroom − capacity_min) / (capacity_max − capacity_min)` clamped to [0, 1];
+/// each pixel's log2 boost is `gain_min + code^(1/γ) · (gain_max − gain_min)` (codes over
+/// 255), and each component `(sdr + offset_sdr) · 2^(weight · boost) − offset_hdr`, `sdr`
+/// decoded from sRGB. What libultrahdr and the browsers compute; written here so that the
+/// sheet and the tests can show it without a decoder.
+pub fn reconstruct(
+    sdr: &[u8],
+    map: &[u8],
+    meta: &GainMapMetadata,
+    display_headroom: f64,
+) -> Vec<f32> {
+    let span = meta.capacity_max - meta.capacity_min;
+    let weight = if span > 0.0 {
+        ((display_headroom - meta.capacity_min) / span).clamp(0.0, 1.0)
+    } else if display_headroom >= meta.capacity_max {
+        1.0
+    } else {
+        0.0
+    };
+    let decode: Vec<f64> = (0..=255u8)
+        .map(|c| srgb::decode(f64::from(c) / 255.0))
+        .collect();
+    let boost: Vec<f64> = (0..=255u8)
+        .map(|c| {
+            let n = (f64::from(c) / 255.0).powf(1.0 / meta.gamma);
+            (weight * (meta.gain_min + n * (meta.gain_max - meta.gain_min))).exp2()
+        })
+        .collect();
+    let mut out = vec![0f32; sdr.len()];
+    out.par_chunks_mut(3)
+        .zip(sdr.par_chunks(3))
+        .zip(map.par_iter())
+        .for_each(|((o, s), &g)| {
+            let b = boost[usize::from(g)];
+            for (o, &c) in o.iter_mut().zip(s) {
+                *o = ((decode[usize::from(c)] + meta.offset_sdr) * b - meta.offset_hdr) as f32;
+            }
+        });
+    out
+}
+
+/// Maps `image` (`width × height × sc`, in memory) to the SDR rendition and its gain map.
+/// The SDR pixels are the fast kernel's, as without a gain map.
+fn compute(
     mapper: &Mapper,
     params: &Params,
     image: &[f32],
     (width, height, sc): (usize, usize, usize),
-    quality: u8,
     settings: GainMap,
-) -> Result<(Vec<u8>, GainMapReport, RowStats)> {
-    let (Ok(w16), Ok(h16)) = (u16::try_from(width), u16::try_from(height)) else {
-        return Err(Error::usage(
-            path,
-            format!("{width}×{height} is larger than JPEG allows (65535 × 65535)"),
-        ));
-    };
+) -> std::result::Result<(GainMapImages, RowStats), CoreError> {
     let mut sdr = vec![0u8; width * height * 3];
     let stats = sdr
         .par_chunks_mut(width * 3)
@@ -289,8 +356,7 @@ pub(crate) fn encode(
         .try_reduce(RowStats::default, |mut a, b| {
             a += b;
             Ok(a)
-        })
-        .map_err(|e| Error::core(path, e))?;
+        })?;
     let weights = params.luminance_weights;
     let luminance = |c: [f64; 3]| weights[0] * c[0] + weights[1] * c[1] + weights[2] * c[2];
     let hdr = HdrRendition::new(mapper, params, image, sc, settings.headroom);
@@ -318,11 +384,13 @@ pub(crate) fn encode(
             || (f32::INFINITY, f32::NEG_INFINITY),
             |x, y| (x.0.min(y.0), x.1.max(y.1)),
         );
-    let gain_min = f64::from(lo);
+    // An empty image has no boost at all.
+    let gain_min = if lo.is_finite() { f64::from(lo) } else { 0.0 };
     // A flat map still needs a range to divide by.
     let gain_max = f64::from(hi).max(gain_min + 1.0 / 1024.0);
     let range = (gain_max - gain_min) as f32;
-    let codes: Vec<u8> = boost
+    let lo = gain_min as f32;
+    let map: Vec<u8> = boost
         .par_iter()
         .map(|&g| ((g - lo) / range * 255.0).round().clamp(0.0, 255.0) as u8)
         .collect();
@@ -335,16 +403,46 @@ pub(crate) fn encode(
         capacity_min: 0.0,
         capacity_max: headroom,
     };
+    let images = GainMapImages {
+        width,
+        height,
+        sdr,
+        map,
+        report: GainMapReport { headroom, metadata },
+    };
+    Ok((images, stats))
+}
+
+/// Maps `image` (`width × height × sc`, in memory) to the SDR rendition and its gain map and
+/// encodes the gain-map JPEG.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn encode(
+    path: &Path,
+    mapper: &Mapper,
+    params: &Params,
+    image: &[f32],
+    (width, height, sc): (usize, usize, usize),
+    quality: u8,
+    settings: GainMap,
+) -> Result<(Vec<u8>, GainMapReport, RowStats)> {
+    let (Ok(w16), Ok(h16)) = (u16::try_from(width), u16::try_from(height)) else {
+        return Err(Error::usage(
+            path,
+            format!("{width}×{height} is larger than JPEG allows (65535 × 65535)"),
+        ));
+    };
+    let (images, stats) = compute(mapper, params, image, (width, height, sc), settings)
+        .map_err(|e| Error::core(path, e))?;
     let bytes = hdrtm_io::gainmap::encode(
         path,
-        &sdr,
-        &codes,
+        &images.sdr,
+        &images.map,
         (w16, h16),
         quality,
         hdrtm_io::OutputSpace::Srgb,
-        &metadata,
+        &images.report.metadata,
     )?;
-    Ok((bytes, GainMapReport { headroom, metadata }, stats))
+    Ok((bytes, images.report, stats))
 }
 
 #[cfg(test)]
@@ -425,5 +523,60 @@ mod tests {
         // Rank ⌊0.999 · 1999⌋ = 1997 of 0..2000: the value 1997.
         let v: Vec<f32> = (0..2000).rev().map(|i| i as f32).collect();
         assert_eq!(percentile_999(v), 1997.0);
+    }
+
+    #[test]
+    fn the_reconstruction_gives_the_hdr_renditions_luminance_within_a_code_step() {
+        // A grey ramp and a coloured one (the map is one channel: every component gets the
+        // luminance's boost, so the luminance is what must come back).
+        let (grey, _, params) = ramp();
+        let colour: Vec<f32> = grey
+            .chunks(3)
+            .flat_map(|p| [p[0], 0.6 * p[1], 0.25 * p[2]])
+            .collect();
+        for image in [grey, colour] {
+            let view = hdrtm_core::ImageView::new(&image, 800, 1, 3).unwrap();
+            let e = hdrtm_core::estimate(&view, &params, None).unwrap();
+            let m = Mapper::new(&e, &params).unwrap();
+            for h in [None, Some(1.5)] {
+                let g = gain_map_images(&view, &e, &params, GainMap { headroom: h }).unwrap();
+                let meta = g.report.metadata;
+                let r = HdrRendition::new(&m, &params, &image, 3, h);
+                assert_eq!(g.report.headroom, r.headroom);
+                assert_eq!(meta.capacity_max, r.headroom);
+                // The SDR rendition is the plain mapping's.
+                let mut plain = vec![0u8; image.len()];
+                m.map_row(&image, 3, OutputBuf::U8(&mut plain), 3).unwrap();
+                assert_eq!(g.sdr, plain);
+                // At full headroom: the luminance of eq. (HDR) within half a code step of
+                // log2 boost (rounding), the offsets included.
+                let full = reconstruct(&g.sdr, &g.map, &meta, r.headroom);
+                let half_step = 0.5 * (meta.gain_max - meta.gain_min) / 255.0;
+                let w = params.luminance_weights;
+                let mut worst: f64 = 0.0;
+                for (p, c) in image.chunks(3).zip(full.chunks(3)) {
+                    let got =
+                        w[0] * f64::from(c[0]) + w[1] * f64::from(c[1]) + w[2] * f64::from(c[2]);
+                    let want = r.luminance(p);
+                    let err = ((got + OFFSET) / (want + OFFSET)).log2().abs();
+                    worst = worst.max(err);
+                }
+                // f32 output: 1e-6 on top of the rounding.
+                assert!(worst <= half_step + 1e-6, "{h:?}: {worst} > {half_step}");
+                // With no headroom the display shows the SDR rendition itself.
+                let none = reconstruct(&g.sdr, &g.map, &meta, 0.0);
+                for (c, &s) in none.iter().zip(&g.sdr) {
+                    let want = srgb::decode(f64::from(s) / 255.0);
+                    assert!((f64::from(*c) - want).abs() < 1e-6);
+                }
+                // Half the capacity: half the boost in stops.
+                let half = reconstruct(&g.sdr, &g.map, &meta, 0.5 * r.headroom);
+                let i = 3 * 799;
+                let s = srgb::decode(f64::from(g.sdr[i]) / 255.0) + OFFSET;
+                let b_full = (f64::from(full[i]) + OFFSET) / s;
+                let b_half = (f64::from(half[i]) + OFFSET) / s;
+                assert!((b_half.log2() - 0.5 * b_full.log2()).abs() < 1e-5);
+            }
+        }
     }
 }

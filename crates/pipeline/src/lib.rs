@@ -19,7 +19,10 @@ mod params_file;
 pub mod video;
 
 pub use error::{Error, Result};
-pub use gainmap::{GainMap, GainMapReport, DEFAULT_HEADROOM, SDR_WHITE_CD_M2};
+pub use gainmap::{
+    gain_map_images, reconstruct, GainMap, GainMapImages, GainMapReport, DEFAULT_HEADROOM,
+    SDR_WHITE_CD_M2,
+};
 pub use memory::{map_image, write_image, MappedImage, Mapping};
 pub use params_file::{parse_params, read_bounded, read_params_file, MAX_PARAMS_FILE};
 

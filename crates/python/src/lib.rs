@@ -318,6 +318,7 @@ fn out_options(bit_depth: u8, quality: u8, compression: &str) -> PyResult<hdrtm_
         format: None,
         space: hdrtm_io::OutputSpace::Srgb,
         working: hdrtm_io::color::WorkingSpace::Rec709,
+        gamut: hdrtm_io::color::GamutMapping::TowardGrey,
     })
 }
 
@@ -402,7 +403,9 @@ fn write(
 /// `hdr_headroom` (stops, default from the scene) sets the HDR rendition of either;
 /// `chromatic_adaptation` ('bradford', 'cat02', 'none') adapts an OpenEXR file's white to D65;
 /// `working_space` ('auto', 'rec709') is the CLI's `--working-space`: 'auto' maps a file whose
-/// primaries reach outside Rec. 709 in linear Rec. 2020 instead of clipping it first.
+/// primaries reach outside Rec. 709 in linear Rec. 2020 instead of clipping it first;
+/// `gamut_mapping` ('toward-grey', 'compress', 'clip') is the CLI's `--gamut-mapping`: how
+/// such a file's colours outside the output space are brought into it.
 ///
 /// `supersample=N` reads `src` as N×N subpixels per output pixel, as `tonemap` does (the
 /// CLI's `--supersample N`, with any operator). `operator` and `operator_params`
@@ -414,7 +417,7 @@ fn write(
     png_compression="fast", exr_part=None, streaming=None, luminance_scale=None, estimate=None,
     supersample=1, operator="barladian2005", operator_params=None, output_space="srgb",
     gain_map=false, hdr_headroom=None, chromatic_adaptation="bradford", working_space="auto",
-    **overrides))]
+    gamut_mapping="toward-grey", **overrides))]
 #[allow(clippy::too_many_arguments)]
 fn tonemap_file(
     py: Python<'_>,
@@ -437,6 +440,7 @@ fn tonemap_file(
     hdr_headroom: Option<f64>,
     chromatic_adaptation: &str,
     working_space: &str,
+    gamut_mapping: &str,
     overrides: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<PyEstimate> {
     let p = match &estimate {
@@ -471,6 +475,12 @@ fn tonemap_file(
         ..Default::default()
     };
     job.out_options = out_options(bit_depth, quality, png_compression)?;
+    job.out_options.gamut =
+        hdrtm_io::color::GamutMapping::from_name(gamut_mapping).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "gamut_mapping = {gamut_mapping:?}: expected 'toward-grey', 'compress' or 'clip'"
+            ))
+        })?;
     job.out_options.space = hdrtm_io::OutputSpace::from_name(output_space).ok_or_else(|| {
         PyValueError::new_err(format!(
             "output_space = {output_space:?}: expected 'srgb', 'display-p3', 'rec2020', \

@@ -343,3 +343,35 @@ def test_a_p3_render_keeps_its_chroma_through_the_wide_working_space(tmp_path: P
     with pytest.raises(ValueError, match="working_space"):
         hdrtm.tonemap_file(src, tmp_path / "x.png", working_space="acescg")
     assert not (tmp_path / "x.png").exists()
+
+
+def test_gamut_mapping_compress_keeps_saturated_steps_apart(tmp_path: Path) -> None:
+    """A ramp from grey to P3's pure green (RGBE PRIMARIES=) into sRGB: every gamut mapping
+    keeps the grey end as it is, and 'compress' gives more distinct colours than
+    'toward-grey' (the default) and 'clip' to the steps that leave sRGB, which those two pile
+    onto sRGB's boundary."""
+    w = 96
+    t = np.linspace(0.0, 1.0, w, dtype=np.float32)
+    rgb = np.zeros((2, w, 3), np.float32)
+    rgb[..., 0] = 0.3 * (1.0 - t)
+    rgb[..., 1] = 0.3
+    rgb[..., 2] = 0.3 * (1.0 - t)
+    src = tmp_path / "ramp.hdr"
+    _write_rgbe(src, rgb, P3_PRIMARIES)
+    fixed = {"adaptation": 50.0, "white": 1000.0}
+    out = {}
+    for m in ["toward-grey", "compress", "clip"]:
+        hdrtm.tonemap_file(src, tmp_path / f"{m}.png", gamut_mapping=m, **fixed)
+        out[m] = np.asarray(Image.open(tmp_path / f"{m}.png").convert("RGB"), np.int16)
+    hdrtm.tonemap_file(src, tmp_path / "default.png", **fixed)
+    default = np.asarray(Image.open(tmp_path / "default.png").convert("RGB"), np.int16)
+    assert np.array_equal(default, out["toward-grey"])
+    # The grey end (under the compression's threshold): the same under all three.
+    for m in ["compress", "clip"]:
+        assert np.array_equal(out[m][:, :8], out["toward-grey"][:, :8]), m
+    distinct = {m: len({tuple(p) for p in v[0, w // 2 :]}) for m, v in out.items()}
+    assert distinct["compress"] > distinct["toward-grey"], distinct
+    assert distinct["compress"] > distinct["clip"], distinct
+    with pytest.raises(ValueError, match="gamut_mapping"):
+        hdrtm.tonemap_file(src, tmp_path / "x.png", gamut_mapping="perceptual")
+    assert not (tmp_path / "x.png").exists()

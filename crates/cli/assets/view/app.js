@@ -252,7 +252,18 @@ function syncOperators() {
 
 // ---- the viewer ----
 const canvas = $('canvas');
-const ctx = canvas.getContext('2d');
+// The canvas's colour space: Display P3 where the display reports that gamut and the browser
+// has wide canvases (a wide input's colours then show), else sRGB; '&canvas=srgb' or
+// '&canvas=display-p3' in the URL chooses. Previews and tiles come encoded (and tagged) in it.
+const CANVAS_ASKED = (() => {
+  const asked = new URLSearchParams(location.search).get('canvas');
+  if (asked === 'srgb' || asked === 'display-p3') return asked;
+  return window.matchMedia('(color-gamut: p3)').matches ? 'display-p3' : 'srgb';
+})();
+const ctx = canvas.getContext('2d', { colorSpace: CANVAS_ASKED });
+const CANVAS_SPACE = (ctx.getContextAttributes && ctx.getContextAttributes().colorSpace) || 'srgb';
+const SPACE_Q = `&space=${CANVAS_SPACE === 'display-p3' ? 'display-p3' : 'srgb'}`;
+window.hdrtmView.canvasSpace = CANVAS_SPACE;
 const renders = [newRender(), newRender(), newRender()]; // A, B, false colour
 window.hdrtmView.renders = renders;
 
@@ -324,7 +335,7 @@ async function loadPreview(i, key) {
   r.loading = true;
   const t0 = performance.now();
   try {
-    const resp = await fetch(url('/api/preview', key));
+    const resp = await fetch(url('/api/preview', key + SPACE_Q));
     if (!resp.ok) throw new Error(await resp.text());
     const bmp = await createImageBitmap(await resp.blob());
     r.preview = bmp;
@@ -351,7 +362,7 @@ function loadTile(i, r, z, x, y, k) {
   r.tiles.set(k, 'loading');
   r.tileLoads++;
   const key = r.key;
-  fetch(url('/api/tile', `${key}&z=${z}&x=${x}&y=${y}`))
+  fetch(url('/api/tile', `${key}&z=${z}&x=${x}&y=${y}${SPACE_Q}`))
     .then((resp) => (resp.ok ? resp.blob() : Promise.reject(new Error('tile'))))
     .then((b) => createImageBitmap(b))
     .then((bmp) => { stats.tiles++; if (r.key === key) r.tiles.set(k, bmp); })
@@ -716,6 +727,33 @@ async function doExport() {
   }
 }
 
+// ---- HDR preview ----
+// A gain-map JPEG of the preview in an <img>: browsers apply gain maps to images, not to a
+// 2D canvas, so the HDR rendition is shown beside the canvas rather than in it.
+async function showHdr() {
+  const h = $('hdrHeadroom').value;
+  const q = sideQuery(S.edit) + (h ? `&headroom=${h}` : '');
+  const info = $('hdrInfo');
+  info.textContent = 'rendering…';
+  $('hdrOverlay').hidden = false;
+  try {
+    const r = await fetch(url('/api/gainmap', q));
+    if (!r.ok) throw new Error(await r.text());
+    const blob = await r.blob();
+    const img = $('hdrImg');
+    if (img.src.startsWith('blob:')) URL.revokeObjectURL(img.src);
+    img.src = URL.createObjectURL(blob);
+    await img.decode();
+    const n = (k) => Number(r.headers.get(k)).toFixed(2);
+    const hdr = window.matchMedia('(dynamic-range: high)').matches;
+    info.textContent = `headroom ${n('X-Headroom')} stops, log2 boost ${n('X-Gain-Min')} to ${n('X-Gain-Max')} `
+      + `(${img.naturalWidth}×${img.naturalHeight}, ${blob.size} bytes); `
+      + (hdr ? 'this display reports HDR' : 'this display reports no HDR: its SDR picture is shown');
+  } catch (e) {
+    info.textContent = `no HDR preview: ${e.message || e}`;
+  }
+}
+
 async function updateCommand() {
   try {
     const out = encodeURIComponent($('exportName').value.trim());
@@ -815,6 +853,8 @@ function wire() {
   $('fit').addEventListener('click', fit);
   $('one').addEventListener('click', () => oneToOne());
   $('export').addEventListener('click', doExport);
+  $('hdrPreview').addEventListener('click', showHdr);
+  $('hdrClose').addEventListener('click', () => { $('hdrOverlay').hidden = true; });
   $('copyCmd').addEventListener('click', copyCommand);
   $('exportName').addEventListener('change', updateCommand);
   // A gain map is a JPEG; the HDR spaces write 16-bit PNG: the name follows.
@@ -853,6 +893,7 @@ function wire() {
 }
 
 async function main() {
+  $('canvasSpace').textContent = CANVAS_SPACE === 'display-p3' ? 'canvas Display P3' : 'canvas sRGB';
   try {
     S.info = await getJSON('/api/info');
   } catch (e) {

@@ -63,19 +63,29 @@ fn label_lines(p: &Panel, width: f32) -> Vec<(String, bool)> {
             .iter()
             .map(|(k, v)| format!("{k} {}", draw::short(*v))),
     );
-    // A score is three short items; a reason it is missing is words to wrap.
-    let score_lines = match &p.tmqi {
-        Ok(_) => draw::wrap(&score_items(&p.tmqi), "   ", SCORE_SIZE, width),
-        Err(_) => {
-            let words: Vec<String> = score_items(&p.tmqi)[0]
-                .split(' ')
-                .map(str::to_string)
-                .collect();
+    // A score is three short items; a reason it is missing is words to wrap; a note (the
+    // gain-map panels) stands in its place.
+    let score_lines = match (&p.note, &p.tmqi) {
+        (Some(note), _) => {
+            let words: Vec<String> = note.split(' ').map(str::to_string).collect();
             draw::wrap(&words, " ", SCORE_SIZE, width)
                 .into_iter()
                 .take(3)
                 .collect()
         }
+        (None, tmqi) => match tmqi {
+            Ok(_) => draw::wrap(&score_items(&p.tmqi), "   ", SCORE_SIZE, width),
+            Err(_) => {
+                let words: Vec<String> = score_items(&p.tmqi)[0]
+                    .split(' ')
+                    .map(str::to_string)
+                    .collect();
+                draw::wrap(&words, " ", SCORE_SIZE, width)
+                    .into_iter()
+                    .take(3)
+                    .collect()
+            }
+        },
     };
     let mut l: Vec<(String, bool)> = score_lines.into_iter().map(|s| (s, true)).collect();
     l.extend(
@@ -339,7 +349,7 @@ fn draw_sheet(
         );
         let lx = (lab.x + 10) as f32;
         let mut y = (lab.y + 8 + 19) as f32;
-        c.text(lx, y, NAME_SIZE, INK, q.op.name());
+        c.text(lx, y, NAME_SIZE, INK, q.kind.name());
         y += 6.0;
         for (line, score) in label_lines(q, (lab.width - 20) as f32) {
             y += 19.0;
@@ -580,7 +590,15 @@ pub(super) fn sheet(
     params: &Params,
 ) -> anyhow::Result<()> {
     let p = prepare(input, args.max_size, params)?;
-    let panels: Vec<Panel> = ops.iter().map(|&op| run_operator(op, &p, params)).collect();
+    let mut panels: Vec<Panel> = ops.iter().map(|&op| run_operator(op, &p, params)).collect();
+    let gain_map = if args.gain_map {
+        let (extra, report) = super::gain_map_panels(&p, params, args.hdr_headroom)
+            .with_context(|| format!("{}: the gain map", input.display()))?;
+        panels.extend(extra);
+        Some(report)
+    } else {
+        None
+    };
     let columns = args.columns.map(usize::from).unwrap_or(4);
     let (canvas, lay) = draw_sheet(input, &p, &panels, params, columns)?;
     write_png(out, &canvas).with_context(|| format!("cannot write {}", out.display()))?;
@@ -590,7 +608,13 @@ pub(super) fn sheet(
             .zip(&lay.panels)
             .map(|(q, (img, lab))| {
                 serde_json::json!({
-                    "operator": q.op.name(),
+                    "kind": q.kind.key(),
+                    "operator": match q.kind {
+                        super::PanelKind::Operator(op) => Some(op.name()),
+                        _ => None,
+                    },
+                    "name": q.kind.name(),
+                    "note": q.note,
                     "available": q.error.is_none(),
                     "error": q.error,
                     "image": img,
@@ -612,6 +636,7 @@ pub(super) fn sheet(
             "legend": lay.legend,
             "histogram": lay.histogram,
             "estimate": p.estimate,
+            "gain_map": gain_map.as_ref().map(crate::report::gain_map_json),
         });
         hdrtm_cli::stdio::out(&format!("{v}\n")).map_err(anyhow::Error::msg)?;
     }

@@ -136,6 +136,14 @@ fn route(
             "invalid parameter mode: '{m}' (mapped or false)"
         ))),
     };
+    // The canvas's colour space: sRGB, or Display P3 where the page has a wide canvas.
+    let space = || match q.get("space") {
+        None | Some("srgb") => Ok(hdrtm_io::OutputSpace::Srgb),
+        Some("display-p3") => Ok(hdrtm_io::OutputSpace::DisplayP3),
+        Some(v) => Err(BadRequest(format!(
+            "invalid parameter space: '{v}' (srgb or display-p3)"
+        ))),
+    };
     Ok(match (get, path) {
         (true, "/") => reply(200, "text/html; charset=utf-8", INDEX_HTML.into()).with_header(
             "Set-Cookie",
@@ -149,7 +157,7 @@ fn route(
         (true, "/api/info") => json(&info(state)),
         (true, "/api/preview") => {
             let t = std::time::Instant::now();
-            let img = render::preview(state, &settings()?, mode()?)?;
+            let img = render::preview(state, &settings()?, mode()?, space()?)?;
             png(&img).with_header(
                 "X-Render-Ms",
                 format!("{:.1}", t.elapsed().as_secs_f64() * 1e3),
@@ -157,7 +165,23 @@ fn route(
         }
         (true, "/api/tile") => {
             let (z, x, y) = (q.usize("z")?, q.usize("x")?, q.usize("y")?);
-            png(&render::tile(state, &settings()?, mode()?, z, x, y)?)
+            png(&render::tile(
+                state,
+                &settings()?,
+                mode()?,
+                space()?,
+                z,
+                x,
+                y,
+            )?)
+        }
+        (true, "/api/gainmap") => {
+            let (bytes, r) = render::gain_map_preview(state, &settings()?, q.f64_opt("headroom")?)?;
+            let m = r.metadata;
+            reply(200, "image/jpeg", bytes)
+                .with_header("X-Headroom", format!("{}", r.headroom))
+                .with_header("X-Gain-Min", format!("{}", m.gain_min))
+                .with_header("X-Gain-Max", format!("{}", m.gain_max))
         }
         (true, "/api/thumb") => png(&render::thumbnail(state, &settings()?)?),
         (true, "/api/analysis") => json(&render::analysis(state, &settings()?)?),
@@ -233,7 +257,7 @@ fn default_output(input: &Path, sequence: bool) -> String {
 }
 
 fn command(state: &State, s: &Settings, out: Option<&str>) -> String {
-    if state.sequence {
+    let mut c = if state.sequence {
         let inputs: Vec<&Path> = state.inputs.iter().map(|i| i.path.as_path()).collect();
         let out = out.map_or_else(|| default_output(inputs[0], true), str::to_string);
         query::command_line(&inputs, &out, s, Some(&s.temporal))
@@ -241,7 +265,12 @@ fn command(state: &State, s: &Settings, out: Option<&str>) -> String {
         let input = state.inputs[s.img].path.as_path();
         let out = out.map_or_else(|| default_output(input, false), str::to_string);
         query::command_line(&[input], &out, s, None)
+    };
+    // The view's working space, where it is not the command's default.
+    if !state.wide_working {
+        c.push_str(" --working-space rec709");
     }
+    c
 }
 
 fn sequence(state: &State, s: &Settings) -> Result<serde_json::Value, BadRequest> {

@@ -93,7 +93,8 @@ fn parse_number(key: &str, v: &str) -> Result<f64, BadRequest> {
 
 /// Query keys that are not parameters.
 const OTHER_KEYS: &[&str] = &[
-    "t", "img", "op", "mode", "z", "x", "y", "v", "fps", "tau", "filter", "out",
+    "t", "img", "op", "mode", "z", "x", "y", "v", "fps", "tau", "filter", "out", "headroom",
+    "space",
 ];
 
 /// The value of a parameter as the query carries it ("" for an unset optional one).

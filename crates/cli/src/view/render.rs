@@ -5,7 +5,10 @@
 use super::query::{BadRequest, Settings};
 use super::state::{Image, OperatorCache, State};
 use hdrtm_core::operators::{Operator, OperatorParams};
-use hdrtm_core::{srgb, Estimate, Mapped, Mapper, SampleKind};
+use hdrtm_core::{srgb, Estimate, Mapped, Mapper, OutputBuf, Params, SampleKind};
+use hdrtm_io::color::{GamutMapping, WorkingSpace};
+use hdrtm_io::space::SpaceConverter;
+use hdrtm_io::OutputSpace;
 use rayon::prelude::*;
 use std::sync::Arc;
 
@@ -35,6 +38,51 @@ pub fn luminance_scale(state: &State, s: &Settings) -> f64 {
         .luminance_scale
         .or(state.inputs[s.img].file_scale)
         .unwrap_or(hdrtm_core::DEFAULT_LUMINANCE_SCALE)
+}
+
+/// The settings' parameters for input `img`: in the wide working space the luminance weights
+/// are carried over (`w · M`), as the file pipeline does, so that every colour keeps its
+/// luminance.
+pub fn params_for(state: &State, s: &Settings, img: usize) -> Params {
+    let mut p = s.params.clone();
+    let w = state.inputs[img].working;
+    if w != WorkingSpace::Rec709 {
+        p.luminance_weights = w.weights_from_rec709(p.luminance_weights);
+    }
+    p
+}
+
+/// `src` (in `working`) in linear Rec. 709, as the other operators and gain maps take it
+/// (negative components kept, as a reader converting to Rec. 709 keeps them).
+fn to_rec709(src: &Image, working: WorkingSpace) -> std::borrow::Cow<'_, Image> {
+    if working == WorkingSpace::Rec709 {
+        return std::borrow::Cow::Borrowed(src);
+    }
+    let m = working.to_rec709().map(|r| r.map(|v| v as f32));
+    let mut data = src.data.clone();
+    data.par_chunks_mut(src.channels).for_each(|p| {
+        let c = [p[0], p[1], p[2]];
+        for (i, row) in m.iter().enumerate() {
+            p[i] = row[0] * c[0] + row[1] * c[1] + row[2] * c[2];
+        }
+    });
+    std::borrow::Cow::Owned(Image { data, ..*src })
+}
+
+/// Linear display values in `from`'s primaries to 8-bit in `space`: sRGB from Rec. 709 by
+/// the exact encode, anything else through [`SpaceConverter`] (the files' conversion, toward
+/// grey for what falls outside).
+fn encode_in(linear: &[f32], from: WorkingSpace, space: OutputSpace) -> Vec<u8> {
+    let mut out = vec![0u8; linear.len()];
+    if from == WorkingSpace::Rec709 && space == OutputSpace::Srgb {
+        encode_linear(linear, &mut out);
+    } else {
+        let c = SpaceConverter::new(space, from, GamutMapping::TowardGrey);
+        out.par_chunks_mut(3 * 1024)
+            .zip(linear.par_chunks(3 * 1024))
+            .for_each(|(o, l)| c.row_u8(l, 3, o));
+    }
+    out
 }
 
 /// Per-frame estimates of a sequence before and after temporal filtering.
@@ -67,7 +115,8 @@ pub fn sequence_estimates(
     let raw: Vec<Estimate> = state
         .inputs
         .par_iter()
-        .map(|i| hdrtm_core::estimate(&i.full.view(), &s.params, i.file_scale))
+        .enumerate()
+        .map(|(k, i)| hdrtm_core::estimate(&i.full.view(), &params_for(state, s, k), i.file_scale))
         .collect::<Result<_, _>>()
         .map_err(bad)?;
     let filtered = s.temporal.apply(&raw, &s.params);
@@ -82,31 +131,86 @@ pub fn estimate(state: &State, s: &Settings) -> Result<Estimate, BadRequest> {
         return Ok(sequence_estimates(state, s)?.filtered[s.img].clone());
     }
     let input = &state.inputs[s.img];
-    hdrtm_core::estimate(&input.full.view(), &s.params, input.file_scale).map_err(bad)
+    hdrtm_core::estimate(
+        &input.full.view(),
+        &params_for(state, s, s.img),
+        input.file_scale,
+    )
+    .map_err(bad)
 }
 
-/// An 8-bit sRGB RGB image.
+/// An 8-bit RGB image, encoded in `space` (sRGB, or the Display P3 of a wide canvas).
 pub struct Rgb8 {
     pub data: Vec<u8>,
     pub width: usize,
     pub height: usize,
+    pub space: OutputSpace,
 }
 
-/// Maps `src` with the settings through [`hdrtm_pipeline::map_image`] (any operator, on
-/// `src` itself; the default one with the full image's estimate `est`).
-fn map(state: &State, s: &Settings, est: &Estimate, src: &Image) -> Result<Rgb8, BadRequest> {
+/// Maps `src` with the settings, encoded in `space`. In Rec. 709 to sRGB: through
+/// [`hdrtm_pipeline::map_image`] (any operator, on `src` itself; the default one with the
+/// full image's estimate `est`), the file run's pixels. Otherwise the default operator maps
+/// in the input's working space (unclipped in a wide one, as the file pipeline does) and the
+/// values are converted to `space`; the other operators map Rec. 709.
+fn map(
+    state: &State,
+    s: &Settings,
+    est: &Estimate,
+    src: &Image,
+    space: OutputSpace,
+) -> Result<Rgb8, BadRequest> {
+    let input = &state.inputs[s.img];
+    let working = input.working;
     let op_params = OperatorParams::default();
-    let mut m = hdrtm_pipeline::Mapping::new(s.op, &s.params, &op_params);
-    m.estimate = Some(est);
-    m.file_scale = state.inputs[s.img].file_scale;
-    let out = hdrtm_pipeline::map_image(&src.view(), &m).map_err(bad)?;
-    let Mapped::U8(data) = out.data else {
-        unreachable!("asked for 8-bit")
+    if working == WorkingSpace::Rec709 && space == OutputSpace::Srgb {
+        let mut m = hdrtm_pipeline::Mapping::new(s.op, &s.params, &op_params);
+        m.estimate = Some(est);
+        m.file_scale = input.file_scale;
+        let out = hdrtm_pipeline::map_image(&src.view(), &m).map_err(bad)?;
+        let Mapped::U8(data) = out.data else {
+            unreachable!("asked for 8-bit")
+        };
+        return Ok(Rgb8 {
+            data,
+            width: out.width,
+            height: out.height,
+            space,
+        });
+    }
+    let (linear, from) = if s.op == Operator::Barladian2005 {
+        let params = params_for(state, s, s.img);
+        let mut mapper = Mapper::new(est, &params).map_err(bad)?;
+        if working != WorkingSpace::Rec709 {
+            mapper = mapper.unclipped();
+        }
+        let mut linear = vec![0f32; src.width * src.height * 3];
+        linear
+            .par_chunks_mut(src.width * 3)
+            .zip(src.data.par_chunks(src.width * src.channels))
+            .try_for_each(|(d, row)| {
+                mapper
+                    .map_row(row, src.channels, OutputBuf::F32(d), 3)
+                    .map(|_| ())
+            })
+            .map_err(bad)?;
+        (linear, working)
+    } else {
+        let src = to_rec709(src, working);
+        let mut m = hdrtm_pipeline::Mapping::new(s.op, &s.params, &op_params);
+        m.estimate = Some(est);
+        m.file_scale = input.file_scale;
+        m.kind = SampleKind::F32;
+        let out = hdrtm_pipeline::map_image(&src.view(), &m).map_err(bad)?;
+        let Mapped::F32(linear) = out.data else {
+            unreachable!("asked for floats")
+        };
+        (linear, WorkingSpace::Rec709)
     };
     Ok(Rgb8 {
-        data,
-        width: out.width,
-        height: out.height,
+        data: encode_in(&linear, from, space),
+        width: src.width,
+        height: src.height,
+        space,
     })
 }
 
@@ -120,7 +224,9 @@ fn encode_linear(linear: &[f32], out: &mut [u8]) {
 /// The false-colour map of `src`'s world luminance.
 fn false_colour(state: &State, s: &Settings, src: &Image) -> Rgb8 {
     let k = luminance_scale(state, s);
-    let w = s.params.luminance_weights.map(|x| x as f32);
+    let w = params_for(state, s, s.img)
+        .luminance_weights
+        .map(|x| x as f32);
     let mut data = vec![0u8; src.width * src.height * 3];
     data.par_chunks_mut(src.width * 3)
         .zip(src.data.par_chunks(src.width * src.channels))
@@ -134,6 +240,7 @@ fn false_colour(state: &State, s: &Settings, src: &Image) -> Rgb8 {
         data,
         width: src.width,
         height: src.height,
+        space: OutputSpace::Srgb,
     }
 }
 
@@ -170,14 +277,19 @@ pub enum Mode {
     FalseColour,
 }
 
-/// The preview: the in-memory downscaled copy, mapped.
-pub fn preview(state: &State, s: &Settings, mode: Mode) -> Result<Rgb8, BadRequest> {
+/// The preview: the in-memory downscaled copy, mapped, encoded in `space`.
+pub fn preview(
+    state: &State,
+    s: &Settings,
+    mode: Mode,
+    space: OutputSpace,
+) -> Result<Rgb8, BadRequest> {
     let input = &state.inputs[s.img];
     match mode {
         Mode::FalseColour => Ok(false_colour(state, s, &input.preview)),
         Mode::Mapped => {
             let est = estimate(state, s)?;
-            map(state, s, &est, &input.preview)
+            map(state, s, &est, &input.preview, space)
         }
     }
 }
@@ -193,10 +305,12 @@ pub fn levels(width: usize, height: usize) -> u32 {
 }
 
 /// Tile `(x, y)` of level `z`: at most [`TILE`]² pixels, smaller at the right and bottom.
+#[allow(clippy::too_many_arguments)]
 pub fn tile(
     state: &State,
     s: &Settings,
     mode: Mode,
+    space: OutputSpace,
     z: usize,
     x: usize,
     y: usize,
@@ -227,12 +341,11 @@ pub fn tile(
         // A reference operator may be local: map the whole image once, then cut the tile.
         let linear = operator_full(state, s)?;
         let region = crop(&linear, full.width, 3, x0, y0, w, h).reduced(f);
-        let mut data = vec![0u8; region.data.len()];
-        encode_linear(&region.data, &mut data);
         return Ok(Rgb8 {
-            data,
+            data: encode_in(&region.data, WorkingSpace::Rec709, space),
             width: region.width,
             height: region.height,
+            space,
         });
     }
     let src = crop(&full.data, full.width, full.channels, x0, y0, w, h).reduced(f);
@@ -240,7 +353,7 @@ pub fn tile(
         Mode::FalseColour => Ok(false_colour(state, s, &src)),
         Mode::Mapped => {
             let est = estimate(state, s)?;
-            map(state, s, &est, &src)
+            map(state, s, &est, &src, space)
         }
     }
 }
@@ -274,7 +387,8 @@ pub fn operator_full(state: &State, s: &Settings) -> Result<Arc<Vec<f32>>, BadRe
     let mut m = hdrtm_pipeline::Mapping::new(s.op, &s.params, &op_params);
     m.file_scale = input.file_scale;
     m.kind = SampleKind::F32;
-    let out = hdrtm_pipeline::map_image(&input.full.view(), &m).map_err(bad)?;
+    let full = to_rec709(&input.full, input.working);
+    let out = hdrtm_pipeline::map_image(&full.view(), &m).map_err(bad)?;
     let Mapped::F32(linear) = out.data else {
         unreachable!("asked for floats")
     };
@@ -286,7 +400,8 @@ pub fn operator_full(state: &State, s: &Settings) -> Result<Arc<Vec<f32>>, BadRe
     Ok(linear)
 }
 
-/// Encodes an 8-bit RGB image as PNG (fast settings: this is for the screen).
+/// Encodes an 8-bit RGB image as PNG (fast settings: this is for the screen), tagged with
+/// its space: the sRGB chunk, or the ICC profile and cICP of Display P3.
 pub fn png(img: &Rgb8) -> Vec<u8> {
     let mut out = Vec::with_capacity(img.data.len() / 2 + 1024);
     {
@@ -295,23 +410,88 @@ pub fn png(img: &Rgb8) -> Vec<u8> {
         enc.set_depth(png::BitDepth::Eight);
         enc.set_compression(png::Compression::Fast);
         enc.set_filter(png::Filter::Up);
-        enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+        if img.space == OutputSpace::Srgb {
+            enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+        }
         let mut w = enc.write_header().expect("writing to memory");
+        if img.space != OutputSpace::Srgb {
+            let path = std::path::Path::new("preview");
+            // The profile compresses in memory; without it the preview would only be untagged.
+            if let Ok(iccp) = hdrtm_io::ldr::iccp_payload(path, img.space) {
+                w.write_chunk(png::chunk::ChunkType(*b"iCCP"), &iccp)
+                    .expect("writing to memory");
+            }
+            w.write_chunk(png::chunk::ChunkType(*b"cICP"), &img.space.cicp())
+                .expect("writing to memory");
+        }
         w.write_image_data(&img.data).expect("writing to memory");
     }
     out
+}
+
+/// The HDR preview: a gain-map JPEG of the in-memory preview with the view's estimate and
+/// parameters (the default operator only), as `--gain-map` writes for the full image. A
+/// browser that shows gain maps (Chrome and Edge 116 or later, Safari 18) shows its HDR
+/// rendition on a display with headroom, and its SDR picture elsewhere. `headroom`: stops
+/// (`None`: from the scene).
+pub fn gain_map_preview(
+    state: &State,
+    s: &Settings,
+    headroom: Option<f64>,
+) -> Result<(Vec<u8>, hdrtm_pipeline::GainMapReport), BadRequest> {
+    if s.op != Operator::Barladian2005 {
+        return Err(BadRequest(format!(
+            "a gain map is made by the default operator (barladian2005), not {}",
+            s.op.name()
+        )));
+    }
+    if let Some(h) = headroom {
+        let (lo, hi) = crate::args::HEADROOM_RANGE;
+        if !(lo..=hi).contains(&h) {
+            return Err(BadRequest(format!(
+                "invalid parameter headroom: {h} (stops, {lo} to {hi})"
+            )));
+        }
+    }
+    let input = &state.inputs[s.img];
+    let est = estimate(state, s)?;
+    let settings = hdrtm_pipeline::GainMap { headroom };
+    // Gain maps are made in Rec. 709, as the file pipeline makes them.
+    let preview = to_rec709(&input.preview, input.working);
+    let g =
+        hdrtm_pipeline::gain_map_images(&preview.view(), &est, &s.params, settings).map_err(bad)?;
+    let dims = (
+        u16::try_from(g.width).map_err(bad)?,
+        u16::try_from(g.height).map_err(bad)?,
+    );
+    let bytes = hdrtm_io::gainmap::encode(
+        &input.path,
+        &g.sdr,
+        &g.map,
+        dims,
+        90,
+        hdrtm_io::OutputSpace::Srgb,
+        &g.report.metadata,
+    )
+    .map_err(bad)?;
+    Ok((bytes, g.report))
 }
 
 /// A thumbnail of an input (long side 160 pixels), with its own default settings.
 pub fn thumbnail(state: &State, s: &Settings) -> Result<Rgb8, BadRequest> {
     let input = &state.inputs[s.img];
     let small = input.preview.downscaled(160);
-    let est = hdrtm_core::estimate(&input.full.view(), &s.params, input.file_scale).map_err(bad)?;
+    let est = hdrtm_core::estimate(
+        &input.full.view(),
+        &params_for(state, s, s.img),
+        input.file_scale,
+    )
+    .map_err(bad)?;
     let s = Settings {
         op: Operator::Barladian2005,
         ..s.clone()
     };
-    map(state, &s, &est, &small)
+    map(state, &s, &est, &small, OutputSpace::Srgb)
 }
 
 /// The log10 world-luminance histogram of the preview, with the estimate and the curve.
@@ -320,7 +500,8 @@ pub fn analysis(state: &State, s: &Settings) -> Result<serde_json::Value, BadReq
     let input = &state.inputs[s.img];
     let est = estimate(state, s)?;
     let k = luminance_scale(state, s);
-    let w = s.params.luminance_weights;
+    let params = params_for(state, s, s.img);
+    let w = params.luminance_weights;
     let src = &input.preview;
     let logs: Vec<f64> = src
         .data
@@ -353,7 +534,7 @@ pub fn analysis(state: &State, s: &Settings) -> Result<serde_json::Value, BadReq
         bins[i.min(BINS - 1)] += 1;
     }
     let curve: Vec<f64> = if s.op == Operator::Barladian2005 {
-        let m = Mapper::new(&est, &s.params).map_err(bad)?;
+        let m = Mapper::new(&est, &params).map_err(bad)?;
         (0..=BINS)
             .map(|i| {
                 let l = 10f64.powf(lo + (hi - lo) * i as f64 / BINS as f64);
@@ -396,24 +577,41 @@ pub fn pixel(
     let i = (y * full.width + x) * full.channels;
     let rgb = [full.data[i], full.data[i + 1], full.data[i + 2]];
     let k = luminance_scale(state, s);
-    let w = s.params.luminance_weights;
+    let params = params_for(state, s, s.img);
+    let w = params.luminance_weights;
     let lw = (w[0] * f64::from(rgb[0]) + w[1] * f64::from(rgb[1]) + w[2] * f64::from(rgb[2])) * k;
-    let (display, display_luminance) = if s.op == Operator::Barladian2005 {
+    let working = input.working;
+    let (display, display_luminance, from) = if s.op == Operator::Barladian2005 {
         let est = estimate(state, s)?;
-        let m = Mapper::new(&est, &s.params).map_err(bad)?;
+        let mut m = Mapper::new(&est, &params).map_err(bad)?;
+        if working != WorkingSpace::Rec709 {
+            m = m.unclipped();
+        }
         (
             m.reference_pixel(rgb),
             Some(m.display_luminance(lw.max(0.0))),
+            working,
         )
     } else {
         let linear = operator_full(state, s)?;
         let j = (y * full.width + x) * 3;
-        ([0, 1, 2].map(|c| f64::from(linear[j + c])), None)
+        (
+            [0, 1, 2].map(|c| f64::from(linear[j + c])),
+            None,
+            WorkingSpace::Rec709,
+        )
     };
-    let srgb8 = display.map(srgb::encode_u8);
+    let srgb8 = if from == WorkingSpace::Rec709 {
+        display.map(srgb::encode_u8)
+    } else {
+        let c = SpaceConverter::new(OutputSpace::Srgb, from, GamutMapping::TowardGrey);
+        c.pixel(&display.map(|v| v as f32))
+            .map(|v| (v * 255.0).round() as u8)
+    };
     Ok(serde_json::json!({
         "x": x, "y": y,
         "world_rgb": rgb.map(|v| f64::from(v) * k),
+        "working_space": working.name(),
         "world_luminance": lw,
         "display": display,
         "display_luminance": display_luminance,
@@ -451,14 +649,18 @@ pub fn export(
     path: &std::path::Path,
     kind: ExportKind,
 ) -> Result<(), ExportError> {
-    if kind.gain_map || kind.space != hdrtm_io::OutputSpace::Srgb {
+    let wide = state.inputs[s.img].working != WorkingSpace::Rec709;
+    if kind.gain_map
+        || kind.space != hdrtm_io::OutputSpace::Srgb
+        || (wide && s.op == Operator::Barladian2005)
+    {
         return export_tagged(state, s, path, kind);
     }
     let input = &state.inputs[s.img];
     let full = &input.full;
     let data = if s.op == Operator::Barladian2005 {
         let est = estimate(state, s)?;
-        map(state, s, &est, full)?.data
+        map(state, s, &est, full, OutputSpace::Srgb)?.data
     } else {
         let linear = operator_full(state, s)?;
         let mut data = vec![0u8; linear.len()];
@@ -474,9 +676,10 @@ pub fn export(
     }
 }
 
-/// An export in another colour space, or a gain-map JPEG: the default operator's file run
-/// of the input with the view's estimate (a sequence's filtered one) and parameters, in
-/// Rec. 709 as the view shows it (no wide working space).
+/// An export in another colour space, a gain-map JPEG, or any export of the default operator
+/// from a wide input: the default operator's file run of the input with the view's estimate
+/// (a sequence's filtered one) and parameters, in the view's working space (the wide one
+/// with `--working-space auto`, as the command line it shows).
 fn export_tagged(
     state: &State,
     s: &Settings,
@@ -498,7 +701,7 @@ fn export_tagged(
     job.open.limits = state.limits;
     job.out_options.space = kind.space;
     job.gain_map = kind.gain_map.then(hdrtm_pipeline::GainMap::default);
-    job.wide_working = false;
+    job.wide_working = state.wide_working;
     match hdrtm_pipeline::run(job) {
         Ok(_) => Ok(()),
         Err(hdrtm_pipeline::Error::Io(e)) => Err(ExportError::Write(e)),

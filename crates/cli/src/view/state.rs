@@ -10,6 +10,7 @@ use std::path::PathBuf;
 use std::sync::Mutex;
 
 /// An image held in memory: linear RGB or RGBA rows.
+#[derive(Clone)]
 pub struct Image {
     pub data: Vec<f32>,
     pub width: usize,
@@ -57,6 +58,9 @@ pub struct Input {
     /// The factor between full and preview resolution.
     pub preview_factor: usize,
     pub file_scale: Option<f64>,
+    /// The linear RGB space `full` and `preview` hold: Rec. 2020 for an input whose
+    /// primaries reach outside Rec. 709 (with `--working-space auto`), else Rec. 709.
+    pub working: hdrtm_io::color::WorkingSpace,
 }
 
 /// The linear display output of a reference operator on a full image, kept for tiles,
@@ -79,6 +83,8 @@ pub struct State {
     pub export_dir: PathBuf,
     /// The decode limits the inputs were read with (exports that read a file again).
     pub limits: hdrtm_io::Limits,
+    /// `--working-space auto`: exports map wide inputs in the wide working space too.
+    pub wide_working: bool,
     pub cache: Mutex<Option<OperatorCache>>,
     pub seq_cache: Mutex<Option<std::sync::Arc<super::render::SequenceEstimates>>>,
 }
@@ -90,8 +96,10 @@ impl State {
         export_dir: PathBuf,
         limits: hdrtm_io::Limits,
     ) -> anyhow::Result<Self> {
+        let wide_working = args.working_space == crate::args::WorkingArg::Auto;
         let open = hdrtm_io::OpenOptions {
             limits,
+            wide_working,
             ..hdrtm_io::OpenOptions::default()
         };
         let mut inputs = Vec::with_capacity(args.inputs.len());
@@ -121,6 +129,7 @@ impl State {
                 preview,
                 preview_factor,
                 file_scale: info.luminance_scale,
+                working: info.working,
             });
         }
         Ok(State {
@@ -140,6 +149,7 @@ impl State {
             },
             export_dir,
             limits,
+            wide_working,
             cache: Mutex::new(None),
             seq_cache: Mutex::new(None),
         })

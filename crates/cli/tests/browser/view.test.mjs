@@ -42,9 +42,9 @@ function assert(cond, msg) {
   if (!cond) throw new Error(msg || 'assertion failed');
 }
 
-function startServer(extra = []) {
+function startServer(extra = [], file = input) {
   return new Promise((resolve, reject) => {
-    const child = spawn(bin, ['view', input, '--port', '0', ...extra], { cwd: work, stdio: ['ignore', 'pipe', 'pipe'] });
+    const child = spawn(bin, ['view', file, '--port', '0', ...extra], { cwd: work, stdio: ['ignore', 'pipe', 'pipe'] });
     let err = '';
     child.stderr.on('data', (d) => { err += d; });
     child.on('error', reject);
@@ -82,7 +82,42 @@ async function waitPreviewAfter(page, n) {
   await page.waitForTimeout(150);
 }
 
-let server, server2, browser;
+// A flat Radiance picture tagged with Display P3's primaries: a grey ramp on the left half,
+// P3's pure green (0, 0.3, 0) on the right, which sRGB cannot show.
+function writeP3Rgbe(file, w, h) {
+  const head = `#?RADIANCE\nFORMAT=32-bit_rle_rgbe\nPRIMARIES= 0.680 0.320 0.265 0.690 0.150 0.060 0.3127 0.3290\n\n-Y ${h} +X ${w}\n`;
+  const px = Buffer.alloc(w * h * 4);
+  const rgbe = (c) => {
+    const m = Math.max(...c);
+    if (m < 1e-32) return [0, 0, 0, 0];
+    const e = Math.floor(Math.log2(m)) + 1;
+    const sc = 256 / 2 ** e;
+    return [...c.map((v) => Math.floor(v * sc)), e + 128];
+  };
+  for (let y = 0; y < h; y++) {
+    for (let x = 0; x < w; x++) {
+      const c = x < w / 2 ? Array(3).fill(10 ** ((2 * x) / (w / 2) - 1.5)) : [0, 0.3, 0];
+      px.set(rgbe(c), (y * w + x) * 4);
+    }
+  }
+  fs.writeFileSync(file, Buffer.concat([Buffer.from(head, 'latin1'), px]));
+}
+
+// The most saturated green the canvas holds, read back in Display P3: the smallest
+// max(R, B) / G among pixels with G > 80 (0 for P3's pure green; sRGB's green is 0.3 in P3).
+async function greenPurity(page) {
+  return page.evaluate(() => {
+    const c = document.getElementById('canvas');
+    const d = c.getContext('2d').getImageData(0, 0, c.width, c.height, { colorSpace: 'display-p3' }).data;
+    let best = Infinity;
+    for (let i = 0; i < d.length; i += 4) {
+      if (d[i + 1] > 80) best = Math.min(best, Math.max(d[i], d[i + 2]) / d[i + 1]);
+    }
+    return best;
+  });
+}
+
+let server, server2, server3, browser;
 try {
   assert(fs.existsSync(bin), `no binary at ${bin} (build it, or set HDRTM_BIN)`);
   assert(fs.existsSync(input), `no input at ${input}`);
@@ -237,6 +272,23 @@ try {
     assert(cmd.includes('-o memorial-view.png') && cmd.includes('--saturation 0'), cmd);
   });
 
+  await step('HDR preview shows the gain-map JPEG with its headroom', async () => {
+    await page.selectOption('#hdrHeadroom', '2');
+    await page.click('#hdrPreview');
+    await page.waitForFunction(() => /headroom|no HDR preview/.test(document.getElementById('hdrInfo').textContent), null, { timeout: WAIT });
+    const info = await page.textContent('#hdrInfo');
+    assert(/^headroom 2\.00 stops/.test(info), info);
+    const img = await page.evaluate(() => {
+      const i = document.getElementById('hdrImg');
+      return { w: i.naturalWidth, h: i.naturalHeight, visible: !document.getElementById('hdrOverlay').hidden };
+    });
+    const inp = await page.evaluate(() => window.hdrtmView.S.info.inputs[0]);
+    assert(img.visible && img.w > 0 && img.h > 0, JSON.stringify(img));
+    assert(Math.abs(img.w / img.h - inp.width / inp.height) < 0.02, `${JSON.stringify(img)} for ${inp.width}×${inp.height}`);
+    await page.click('#hdrClose');
+    assert(await page.evaluate(() => document.getElementById('hdrOverlay').hidden), 'overlay closed');
+  });
+
   await step('zoomed to 1:1, full-resolution tiles replace a small preview', async () => {
     // A preview of at most 256 pixels, so that 1:1 needs the tiles.
     server2 = await startServer(['--preview-size', '256']);
@@ -258,6 +310,27 @@ try {
       throw new Error(`${e.message}: ${st}`);
     }
     await p2.close();
+    await page.bringToFront();
+  });
+
+  await step('a wide input keeps its colours on a Display P3 canvas', async () => {
+    const p3 = path.join(work, 'p3.hdr');
+    writeP3Rgbe(p3, 96, 48);
+    server3 = await startServer([], p3);
+    const purity = {};
+    for (const space of ['display-p3', 'srgb']) {
+      const p = await browser.newPage({ viewport: { width: 900, height: 700 } });
+      await p.goto(`${server3.url}&canvas=${space}`);
+      await p.waitForFunction(() => window.hdrtmView && window.hdrtmView.stats.previews > 0, null, { timeout: WAIT });
+      await p.waitForTimeout(300);
+      const got = await p.evaluate(() => window.hdrtmView.canvasSpace);
+      assert(got === space, `canvas ${got} for ${space}`);
+      assert((await p.textContent('#canvasSpace')).includes(space === 'srgb' ? 'sRGB' : 'Display P3'));
+      purity[space] = await greenPurity(p);
+      await p.close();
+    }
+    assert(purity['display-p3'] < 0.05, `P3 canvas: green impure (${purity['display-p3']})`);
+    assert(purity.srgb > 0.15, `sRGB canvas: green purer than sRGB can be (${purity.srgb})`);
     await page.bringToFront();
   });
 
@@ -295,7 +368,7 @@ try {
   console.log(`FAIL setup: ${e && e.stack ? e.stack : e}`);
 } finally {
   if (browser) await browser.close().catch(() => {});
-  for (const s of [server, server2]) {
+  for (const s of [server, server2, server3]) {
     if (!s) continue;
     s.child.removeAllListeners('exit');
     s.child.kill('SIGINT');

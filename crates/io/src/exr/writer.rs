@@ -34,9 +34,9 @@ pub struct ExrWriter {
     /// Linear Rec. 709 (or the wide working space) to the output space's primaries (`None`:
     /// the same primaries).
     matrix: Option<[[f32; 3]; 3]>,
-    /// Rows in the wide working space: the output space's luminance weights, to bring what
-    /// falls outside it in ([`crate::color::into_gamut`]).
-    gamut: Option<[f64; 3]>,
+    /// Rows in the wide working space: how what falls outside the output space is brought
+    /// in (by default [`crate::color::into_gamut`]).
+    gamut: Option<crate::color::GamutMapper>,
     sender: Option<SyncSender<Vec<f32>>>,
     worker: Option<JoinHandle<Result<AtomicFile>>>,
 }
@@ -98,12 +98,14 @@ impl ExrWriter {
             channels,
             space,
             crate::color::WorkingSpace::Rec709,
+            crate::color::GamutMapping::TowardGrey,
         )
     }
 
     /// [`ExrWriter::create_in`] for rows in the working space `from`: a wide one's display
-    /// values (in [0, 1]) are converted and brought into `space`'s gamut as the 8- and
-    /// 16-bit outputs are ([`crate::space::SpaceWriter`]).
+    /// values (in [0, 1]) are converted and brought into `space`'s gamut by `gamut` as the
+    /// 8- and 16-bit outputs are ([`crate::space::SpaceWriter`]).
+    #[allow(clippy::too_many_arguments)]
     pub fn create_from(
         path: &Path,
         width: usize,
@@ -111,6 +113,7 @@ impl ExrWriter {
         channels: usize,
         space: crate::OutputSpace,
         from: crate::color::WorkingSpace,
+        gamut: crate::color::GamutMapping,
     ) -> Result<Self> {
         crate::check_output_shape(path, width, height, channels)?;
         if i32::try_from(width).is_err() || i32::try_from(height).is_err() {
@@ -144,8 +147,11 @@ impl ExrWriter {
         });
         let matrix =
             (p != from.primaries()).then(|| space.matrix_from(from).map(|r| r.map(|v| v as f32)));
-        let gamut = (from != crate::color::WorkingSpace::Rec709 && p != from.primaries())
-            .then(|| space.luminance_weights());
+        let gamut =
+            (from != crate::color::WorkingSpace::Rec709 && p != from.primaries()).then(|| {
+                let m = space.matrix_from(from);
+                crate::color::GamutMapper::new(gamut, &m, space.luminance_weights())
+            });
         // Channel order in each line of a block: the sorted names above, as interleaved indices.
         let order: Vec<usize> = if channels == 4 {
             vec![3, 2, 1, 0]
@@ -274,12 +280,14 @@ impl RowWriter for ExrWriter {
                 for (i, row) in m.iter().enumerate() {
                     px[i] = row[0] * c[0] + row[1] * c[1] + row[2] * c[2];
                 }
-                if let Some(w) = self.gamut {
-                    let c = crate::color::into_gamut(
-                        [px[0], px[1], px[2]]
-                            .map(|v| if v.is_finite() { f64::from(v) } else { 0.0 }),
-                        w,
-                    );
+                if let Some(g) = &self.gamut {
+                    let c = g.apply([px[0], px[1], px[2]].map(|v| {
+                        if v.is_finite() {
+                            f64::from(v)
+                        } else {
+                            0.0
+                        }
+                    }));
                     for (d, v) in px.iter_mut().zip(c) {
                         *d = v as f32;
                     }

@@ -227,6 +227,7 @@ def tonemap_file(
     hdr_headroom: float | None = None,
     chromatic_adaptation: Literal["bradford", "cat02", "none"] = "bradford",
     working_space: Literal["auto", "rec709"] = "auto",
+    gamut_mapping: Literal["toward-grey", "compress", "clip"] = "toward-grey",
     **overrides: Unpack[_Overrides],
 ) -> Estimate: ...
 def tonemap_video(
