@@ -17,7 +17,10 @@ use clap::Args;
 use hdrtm_cli::say;
 use hdrtm_core::operators::{Operator, OperatorParams};
 use hdrtm_core::tmqi::{self, Tmqi};
-use hdrtm_core::{Estimate, ImageView, Mapped, Params, SampleKind};
+use hdrtm_core::{Estimate, ImageView, Mapped, Mapper, OutputBuf, Params, SampleKind};
+use hdrtm_io::color::{GamutMapping, WorkingSpace};
+use hdrtm_io::space::SpaceConverter;
+use hdrtm_io::OutputSpace;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -30,6 +33,7 @@ Examples:
   hdrtm compare memorial.hdr -o sheet.png --operators barladian2005,reinhard2002,drago2003
   hdrtm compare --score-table corpus/ -o table.md
   hdrtm compare memorial.hdr -o sheet.png --gain-map    with the gain map and its HDR rendition
+  hdrtm compare render.exr -o sheet.png --output-space display-p3    a wide-gamut sheet
 
 Inputs larger than --max-size are downscaled first (area average in linear light), and every
 operator runs on the downscaled image, for speed: the times, parameters and TMQI scores on the
@@ -78,6 +82,13 @@ pub struct CompareArgs {
     #[arg(long, conflicts_with = "score_table")]
     pub gain_map: bool,
 
+    /// The sheet's colour space: srgb, display-p3 or rec2020 (tagged with its ICC profile and
+    /// cICP). An input whose primaries reach outside Rec. 709 is mapped by the default
+    /// operator in the wide working space, as by the main command, so a wide sheet shows the
+    /// colours the sRGB one brings in toward grey; the other operators map Rec. 709.
+    #[arg(long, value_enum, default_value_t = crate::args::SpaceArg::Srgb)]
+    pub output_space: crate::args::SpaceArg,
+
     /// With --gain-map: the HDR rendition's headroom in stops, 0.5 to 6 (default: from the
     /// scene, 1 to 3 stops, as for the file).
     #[arg(long, value_name = "STOPS", requires = "gain_map", value_parser = crate::args::parse_headroom)]
@@ -116,6 +127,12 @@ pub fn run(args: &CompareArgs) -> ExitCode {
         {
             return usage(format!("{}: the sheet is a PNG (.png)", out.display()));
         }
+        if args.output_space.space().hdr_peak().is_some() {
+            return usage(format!(
+                "the sheet is an SDR picture: --output-space {} is for the main command",
+                args.output_space.space().name()
+            ));
+        }
         let input = args.input.as_deref().expect("clap requires INPUT");
         sheet::sheet(input, out, args, &ops, &params)
     };
@@ -138,14 +155,37 @@ struct Prepared {
     width: usize,
     height: usize,
     original: (usize, usize),
+    /// In `working`'s primaries.
     rgb: Vec<f32>,
+    /// Rec. 2020 for an input whose primaries reach outside Rec. 709, as the main command
+    /// reads it; else Rec. 709.
+    working: WorkingSpace,
+    /// `rgb` in Rec. 709 when `working` is wide (negative components kept), for the other
+    /// operators, the gain map and the luminance map.
+    rgb709: Option<Vec<f32>>,
+    /// The default operator's parameters: the luminance weights carried over to `working`.
+    params: Params,
     estimate: Estimate,
     /// Rec. 709 luminance of `rgb` (file units), TMQI's HDR side.
     hdr_y: Vec<f64>,
 }
 
-fn prepare(path: &Path, max_size: usize, params: &Params) -> anyhow::Result<Prepared> {
-    let (info, data) = hdrtm_pipeline::input::read_image(path, &hdrtm_io::OpenOptions::default())
+impl Prepared {
+    /// The pixels in linear Rec. 709.
+    fn rec709(&self) -> &[f32] {
+        self.rgb709.as_deref().unwrap_or(&self.rgb)
+    }
+}
+
+/// `wide`: read an input whose primaries reach outside Rec. 709 into the wide working space
+/// (the sheet, as the main command reads it); else into Rec. 709 (the score table, whose
+/// published means were made so).
+fn prepare(path: &Path, max_size: usize, params: &Params, wide: bool) -> anyhow::Result<Prepared> {
+    let open = hdrtm_io::OpenOptions {
+        wide_working: wide,
+        ..hdrtm_io::OpenOptions::default()
+    };
+    let (info, data) = hdrtm_pipeline::input::read_image(path, &open)
         .with_context(|| format!("cannot read {}", path.display()))?;
     let (w0, h0) = (info.width, info.height);
     let scale = if max_size > 0 {
@@ -160,14 +200,27 @@ fn prepare(path: &Path, max_size: usize, params: &Params) -> anyhow::Result<Prep
         ((h0 as f64 * scale).round() as usize).max(1),
     );
     let rgb = hdrtm_core::resample::area(&data, w0, h0, info.channels, w, h);
+    let working = info.working;
+    let mut own = params.clone();
+    let rgb709 = (working != WorkingSpace::Rec709).then(|| {
+        own.luminance_weights = working.weights_from_rec709(params.luminance_weights);
+        let m = working.to_rec709().map(|r| r.map(|v| v as f32));
+        rgb.chunks_exact(3)
+            .flat_map(|c| m.map(|r| r[0] * c[0] + r[1] * c[1] + r[2] * c[2]))
+            .collect::<Vec<f32>>()
+    });
     let view = ImageView::new(&rgb, w, h, 3)?;
-    let estimate = hdrtm_core::estimate(&view, params, info.luminance_scale)?;
-    let hdr_y = tmqi::hdr_luminance(&view);
+    let estimate = hdrtm_core::estimate(&view, &own, info.luminance_scale)?;
+    let view709 = ImageView::new(rgb709.as_deref().unwrap_or(&rgb), w, h, 3)?;
+    let hdr_y = tmqi::hdr_luminance(&view709);
     Ok(Prepared {
         width: w,
         height: h,
         original: (w0, h0),
         rgb,
+        working,
+        rgb709,
+        params: own,
         estimate,
         hdr_y,
     })
@@ -210,37 +263,87 @@ struct Panel {
     note: Option<String>,
     /// 8-bit sRGB, `height × width × 3`; `None` when the operator failed.
     srgb: Option<Vec<u8>>,
+    /// The same in the sheet's space where that is not sRGB (`None`: `srgb` as it is).
+    display: Option<Vec<u8>>,
     params: Vec<(&'static str, f64)>,
     seconds: f64,
     tmqi: Result<Tmqi, String>,
     error: Option<String>,
 }
 
-fn run_operator(op: Operator, p: &Prepared, params: &Params) -> Panel {
-    let view = ImageView::new(&p.rgb, p.width, p.height, 3).expect("checked in prepare");
+/// Linear display values in `from`'s primaries as 8-bit `space`: sRGB from Rec. 709 by the
+/// exact encode (the file runs' 8-bit path may use the table, 1 level at most from it: the
+/// sheet's pixels are the specification's), anything else through the files' conversion.
+fn encode_in(linear: &[f32], from: WorkingSpace, space: OutputSpace) -> Vec<u8> {
+    let mut out = vec![0u8; linear.len()];
+    if from == WorkingSpace::Rec709 && space == OutputSpace::Srgb {
+        hdrtm_core::srgb::encode_row_u8(linear, &mut out);
+    } else {
+        let c = SpaceConverter::new(space, from, GamutMapping::TowardGrey);
+        c.row_u8(linear, 3, &mut out);
+    }
+    out
+}
+
+/// An operator's parameters as it used them.
+type UsedParams = Vec<(&'static str, f64)>;
+
+fn run_operator(op: Operator, p: &Prepared, params: &Params, space: OutputSpace) -> Panel {
     let t0 = Instant::now();
     let op_params = OperatorParams::default();
-    let mut m = hdrtm_pipeline::Mapping::new(op, params, &op_params);
-    m.estimate = Some(&p.estimate);
-    m.kind = SampleKind::F32;
-    let out = hdrtm_pipeline::map_image(&view, &m);
+    // The default operator maps in the working space (unclipped in a wide one, as the file
+    // pipeline does); the others map Rec. 709.
+    let wide = op == Operator::Barladian2005 && p.working != WorkingSpace::Rec709;
+    let out: Result<(Vec<f32>, UsedParams), String> = if wide {
+        Mapper::new(&p.estimate, &p.params)
+            .map_err(|e| e.to_string())
+            .and_then(|m| {
+                let m = m.unclipped();
+                let mut linear = vec![0f32; p.rgb.len()];
+                m.map_row(&p.rgb, 3, OutputBuf::F32(&mut linear), 3)
+                    .map_err(|e| e.to_string())?;
+                let e = &p.estimate;
+                let used = vec![
+                    ("adaptation", e.adaptation),
+                    ("white_initial", e.white_initial),
+                    ("reinhard_white", e.reinhard_white),
+                    ("luminance_scale", e.luminance_scale),
+                ];
+                Ok((linear, used))
+            })
+    } else {
+        let view = ImageView::new(p.rec709(), p.width, p.height, 3).expect("checked in prepare");
+        let mut m = hdrtm_pipeline::Mapping::new(op, params, &op_params);
+        m.estimate = Some(&p.estimate);
+        m.kind = SampleKind::F32;
+        hdrtm_pipeline::map_image(&view, &m)
+            .map_err(|e| e.to_string())
+            .map(|o| {
+                let Mapped::F32(linear) = o.data else {
+                    unreachable!("asked for floats")
+                };
+                (linear, o.operator_params)
+            })
+    };
     let seconds = t0.elapsed().as_secs_f64();
     match out {
-        Ok(o) => {
-            let Mapped::F32(linear) = &o.data else {
-                unreachable!("asked for floats")
+        Ok((linear, used)) => {
+            let from = if wide {
+                p.working
+            } else {
+                WorkingSpace::Rec709
             };
-            // The exact encode (the file runs' 8-bit path may use the table, 1 level at most
-            // from it): the sheet's pixels are the specification's.
-            let mut srgb = vec![0u8; linear.len()];
-            hdrtm_core::srgb::encode_row_u8(linear, &mut srgb);
+            let srgb = encode_in(&linear, from, OutputSpace::Srgb);
+            let display = (space != OutputSpace::Srgb).then(|| encode_in(&linear, from, space));
+            // TMQI scores the sRGB rendition, whatever the sheet's space.
             let ldr_y = tmqi::ldr_luminance(&srgb, 3).expect("RGB buffer");
             let score = tmqi::tmqi(&p.hdr_y, &ldr_y, p.width, p.height).map_err(|e| e.to_string());
             Panel {
                 kind: PanelKind::Operator(op),
                 note: None,
                 srgb: Some(srgb),
-                params: o.operator_params,
+                display,
+                params: used,
                 seconds,
                 tmqi: score,
                 error: None,
@@ -250,10 +353,11 @@ fn run_operator(op: Operator, p: &Prepared, params: &Params) -> Panel {
             kind: PanelKind::Operator(op),
             note: None,
             srgb: None,
+            display: None,
             params: Vec::new(),
             seconds,
             tmqi: Err("not available".into()),
-            error: Some(e.to_string()),
+            error: Some(e),
         },
     }
 }
@@ -267,8 +371,10 @@ fn gain_map_panels(
     p: &Prepared,
     params: &Params,
     headroom: Option<f64>,
+    space: OutputSpace,
 ) -> anyhow::Result<(Vec<Panel>, hdrtm_pipeline::GainMapReport)> {
-    let view = ImageView::new(&p.rgb, p.width, p.height, 3)?;
+    // Gain maps are made in Rec. 709, as the file pipeline makes them.
+    let view = ImageView::new(p.rec709(), p.width, p.height, 3)?;
     let t0 = Instant::now();
     let g = hdrtm_pipeline::gain_map_images(
         &view,
@@ -283,8 +389,9 @@ fn gain_map_panels(
     let hdr = hdrtm_pipeline::reconstruct(&g.sdr, &g.map, &m, r.headroom);
     let scale = (-r.headroom).exp2() as f32;
     let shown: Vec<f32> = hdr.iter().map(|v| (v * scale).clamp(0.0, 1.0)).collect();
-    let mut srgb = vec![0u8; shown.len()];
-    hdrtm_core::srgb::encode_row_u8(&shown, &mut srgb);
+    let srgb = encode_in(&shown, WorkingSpace::Rec709, OutputSpace::Srgb);
+    let display =
+        (space != OutputSpace::Srgb).then(|| encode_in(&shown, WorkingSpace::Rec709, space));
     let params = vec![
         ("headroom", r.headroom),
         ("log2 boost min", m.gain_min),
@@ -301,6 +408,8 @@ fn gain_map_panels(
                 draw::short(m.gain_max)
             )),
             srgb: Some(grey),
+            // Grey is the same code in every space here (one white, one transfer function).
+            display: None,
             params: params.clone(),
             seconds,
             tmqi: Err("not scored".into()),
@@ -312,6 +421,7 @@ fn gain_map_panels(
                 "on a display {stops} stops above SDR white, shown {stops} stops darker"
             )),
             srgb: Some(srgb),
+            display,
             params,
             seconds,
             tmqi: Err("not scored".into()),

@@ -362,12 +362,9 @@ const P3_PRIMARIES_IN_709: [[f32; 3]; 3] = [
     [0.0, 0.0, 1.098_274],
 ];
 
-#[test]
-fn a_wide_gamut_input_keeps_its_colours_through_the_mapping() {
-    let dir = tempfile::tempdir().unwrap();
-    // 24 × 8: left half a greyscale ramp over four decades, right half P3's red, green and
-    // blue at a moderate level, in vertical bands.
-    let (w, h) = (24, 8);
+/// `p3.exr` in `dir`, `w × h` (w = 24): the left half a greyscale ramp over four decades,
+/// the right half P3's red, green and blue at a moderate level, in vertical bands of 4.
+fn p3_bands(dir: &Path, w: usize, h: usize) -> PathBuf {
     let mut rgb = Vec::with_capacity(w * h * 3);
     for _y in 0..h {
         for x in 0..w {
@@ -379,8 +376,16 @@ fn a_wide_gamut_input_keeps_its_colours_through_the_mapping() {
             }
         }
     }
-    let src = dir.path().join("p3.exr");
+    let src = dir.join("p3.exr");
     write_p3_exr(&src, w, h, &rgb);
+    src
+}
+
+#[test]
+fn a_wide_gamut_input_keeps_its_colours_through_the_mapping() {
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (24, 8);
+    let src = p3_bands(dir.path(), w, h);
     let input = src.to_str().unwrap();
     let out = |name: &str, extra: &[&str]| {
         let p = dir.path().join(name);
@@ -548,6 +553,100 @@ fn gamut_mappings_agree_inside_and_compress_keeps_saturated_steps() {
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("toward-grey"), "{}", stderr(&o));
+}
+
+#[test]
+fn a_display_p3_compare_sheet_shows_a_wide_inputs_colours_as_the_p3_file_has_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (24, 8);
+    let src = p3_bands(dir.path(), w, h);
+    let input = src.to_str().unwrap();
+    let sheet = |space: &str| {
+        let p = dir.path().join(format!("sheet-{space}.png"));
+        let o = hdrtm(&[
+            "compare",
+            input,
+            "-o",
+            p.to_str().unwrap(),
+            "--operators",
+            "barladian2005,reinhard2002",
+            "--output-space",
+            space,
+            "--json",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let bytes = std::fs::read(&p).unwrap();
+        let (sw, _, _, _, px) = read_png(&p);
+        (j, bytes, sw, px)
+    };
+    let file = |name: &str, extra: &[&str]| {
+        let p = dir.path().join(name);
+        let mut args = vec![input, "-o", p.to_str().unwrap()];
+        args.extend(extra);
+        ok(&args);
+        read_png(&p).4
+    };
+    // The panel's pixel for image pixel (x, y): the centre of its zoomed block.
+    let panel = |j: &serde_json::Value, px: &[u16], sw: usize, k: usize, x: usize, y: usize| {
+        let r = &j["panels"][k]["image"];
+        let g = |n: &str| r[n].as_u64().unwrap() as usize;
+        let z = g("width") / w;
+        let (sx, sy) = (g("x") + x * z + z / 2, g("y") + y * z + z / 2);
+        let i = (sy * sw + sx) * 3;
+        [px[i], px[i + 1], px[i + 2]]
+    };
+    let at = |img: &[u16], x: usize, y: usize| {
+        let i = (y * w + x) * 3;
+        [img[i], img[i + 1], img[i + 2]]
+    };
+    for (space, want) in [
+        (
+            "display-p3",
+            file("p3.png", &["--output-space", "display-p3"]),
+        ),
+        ("srgb", file("s.png", &[])),
+    ] {
+        let (j, bytes, sw, px) = sheet(space);
+        assert_eq!(j["space"], space);
+        assert_eq!(j["working_space"], "rec2020");
+        let has = |n: &[u8]| bytes.windows(n.len()).any(|b| b == n);
+        assert_eq!(
+            has(b"iCCP") && has(b"cICP"),
+            space != "srgb",
+            "{space}: tags"
+        );
+        // The default operator's panel is the main command's output in that space.
+        for y in 0..h {
+            for x in 0..w {
+                let (a, b) = (panel(&j, &px, sw, 0, x, y), at(&want, x, y));
+                for c in 0..3 {
+                    assert!(
+                        a[c].abs_diff(b[c]) <= 1,
+                        "{space} ({x}, {y}): {a:?} vs {b:?}"
+                    );
+                }
+            }
+        }
+        // P3's pure red: pure in the P3 sheet; in the sRGB one brought toward grey onto
+        // sRGB's boundary (green at 0, some blue: sRGB's red seen from P3 has both).
+        let red = panel(&j, &px, sw, 0, 13, 3);
+        if space == "display-p3" {
+            assert!(red[0] > 100 && red[1] <= 2 && red[2] <= 2, "{red:?}");
+        } else {
+            assert!(red[0] > red[2] + 60 && red[1] <= 2 && red[2] > 2, "{red:?}");
+        }
+    }
+    // The HDR spaces are for files, not sheets.
+    let o = hdrtm(&[
+        "compare",
+        input,
+        "-o",
+        "x.png",
+        "--output-space",
+        "rec2100-pq",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }
 
 #[test]

@@ -228,7 +228,7 @@ fn layout(p: &Prepared, panels: &[Panel], columns: usize) -> Layout {
 fn world_luminance(p: &Prepared, params: &Params) -> Vec<f64> {
     let [wr, wg, wb] = params.luminance_weights;
     let k = p.estimate.luminance_scale;
-    p.rgb
+    p.rec709()
         .chunks_exact(3)
         .map(|c| k * (wr * f64::from(c[0]) + wg * f64::from(c[1]) + wb * f64::from(c[2])))
         .collect()
@@ -570,16 +570,69 @@ fn draw_histogram(c: &mut Canvas, r: Rect, lum: &[f64], (d0, d1): (i32, i32), e:
 
 /// Writes `c` as a PNG (atomically).
 pub(crate) fn write_png(path: &Path, c: &Canvas) -> anyhow::Result<()> {
+    write_png_in(path, c, hdrtm_io::OutputSpace::Srgb)
+}
+
+/// Writes `c`, whose pixels are already encoded in `space`, as a PNG tagged with it.
+fn write_png_in(path: &Path, c: &Canvas, space: hdrtm_io::OutputSpace) -> anyhow::Result<()> {
     let opts = hdrtm_io::OutputOptions {
         png_compression: hdrtm_io::PngCompression::High,
+        space,
         ..Default::default()
     };
-    let mut w = hdrtm_io::create_writer(path, c.width, c.height, 3, &opts)?;
+    let mut w: Box<dyn hdrtm_io::RowWriter> = if space == hdrtm_io::OutputSpace::Srgb {
+        hdrtm_io::create_writer(path, c.width, c.height, 3, &opts)?
+    } else {
+        // The PNG writer itself only tags: the rows are encoded here.
+        Box::new(hdrtm_io::ldr::PngWriter::create(
+            path, c.width, c.height, 3, &opts,
+        )?)
+    };
     for row in c.pixels.chunks_exact(c.width * 3) {
         w.write_row(hdrtm_io::Row::U8(row))?;
     }
     w.finish()?;
     Ok(())
+}
+
+/// Re-encodes the sheet drawn in sRGB into `space`: every pixel's colour converted (the same
+/// colours, other codes), then each panel's image drawn again from its own encoding in
+/// `space`, which keeps the colours sRGB cannot hold.
+fn into_space(
+    c: &mut Canvas,
+    lay: &Layout,
+    p: &Prepared,
+    panels: &[Panel],
+    space: hdrtm_io::OutputSpace,
+) {
+    let conv = hdrtm_io::space::SpaceConverter::new(
+        space,
+        hdrtm_io::color::WorkingSpace::Rec709,
+        hdrtm_io::color::GamutMapping::TowardGrey,
+    );
+    let decode: Vec<f32> = (0..=255u8)
+        .map(|v| hdrtm_core::srgb::decode(f64::from(v) / 255.0) as f32)
+        .collect();
+    let mut cache = std::collections::HashMap::<[u8; 3], [u8; 3]>::new();
+    for px in c.pixels.chunks_exact_mut(3) {
+        let key = [px[0], px[1], px[2]];
+        let v = *cache.entry(key).or_insert_with(|| {
+            let lin = key.map(|k| decode[usize::from(k)]);
+            conv.pixel(&lin).map(|e| (e * 255.0).round() as u8)
+        });
+        px.copy_from_slice(&v);
+    }
+    for (q, (img, _)) in panels.iter().zip(&lay.panels) {
+        if let Some(d) = &q.display {
+            c.blit(
+                img.x,
+                img.y,
+                img.width,
+                img.height,
+                &zoom_rgb(d, p.width, p.height, lay.zoom),
+            );
+        }
+    }
 }
 
 pub(super) fn sheet(
@@ -589,10 +642,14 @@ pub(super) fn sheet(
     ops: &[Operator],
     params: &Params,
 ) -> anyhow::Result<()> {
-    let p = prepare(input, args.max_size, params)?;
-    let mut panels: Vec<Panel> = ops.iter().map(|&op| run_operator(op, &p, params)).collect();
+    let p = prepare(input, args.max_size, params, true)?;
+    let space = args.output_space.space();
+    let mut panels: Vec<Panel> = ops
+        .iter()
+        .map(|&op| run_operator(op, &p, params, space))
+        .collect();
     let gain_map = if args.gain_map {
-        let (extra, report) = super::gain_map_panels(&p, params, args.hdr_headroom)
+        let (extra, report) = super::gain_map_panels(&p, params, args.hdr_headroom, space)
             .with_context(|| format!("{}: the gain map", input.display()))?;
         panels.extend(extra);
         Some(report)
@@ -600,8 +657,11 @@ pub(super) fn sheet(
         None
     };
     let columns = args.columns.map(usize::from).unwrap_or(4);
-    let (canvas, lay) = draw_sheet(input, &p, &panels, params, columns)?;
-    write_png(out, &canvas).with_context(|| format!("cannot write {}", out.display()))?;
+    let (mut canvas, lay) = draw_sheet(input, &p, &panels, params, columns)?;
+    if space != hdrtm_io::OutputSpace::Srgb {
+        into_space(&mut canvas, &lay, &p, &panels, space);
+    }
+    write_png_in(out, &canvas, space).with_context(|| format!("cannot write {}", out.display()))?;
     if args.json {
         let panels_json: Vec<serde_json::Value> = panels
             .iter()
@@ -636,6 +696,8 @@ pub(super) fn sheet(
             "legend": lay.legend,
             "histogram": lay.histogram,
             "estimate": p.estimate,
+            "space": space.name(),
+            "working_space": p.working.name(),
             "gain_map": gain_map.as_ref().map(crate::report::gain_map_json),
         });
         hdrtm_cli::stdio::out(&format!("{v}\n")).map_err(anyhow::Error::msg)?;

@@ -36,11 +36,16 @@ pub(super) fn score_table(
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
-        match prepare(f, args.max_size, params) {
+        match prepare(f, args.max_size, params, false) {
             Ok(p) => {
                 let scores = ops
                     .iter()
-                    .map(|&op| run_operator(op, &p, params).tmqi.ok().map(|t| t.q))
+                    .map(|&op| {
+                        run_operator(op, &p, params, hdrtm_io::OutputSpace::Srgb)
+                            .tmqi
+                            .ok()
+                            .map(|t| t.q)
+                    })
                     .collect();
                 rows.push((name, scores, None));
             }
