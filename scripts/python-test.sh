@@ -37,8 +37,8 @@ if [[ -z "${HDRTM_BIN:-}" ]]; then
 fi
 
 step "ruff check / ruff format --check"
-ruff check --config "$pkg/pyproject.toml" "$pkg/python" "$pkg/tests" bench/python_compare.py bench/matrix.py bench/stages.py bench/video/score.py docs/make_gainmap_figure.py
-ruff format --check --config "$pkg/pyproject.toml" "$pkg/python" "$pkg/tests" bench/python_compare.py bench/matrix.py bench/stages.py bench/video/score.py docs/make_gainmap_figure.py
+ruff check --config "$pkg/pyproject.toml" "$pkg/python" "$pkg/tests" bench/python_compare.py bench/matrix.py bench/stages.py bench/tmqi_peers.py bench/video/score.py docs/make_gainmap_figure.py
+ruff format --check --config "$pkg/pyproject.toml" "$pkg/python" "$pkg/tests" bench/python_compare.py bench/matrix.py bench/stages.py bench/tmqi_peers.py bench/video/score.py docs/make_gainmap_figure.py
 
 step "stubtest"
 python -m mypy.stubtest hdrtm
