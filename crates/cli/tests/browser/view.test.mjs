@@ -355,6 +355,12 @@ try {
   });
   await page.mouse.move(700, 500);
   await page.waitForTimeout(2500);
+  // The picture goes into the README: the copied command names the input by its file name,
+  // not by this machine's path to it.
+  await page.evaluate((name) => {
+    const c = document.getElementById('command');
+    c.textContent = c.textContent.split(' ').map((w) => (w.endsWith(`/${name}`) ? name : w)).join(' ');
+  }, path.basename(input));
   const shot = path.join(artifacts, 'view.png');
   await page.screenshot({ path: shot });
   console.log(`screenshot: ${shot}`);
