@@ -17,9 +17,9 @@ use clap::Args;
 use hdrtm_cli::say;
 use hdrtm_core::operators::{Operator, OperatorParams};
 use hdrtm_core::tmqi::{self, Tmqi};
-use hdrtm_core::{Estimate, ImageView, Mapped, Mapper, OutputBuf, Params, SampleKind};
-use hdrtm_io::color::{GamutMapping, WorkingSpace};
-use hdrtm_io::space::SpaceConverter;
+use hdrtm_core::{Estimate, ImageView, Mapped, Params, SampleKind};
+use hdrtm_io::color::WorkingSpace;
+use hdrtm_io::space::encode_u8;
 use hdrtm_io::OutputSpace;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -204,10 +204,9 @@ fn prepare(path: &Path, max_size: usize, params: &Params, wide: bool) -> anyhow:
     let mut own = params.clone();
     let rgb709 = (working != WorkingSpace::Rec709).then(|| {
         own.luminance_weights = working.weights_from_rec709(params.luminance_weights);
-        let m = working.to_rec709().map(|r| r.map(|v| v as f32));
-        rgb.chunks_exact(3)
-            .flat_map(|c| m.map(|r| r[0] * c[0] + r[1] * c[1] + r[2] * c[2]))
-            .collect::<Vec<f32>>()
+        let mut v = rgb.clone();
+        working.convert_to_rec709(&mut v, 3);
+        v
     });
     let view = ImageView::new(&rgb, w, h, 3)?;
     let estimate = hdrtm_core::estimate(&view, &own, info.luminance_scale)?;
@@ -271,70 +270,31 @@ struct Panel {
     error: Option<String>,
 }
 
-/// Linear display values in `from`'s primaries as 8-bit `space`: sRGB from Rec. 709 by the
-/// exact encode (the file runs' 8-bit path may use the table, 1 level at most from it: the
-/// sheet's pixels are the specification's), anything else through the files' conversion.
-fn encode_in(linear: &[f32], from: WorkingSpace, space: OutputSpace) -> Vec<u8> {
-    let mut out = vec![0u8; linear.len()];
-    if from == WorkingSpace::Rec709 && space == OutputSpace::Srgb {
-        hdrtm_core::srgb::encode_row_u8(linear, &mut out);
-    } else {
-        let c = SpaceConverter::new(space, from, GamutMapping::TowardGrey);
-        c.row_u8(linear, 3, &mut out);
-    }
-    out
-}
-
-/// An operator's parameters as it used them.
-type UsedParams = Vec<(&'static str, f64)>;
-
 fn run_operator(op: Operator, p: &Prepared, params: &Params, space: OutputSpace) -> Panel {
     let t0 = Instant::now();
     let op_params = OperatorParams::default();
     // The default operator maps in the working space (unclipped in a wide one, as the file
     // pipeline does); the others map Rec. 709.
     let wide = op == Operator::Barladian2005 && p.working != WorkingSpace::Rec709;
-    let out: Result<(Vec<f32>, UsedParams), String> = if wide {
-        Mapper::new(&p.estimate, &p.params)
-            .map_err(|e| e.to_string())
-            .and_then(|m| {
-                let m = m.unclipped();
-                let mut linear = vec![0f32; p.rgb.len()];
-                m.map_row(&p.rgb, 3, OutputBuf::F32(&mut linear), 3)
-                    .map_err(|e| e.to_string())?;
-                let e = &p.estimate;
-                let used = vec![
-                    ("adaptation", e.adaptation),
-                    ("white_initial", e.white_initial),
-                    ("reinhard_white", e.reinhard_white),
-                    ("luminance_scale", e.luminance_scale),
-                ];
-                Ok((linear, used))
-            })
+    let (rgb, params, from) = if wide {
+        (&p.rgb[..], &p.params, p.working)
     } else {
-        let view = ImageView::new(p.rec709(), p.width, p.height, 3).expect("checked in prepare");
-        let mut m = hdrtm_pipeline::Mapping::new(op, params, &op_params);
-        m.estimate = Some(&p.estimate);
-        m.kind = SampleKind::F32;
-        hdrtm_pipeline::map_image(&view, &m)
-            .map_err(|e| e.to_string())
-            .map(|o| {
-                let Mapped::F32(linear) = o.data else {
-                    unreachable!("asked for floats")
-                };
-                (linear, o.operator_params)
-            })
+        (p.rec709(), params, WorkingSpace::Rec709)
     };
+    let view = ImageView::new(rgb, p.width, p.height, 3).expect("checked in prepare");
+    let mut m = hdrtm_pipeline::Mapping::new(op, params, &op_params);
+    m.estimate = Some(&p.estimate);
+    m.kind = SampleKind::F32;
+    m.unclipped = wide;
+    let out = hdrtm_pipeline::map_image(&view, &m);
     let seconds = t0.elapsed().as_secs_f64();
     match out {
-        Ok((linear, used)) => {
-            let from = if wide {
-                p.working
-            } else {
-                WorkingSpace::Rec709
+        Ok(o) => {
+            let Mapped::F32(linear) = &o.data else {
+                unreachable!("asked for floats")
             };
-            let srgb = encode_in(&linear, from, OutputSpace::Srgb);
-            let display = (space != OutputSpace::Srgb).then(|| encode_in(&linear, from, space));
+            let srgb = encode_u8(linear, from, OutputSpace::Srgb);
+            let display = (space != OutputSpace::Srgb).then(|| encode_u8(linear, from, space));
             // TMQI scores the sRGB rendition, whatever the sheet's space.
             let ldr_y = tmqi::ldr_luminance(&srgb, 3).expect("RGB buffer");
             let score = tmqi::tmqi(&p.hdr_y, &ldr_y, p.width, p.height).map_err(|e| e.to_string());
@@ -343,7 +303,7 @@ fn run_operator(op: Operator, p: &Prepared, params: &Params, space: OutputSpace)
                 note: None,
                 srgb: Some(srgb),
                 display,
-                params: used,
+                params: o.operator_params,
                 seconds,
                 tmqi: score,
                 error: None,
@@ -357,7 +317,7 @@ fn run_operator(op: Operator, p: &Prepared, params: &Params, space: OutputSpace)
             params: Vec::new(),
             seconds,
             tmqi: Err("not available".into()),
-            error: Some(e),
+            error: Some(e.to_string()),
         },
     }
 }
@@ -389,9 +349,9 @@ fn gain_map_panels(
     let hdr = hdrtm_pipeline::reconstruct(&g.sdr, &g.map, &m, r.headroom);
     let scale = (-r.headroom).exp2() as f32;
     let shown: Vec<f32> = hdr.iter().map(|v| (v * scale).clamp(0.0, 1.0)).collect();
-    let srgb = encode_in(&shown, WorkingSpace::Rec709, OutputSpace::Srgb);
+    let srgb = encode_u8(&shown, WorkingSpace::Rec709, OutputSpace::Srgb);
     let display =
-        (space != OutputSpace::Srgb).then(|| encode_in(&shown, WorkingSpace::Rec709, space));
+        (space != OutputSpace::Srgb).then(|| encode_u8(&shown, WorkingSpace::Rec709, space));
     let params = vec![
         ("headroom", r.headroom),
         ("log2 boost min", m.gain_min),

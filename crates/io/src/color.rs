@@ -157,6 +157,25 @@ impl WorkingSpace {
         }
     }
 
+    /// Converts pixels of `channels` samples (RGB first; alpha untouched) from this space's
+    /// linear RGB to linear Rec. 709 in place, negative components kept (as a reader
+    /// converting to Rec. 709 keeps them).
+    pub fn convert_to_rec709(self, data: &mut [f32], channels: usize) {
+        use rayon::prelude::*;
+        if self == WorkingSpace::Rec709 {
+            return;
+        }
+        let m = self.to_rec709().map(|r| r.map(|v| v as f32));
+        data.par_chunks_mut(channels * 1024).for_each(|chunk| {
+            for p in chunk.chunks_exact_mut(channels) {
+                let c = [p[0], p[1], p[2]];
+                for (d, r) in p.iter_mut().zip(&m) {
+                    *d = r[0] * c[0] + r[1] * c[1] + r[2] * c[2];
+                }
+            }
+        });
+    }
+
     /// Luminance weights over this space for weights `w` given over Rec. 709: the same
     /// linear function of the colour (`w · M`, `M` this space to Rec. 709), so that every
     /// colour inside Rec. 709 has the luminance it has there.

@@ -295,6 +295,23 @@ impl SpaceConverter {
     }
 }
 
+/// Linear display values (RGB) in `from`'s primaries as 8-bit `space`, in parallel: sRGB from
+/// Rec. 709 by hdrtm-core's exact encode, anything else through [`SpaceConverter`] (the
+/// files' conversion, toward grey for what falls outside). For pictures in memory.
+pub fn encode_u8(linear: &[f32], from: color::WorkingSpace, space: OutputSpace) -> Vec<u8> {
+    use rayon::prelude::*;
+    const CHUNK: usize = 3 * 1024;
+    let mut out = vec![0u8; linear.len()];
+    let pairs = out.par_chunks_mut(CHUNK).zip(linear.par_chunks(CHUNK));
+    if from == color::WorkingSpace::Rec709 && space == OutputSpace::Srgb {
+        pairs.for_each(|(o, l)| hdrtm_core::srgb::encode_row_u8(l, o));
+    } else {
+        let c = SpaceConverter::new(space, from, color::GamutMapping::TowardGrey);
+        pairs.for_each(|(o, l)| c.row_u8(l, 3, o));
+    }
+    out
+}
+
 /// A writer in front of a PNG or JPEG writer for a space other than sRGB, or for rows in the
 /// wide working space: it takes rows of linear display values in the working space's
 /// primaries (so the mapping hands over `f32`; in [0, 1], or above 1 where the wide working

@@ -35,6 +35,10 @@ pub struct Mapping<'a> {
     /// Keep a fourth (alpha) channel: clamped to [0, 1], not encoded, averaged over the
     /// subpixels like the colour.
     pub keep_alpha: bool,
+    /// The default operator's display values left unclipped ([`Mapper::unclipped`]; `f32`
+    /// results): for an image in a wide working space, whose colours a conversion to the
+    /// output space brings into gamut afterwards.
+    pub unclipped: bool,
 }
 
 impl<'a> Mapping<'a> {
@@ -50,6 +54,7 @@ impl<'a> Mapping<'a> {
             supersample: 1,
             kind: SampleKind::U8,
             keep_alpha: false,
+            unclipped: false,
         }
     }
 }
@@ -90,7 +95,10 @@ pub fn map_image(image: &ImageView<'_>, m: &Mapping<'_>) -> Result<MappedImage, 
     };
     let mut data = Mapped::zeroed(m.kind, ow * oh * dc);
     if m.operator == Operator::Barladian2005 {
-        let mapper = Mapper::new(&estimate, m.params)?;
+        let mut mapper = Mapper::new(&estimate, m.params)?;
+        if m.unclipped {
+            mapper = mapper.unclipped();
+        }
         let stats = map_default(&mapper, image, n, &mut data, dc)?;
         let operator_params = vec![
             ("adaptation", estimate.adaptation),

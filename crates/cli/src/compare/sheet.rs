@@ -66,26 +66,17 @@ fn label_lines(p: &Panel, width: f32) -> Vec<(String, bool)> {
     // A score is three short items; a reason it is missing is words to wrap; a note (the
     // gain-map panels) stands in its place.
     let score_lines = match (&p.note, &p.tmqi) {
-        (Some(note), _) => {
-            let words: Vec<String> = note.split(' ').map(str::to_string).collect();
+        (None, Ok(_)) => draw::wrap(&score_items(&p.tmqi), "   ", SCORE_SIZE, width),
+        (note, _) => {
+            let text = note
+                .clone()
+                .unwrap_or_else(|| score_items(&p.tmqi).remove(0));
+            let words: Vec<String> = text.split(' ').map(str::to_string).collect();
             draw::wrap(&words, " ", SCORE_SIZE, width)
                 .into_iter()
                 .take(3)
                 .collect()
         }
-        (None, tmqi) => match tmqi {
-            Ok(_) => draw::wrap(&score_items(&p.tmqi), "   ", SCORE_SIZE, width),
-            Err(_) => {
-                let words: Vec<String> = score_items(&p.tmqi)[0]
-                    .split(' ')
-                    .map(str::to_string)
-                    .collect();
-                draw::wrap(&words, " ", SCORE_SIZE, width)
-                    .into_iter()
-                    .take(3)
-                    .collect()
-            }
-        },
     };
     let mut l: Vec<(String, bool)> = score_lines.into_iter().map(|s| (s, true)).collect();
     l.extend(

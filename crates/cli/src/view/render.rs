@@ -5,9 +5,9 @@
 use super::query::{BadRequest, Settings};
 use super::state::{Image, OperatorCache, State};
 use hdrtm_core::operators::{Operator, OperatorParams};
-use hdrtm_core::{srgb, Estimate, Mapped, Mapper, OutputBuf, Params, SampleKind};
+use hdrtm_core::{srgb, Estimate, Mapped, Mapper, Params, SampleKind};
 use hdrtm_io::color::{GamutMapping, WorkingSpace};
-use hdrtm_io::space::SpaceConverter;
+use hdrtm_io::space::{encode_u8, SpaceConverter};
 use hdrtm_io::OutputSpace;
 use rayon::prelude::*;
 use std::sync::Arc;
@@ -58,31 +58,9 @@ fn to_rec709(src: &Image, working: WorkingSpace) -> std::borrow::Cow<'_, Image> 
     if working == WorkingSpace::Rec709 {
         return std::borrow::Cow::Borrowed(src);
     }
-    let m = working.to_rec709().map(|r| r.map(|v| v as f32));
     let mut data = src.data.clone();
-    data.par_chunks_mut(src.channels).for_each(|p| {
-        let c = [p[0], p[1], p[2]];
-        for (i, row) in m.iter().enumerate() {
-            p[i] = row[0] * c[0] + row[1] * c[1] + row[2] * c[2];
-        }
-    });
+    working.convert_to_rec709(&mut data, src.channels);
     std::borrow::Cow::Owned(Image { data, ..*src })
-}
-
-/// Linear display values in `from`'s primaries to 8-bit in `space`: sRGB from Rec. 709 by
-/// the exact encode, anything else through [`SpaceConverter`] (the files' conversion, toward
-/// grey for what falls outside).
-fn encode_in(linear: &[f32], from: WorkingSpace, space: OutputSpace) -> Vec<u8> {
-    let mut out = vec![0u8; linear.len()];
-    if from == WorkingSpace::Rec709 && space == OutputSpace::Srgb {
-        encode_linear(linear, &mut out);
-    } else {
-        let c = SpaceConverter::new(space, from, GamutMapping::TowardGrey);
-        out.par_chunks_mut(3 * 1024)
-            .zip(linear.par_chunks(3 * 1024))
-            .for_each(|(o, l)| c.row_u8(l, 3, o));
-    }
-    out
 }
 
 /// Per-frame estimates of a sequence before and after temporal filtering.
@@ -177,48 +155,35 @@ fn map(
             space,
         });
     }
-    let (linear, from) = if s.op == Operator::Barladian2005 {
-        let params = params_for(state, s, s.img);
-        let mut mapper = Mapper::new(est, &params).map_err(bad)?;
-        if working != WorkingSpace::Rec709 {
-            mapper = mapper.unclipped();
-        }
-        let mut linear = vec![0f32; src.width * src.height * 3];
-        linear
-            .par_chunks_mut(src.width * 3)
-            .zip(src.data.par_chunks(src.width * src.channels))
-            .try_for_each(|(d, row)| {
-                mapper
-                    .map_row(row, src.channels, OutputBuf::F32(d), 3)
-                    .map(|_| ())
-            })
-            .map_err(bad)?;
-        (linear, working)
+    let default_op = s.op == Operator::Barladian2005;
+    let (src, params, from) = if default_op {
+        (
+            std::borrow::Cow::Borrowed(src),
+            params_for(state, s, s.img),
+            working,
+        )
     } else {
-        let src = to_rec709(src, working);
-        let mut m = hdrtm_pipeline::Mapping::new(s.op, &s.params, &op_params);
-        m.estimate = Some(est);
-        m.file_scale = input.file_scale;
-        m.kind = SampleKind::F32;
-        let out = hdrtm_pipeline::map_image(&src.view(), &m).map_err(bad)?;
-        let Mapped::F32(linear) = out.data else {
-            unreachable!("asked for floats")
-        };
-        (linear, WorkingSpace::Rec709)
+        (
+            to_rec709(src, working),
+            s.params.clone(),
+            WorkingSpace::Rec709,
+        )
+    };
+    let mut m = hdrtm_pipeline::Mapping::new(s.op, &params, &op_params);
+    m.estimate = Some(est);
+    m.file_scale = input.file_scale;
+    m.kind = SampleKind::F32;
+    m.unclipped = default_op && working != WorkingSpace::Rec709;
+    let out = hdrtm_pipeline::map_image(&src.view(), &m).map_err(bad)?;
+    let Mapped::F32(linear) = out.data else {
+        unreachable!("asked for floats")
     };
     Ok(Rgb8 {
-        data: encode_in(&linear, from, space),
+        data: encode_u8(&linear, from, space),
         width: src.width,
         height: src.height,
         space,
     })
-}
-
-/// [`srgb::encode_row_u8`] in parallel.
-fn encode_linear(linear: &[f32], out: &mut [u8]) {
-    out.par_chunks_mut(4096)
-        .zip(linear.par_chunks(4096))
-        .for_each(|(o, l)| srgb::encode_row_u8(l, o));
 }
 
 /// The false-colour map of `src`'s world luminance.
@@ -342,7 +307,7 @@ pub fn tile(
         let linear = operator_full(state, s)?;
         let region = crop(&linear, full.width, 3, x0, y0, w, h).reduced(f);
         return Ok(Rgb8 {
-            data: encode_in(&region.data, WorkingSpace::Rec709, space),
+            data: encode_u8(&region.data, WorkingSpace::Rec709, space),
             width: region.width,
             height: region.height,
             space,
@@ -663,9 +628,7 @@ pub fn export(
         map(state, s, &est, full, OutputSpace::Srgb)?.data
     } else {
         let linear = operator_full(state, s)?;
-        let mut data = vec![0u8; linear.len()];
-        encode_linear(&linear, &mut data);
-        data
+        encode_u8(&linear, WorkingSpace::Rec709, OutputSpace::Srgb)
     };
     let opts = hdrtm_io::OutputOptions::default();
     let row = hdrtm_io::Row::U8(&data);
