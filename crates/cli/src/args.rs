@@ -115,7 +115,8 @@ pub struct Common {
     /// operator to compare against: tumblin1999, reinhard2002, reinhard2002-local, ward1997,
     /// drago2003, durand2002, fattal2002; barladian2005-local (the paper's curve on an
     /// edge-aware base layer, detail kept); or a view transform after an exposure of the
-    /// paper's Lwa to 18 % grey: agx, khronos-pbr-neutral.
+    /// paper's Lwa to 18 % grey: agx, khronos-pbr-neutral, aces2 (the ACES 2.0 Output
+    /// Transform, SDR Rec. 709).
     #[arg(long, value_name = "NAME", default_value = "barladian2005", value_parser = parse_operator)]
     pub operator: hdrtm_core::operators::Operator,
 

@@ -99,6 +99,7 @@ fn streaming_operators_write_the_in_memory_bytes() {
             "barladian2005-local",
             "agx",
             "khronos-pbr-neutral",
+            "aces2",
         ] {
             for ext in ["png", "pfm"] {
                 let mut outs = Vec::new();

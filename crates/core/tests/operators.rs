@@ -108,6 +108,7 @@ fn global_operators_are_monotone() {
         Operator::Drago2003,
         Operator::Agx,
         Operator::KhronosPbrNeutral,
+        Operator::Aces2,
     ] {
         let out = run(op, &px, n, 1);
         for i in 1..n {
@@ -143,7 +144,7 @@ fn row_mappers_match_the_whole_image_path() {
 }
 
 /// The operators that stream through [`operators::streaming`].
-const STREAMING: [Operator; 8] = [
+const STREAMING: [Operator; 9] = [
     Operator::Tumblin1999,
     Operator::Reinhard2002,
     Operator::Reinhard2002Local,
@@ -152,6 +153,7 @@ const STREAMING: [Operator; 8] = [
     Operator::Durand2002,
     Operator::Agx,
     Operator::KhronosPbrNeutral,
+    Operator::Aces2,
 ];
 
 /// Sizes around the local operator's 67-row window: shorter, equal, taller; odd widths.

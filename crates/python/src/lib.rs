@@ -136,8 +136,9 @@ fn operator_arg(name: &str) -> PyResult<hdrtm_core::operators::Operator> {
 /// `operator` picks a reference operator to compare against (`hdrtm.operators`:
 /// 'tumblin1999', 'reinhard2002', 'reinhard2002-local', 'ward1997', 'drago2003',
 /// 'durand2002', 'fattal2002', each with its paper's defaults; 'barladian2005-local', the
-/// paper's curve on an edge-aware base layer; the view transforms 'agx' and
-/// 'khronos-pbr-neutral' after an exposure of the paper's Lwa to 18 % grey); the default is this
+/// paper's curve on an edge-aware base layer; the view transforms 'agx',
+/// 'khronos-pbr-neutral' and 'aces2' (the ACES 2.0 Output Transform, SDR Rec. 709) after an
+/// exposure of the paper's Lwa to 18 % grey); the default is this
 /// package's 'barladian2005'. `operator_params` sets a reference operator's own parameters
 /// by name (the fields of its settings; the README lists them with defaults and meaning): a
 /// number, None for `auto`, or a pair of numbers, e.g. `{"key": 0.3}`. An unknown name or a

@@ -14,7 +14,7 @@ import hdrtm
 
 def test_every_operator_is_listed_and_in_range(scene: np.ndarray) -> None:
     assert hdrtm.operators[0] == "barladian2005"
-    assert len(hdrtm.operators) == 11
+    assert len(hdrtm.operators) == 12
     for op in hdrtm.operators:
         out = hdrtm.tonemap(scene, operator=op, output="float32")
         assert out.shape == scene.shape, op

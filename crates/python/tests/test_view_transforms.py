@@ -1,10 +1,11 @@
-"""The view transforms and the local mode, against their published formulas in numpy.
+"""The view transforms and the local mode, against independent implementations.
 
 AgX: three.js's `AgXToneMapping` (r161+, Wrensch's minimal AgX with Filament's matrices),
 Khronos PBR Neutral: the specification's reference GLSL `PBRNeutralToneMapping`. Both are
 written here from the GLSL (its `mat3(col0, col1, col2)` column-major, hence the transposes),
 independently of the Rust code, and run after the documented exposure `0.18 · k / Lwa` with
-the paper's `Lwa` from `hdrtm.estimate`.
+the paper's `Lwa` from `hdrtm.estimate`. ACES 2.0: OpenColorIO's built-in output transform
+(PyPI `opencolorio`), with OpenColorIO's own Rec. 709 → ACES2065-1 conversion.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import png
+import PyOpenColorIO as ocio
 
 import hdrtm
 
@@ -64,6 +66,44 @@ def pbr_neutral(rgb: np.ndarray) -> np.ndarray:
     return np.clip(np.where(peak < start, c, compressed), 0.0, 1.0)
 
 
+def npm(primaries: list[tuple[float, float]], white: tuple[float, float]) -> np.ndarray:
+    """Linear RGB → XYZ for the chromaticities (the white has Y = 1)."""
+
+    def xyz(c: tuple[float, float]) -> np.ndarray:
+        return np.array([c[0] / c[1], 1.0, (1.0 - c[0] - c[1]) / c[1]])
+
+    p = np.stack([xyz(c) for c in primaries], axis=1)
+    return p * np.linalg.solve(p, xyz(white))
+
+
+REC709_TO_XYZ = npm([(0.64, 0.33), (0.3, 0.6), (0.15, 0.06)], (0.3127, 0.329))
+
+
+def ocio_apply(transform: ocio.Transform, rgb: np.ndarray) -> np.ndarray:
+    cpu = ocio.Config.CreateRaw().getProcessor(transform).getDefaultCPUProcessor()
+    buf = np.ascontiguousarray(rgb.reshape(-1, 3), dtype=np.float32)
+    cpu.applyRGB(buf)
+    return buf.reshape(rgb.shape).astype(np.float64)
+
+
+def aces2_ocio(rec709: np.ndarray) -> np.ndarray:
+    """OpenColorIO's ACES 2.0 SDR 100 nit Rec. 709 output transform of linear Rec. 709."""
+    to_xyz = ocio.BuiltinTransform("UTILITY - ACES-AP0_to_CIE-XYZ-D65_BFD")
+    to_xyz.setDirection(ocio.TRANSFORM_DIR_INVERSE)
+    ap0 = ocio_apply(to_xyz, rec709 @ REC709_TO_XYZ.T)
+    out = ocio.BuiltinTransform("ACES-OUTPUT - ACES2065-1_to_CIE-XYZ-D65 - SDR-100nit-REC709_2.0")
+    return ocio_apply(out, ap0) @ np.linalg.inv(REC709_TO_XYZ).T
+
+
+def saturated_scene() -> np.ndarray:
+    """(100, 100, 3): random colours, most of them saturated, over seven decades."""
+    rng = np.random.default_rng(11)
+    lum = 10 ** rng.uniform(-4, 3, (100, 100, 1))
+    rgb = rng.uniform(0, 1, (100, 100, 3)) ** 3
+    rgb = rgb / np.maximum(rgb.max(axis=-1, keepdims=True), 1e-9) * lum
+    return rgb.astype(np.float32)
+
+
 def exposed(scene: np.ndarray) -> np.ndarray:
     e = hdrtm.estimate(scene)
     return scene.astype(np.float64) * (0.18 * e.luminance_scale / e.adaptation)
@@ -78,6 +118,26 @@ def test_view_transforms_match_the_published_formulas(scene: np.ndarray) -> None
         # The scene spans five decades: the result spans most of the display range.
         assert out.max() > 0.5, op
         assert out.min() < 0.05, op
+
+
+def test_aces2_matches_opencolorio(scene: np.ndarray) -> None:
+    # The exposure is hdrtm's (documented above); everything after it is OpenColorIO's.
+    # Measured: at most 5e-5 in linear display values (OpenColorIO computes in float32).
+    # The 2024 text of aces-core (its focus gain's exponent 1/0.55 where OpenColorIO has 2,
+    # the reach boundary found again from the boundary's J, cusps from 360 HSV samples)
+    # differs from OpenColorIO by up to 9e-3 on bright saturated colours; the Rust code with
+    # that exponent alone by 1.3e-2, with a cusp table on whole degrees (without the
+    # corners' hues) by 7.6e-3, on 40 000 such colours.
+    assert "aces2" in hdrtm.operators
+    for s in (scene, saturated_scene()):
+        out = hdrtm.tonemap(s, operator="aces2", output="float32")
+        ref = np.clip(aces2_ocio(exposed(s)), 0.0, 1.0)
+        np.testing.assert_allclose(out, ref, atol=2e-4, rtol=0)
+    # Grey 0.18 ends at the tone scale's 10 cd/m² (0.099999 of the 100 cd/m² peak).
+    grey = np.full((8, 8, 3), 2.0, dtype=np.float32)
+    out = hdrtm.tonemap(grey, operator="aces2", output="float32")
+    np.testing.assert_allclose(out, 0.0999993, atol=1e-6)
+    np.testing.assert_allclose(aces2_ocio(np.full((1, 3), 0.18)), 0.0999993, atol=2e-6)
 
 
 def test_view_transform_hand_values() -> None:
@@ -96,7 +156,7 @@ def test_view_transform_hand_values() -> None:
     assert np.ptp(out) < 1e-3
     # Black stays black.
     black = np.zeros((4, 4, 3), dtype=np.float32)
-    for op in ("agx", "khronos-pbr-neutral", "barladian2005-local"):
+    for op in ("agx", "khronos-pbr-neutral", "aces2", "barladian2005-local"):
         assert hdrtm.tonemap(black, operator=op).max() == 0, op
 
 
@@ -105,7 +165,7 @@ def test_new_operators_match_the_cli_byte_for_byte(
 ) -> None:
     src = tmp_path / "s.pfm"
     hdrtm.write(src, scene)
-    for op in ("agx", "khronos-pbr-neutral", "barladian2005-local"):
+    for op in ("agx", "khronos-pbr-neutral", "aces2", "barladian2005-local"):
         dst = tmp_path / f"{op}.png"
         subprocess.run([str(hdrtm_bin), str(src), "-o", str(dst), "--operator", op], check=True)
         w, h, rows, _ = png.Reader(bytes=dst.read_bytes()).asRGB8()

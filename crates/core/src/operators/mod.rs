@@ -12,6 +12,7 @@
 use crate::{estimate, CoreError, ImageView, Mapper, OutputBuf, Params};
 use stream::StatsGather;
 
+pub mod aces2;
 pub mod barladian2005_local;
 mod common;
 pub mod drago2003;
@@ -63,6 +64,8 @@ pub enum Operator {
     Agx,
     /// The Khronos PBR Neutral tone mapper, after the same exposure.
     KhronosPbrNeutral,
+    /// The ACES 2.0 Output Transform (SDR, 100 cd/m², Rec. 709), after the same exposure.
+    Aces2,
 }
 
 impl Operator {
@@ -79,6 +82,7 @@ impl Operator {
         Operator::Barladian2005Local,
         Operator::Agx,
         Operator::KhronosPbrNeutral,
+        Operator::Aces2,
     ];
 
     /// The name used on the command line and in Python.
@@ -95,6 +99,7 @@ impl Operator {
             Operator::Barladian2005Local => "barladian2005-local",
             Operator::Agx => "agx",
             Operator::KhronosPbrNeutral => "khronos-pbr-neutral",
+            Operator::Aces2 => "aces2",
         }
     }
 
@@ -116,6 +121,7 @@ impl Operator {
             Operator::Barladian2005Local => "Barladian et al. 2005 (curve and estimation) on a base layer by He, Sun, Tang. Guided Image Filtering. IEEE TPAMI 35(6), 2013",
             Operator::Agx => "Sobotka. AgX (github.com/sobotka/AgX), as three.js's AgXToneMapping after Wrensch's minimal AgX (2023)",
             Operator::KhronosPbrNeutral => "Khronos 3D Formats Working Group. Khronos PBR Neutral Tone Mapper, 2024",
+            Operator::Aces2 => "Academy of Motion Picture Arts and Sciences. ACES 2.0 Output Transform (aces-core, Lib.Academy.OutputTransform), 2024",
         }
     }
 }
@@ -261,8 +267,8 @@ fn colour_of(luminance_scale: f64, params: &Params) -> Colour {
 /// reinhard2002, drago2003: statistics, then row by row), ward1997 (the fovea image, then
 /// row by row), reinhard2002-local (statistics, then a window of rows), barladian2005-local
 /// (the paper's sampled estimate, then a window of `2r + 2` rows for its guided filter) and
-/// durand2002 (four passes, memory the bilateral grid), and the view transforms agx and
-/// khronos-pbr-neutral (the paper's sampled estimate for the exposure, then row by row).
+/// durand2002 (four passes, memory the bilateral grid), and the view transforms agx,
+/// khronos-pbr-neutral and aces2 (the paper's sampled estimate for the exposure, then row by row).
 /// `None` for barladian2005 (it streams through [`crate::Sampler`] and [`Mapper`]) and
 /// fattal2002 (its Poisson solve needs the whole image).
 /// Arguments as for [`run_with`].
@@ -339,6 +345,14 @@ pub fn streaming(
             luminance_scale,
             params,
         )?,
+        Operator::Aces2 => view_transforms::gather(
+            ViewTransform::Aces2,
+            width,
+            height,
+            c,
+            luminance_scale,
+            params,
+        )?,
         Operator::Barladian2005Local => barladian2005_local::gather(
             width,
             height,
@@ -366,7 +380,7 @@ mod tests {
             e.to_string(),
             "unknown operator 'x' (use one of barladian2005, tumblin1999, reinhard2002, \
              reinhard2002-local, ward1997, drago2003, durand2002, fattal2002, \
-             barladian2005-local, agx, khronos-pbr-neutral)"
+             barladian2005-local, agx, khronos-pbr-neutral, aces2)"
         );
     }
 }

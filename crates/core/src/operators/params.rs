@@ -175,7 +175,8 @@ pub fn param_specs(op: Operator) -> &'static [ParamSpec] {
         | Operator::Tumblin1999
         | Operator::Barladian2005Local
         | Operator::Agx
-        | Operator::KhronosPbrNeutral => &[],
+        | Operator::KhronosPbrNeutral
+        | Operator::Aces2 => &[],
     }
 }
 
@@ -323,7 +324,8 @@ impl OperatorParams {
                 | Operator::Tumblin1999
                 | Operator::Barladian2005Local
                 | Operator::Agx
-                | Operator::KhronosPbrNeutral,
+                | Operator::KhronosPbrNeutral
+                | Operator::Aces2,
                 _,
             ) => {
                 unreachable!("no parameters to find")

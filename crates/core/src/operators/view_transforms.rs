@@ -1,5 +1,6 @@
-//! The view transforms renderers ship, after an automatic exposure: `agx` and
-//! `khronos-pbr-neutral`. Both map linear Rec. 709 scene RGB per channel (not by luminance
+//! The view transforms renderers ship, after an automatic exposure: `agx`,
+//! `khronos-pbr-neutral` and `aces2` (the ACES 2.0 Output Transform, [`super::aces2`]). All
+//! three map linear Rec. 709 scene RGB per channel (not by luminance
 //! ratio) to linear display RGB, which the caller encodes as sRGB.
 //!
 //! **Exposure** (this crate's choice; neither transform has one): the scene is scaled so
@@ -148,6 +149,8 @@ pub enum ViewTransform {
     Agx,
     /// [`pbr_neutral`].
     KhronosPbrNeutral,
+    /// [`super::aces2::aces2`].
+    Aces2,
 }
 
 impl ViewTransform {
@@ -156,6 +159,7 @@ impl ViewTransform {
         match self {
             ViewTransform::Agx => agx(rgb),
             ViewTransform::KhronosPbrNeutral => pbr_neutral(rgb),
+            ViewTransform::Aces2 => super::aces2::aces2(rgb),
         }
     }
 }
@@ -269,7 +273,11 @@ mod tests {
 
     #[test]
     fn both_monotone_on_grey() {
-        for t in [ViewTransform::Agx, ViewTransform::KhronosPbrNeutral] {
+        for t in [
+            ViewTransform::Agx,
+            ViewTransform::KhronosPbrNeutral,
+            ViewTransform::Aces2,
+        ] {
             let mut last = -1.0;
             for i in 0..=400 {
                 let x = 10f64.powf(-5.0 + i as f64 * 0.025);
