@@ -16,7 +16,8 @@
 //! twice: within 10⁻⁶ of the formula above 0.1 cd/m² and 2·10⁻⁴ down to 10⁻³ cd/m². zimg's own
 //! is within 5·10⁻⁴, and one step of a 10-bit code is 1.1 % in luminance above 90 cd/m², 3 % at
 //! 0.3 cd/m². Its 16 KiB fit the first-level cache: a table four times finer and as exact
-//! without the root ran 1.4× slower.
+//! without the root ran 1.4× slower. The indices and weights are found in a loop of their
+//! own, which vectorises, and the lookups done in a second one ([`Yuv::eotf_row`]).
 
 use super::{untagged, VideoInfo};
 use hdrtm_io::color::{to_primaries, Adaptation, REC2020, REC709};
@@ -98,6 +99,8 @@ pub(super) struct Yuv {
     /// Linear stream primaries to BT.709.
     to709: [[f32; 3]; 3],
     eotf: Box<[f32; LUT_N + 1]>,
+    /// The same table as (value, step to the next value) pairs, for [`Yuv::eotf_row`].
+    eotf_steps: Box<[[f32; 2]; LUT_N]>,
     cols: Vec<Tap>,
     rows: Vec<Tap>,
     /// Chroma at every other column from the first: [`Yuv::row`]'s short cut.
@@ -157,7 +160,7 @@ impl Yuv {
         let m = to_primaries(&primaries, &REC709, Adaptation::None)?;
         let (w, h) = (info.width, info.height);
         let (cw, ch) = (w.div_ceil(fx), h.div_ceil(fy));
-        Some(Yuv {
+        let mut yuv = Yuv {
             pix_fmt,
             width: w,
             height: h,
@@ -179,10 +182,16 @@ impl Yuv {
                 }
                 t
             },
+            eotf_steps: Box::new([[0f32; 2]; LUT_N]),
             cols: taps(w, cw, fx, sx),
             rows: taps(h, ch, fy, sy),
             cosited_pairs: fx == 2 && sx == 0.0,
-        })
+        };
+        for (i, pair) in yuv.eotf_steps.iter_mut().enumerate() {
+            let (a, b) = (yuv.eotf[i], yuv.eotf[i + 1]);
+            *pair = [a, b - a];
+        }
+        Some(yuv)
     }
 
     /// Width and height of a frame.
@@ -199,6 +208,8 @@ impl Yuv {
     /// 1.5·2²³ (where f32's step is 1, so the sum is rounded to an integer held in the low
     /// bits) to `t − ½`: `floor(t)`, or `t − 1` with a weight of 1 when `t` is whole, either of
     /// which interpolates the same; a saturating float-to-integer cast costs twice as much.
+    /// The specification of [`Yuv::eotf_row`], which gives its bits.
+    #[cfg_attr(not(test), allow(dead_code))]
     #[inline]
     fn eotf(&self, e: f32) -> f32 {
         const MAGIC: f32 = 12_582_912.0;
@@ -211,6 +222,27 @@ impl Yuv {
         q2 * q2
     }
 
+    /// [`Yuv::eotf`] of every value in `c`, in two loops: the indices and the weights
+    /// (which the compiler vectorises), then the lookups and the rest; one loop doing both
+    /// does not vectorise at all and took 1.9× as long. `index` holds the indices (as
+    /// `f32` bits, so that the row's scratch holds them). The same arithmetic in the same
+    /// order as [`Yuv::eotf`], so the same bits (tested).
+    fn eotf_row(&self, c: &mut [f32], index: &mut [f32]) {
+        const MAGIC: f32 = 12_582_912.0;
+        for (e, i) in c.iter_mut().zip(index.iter_mut()) {
+            let t = e.clamp(0.0, 1.0) * LUT_N as f32;
+            let k = ((t - 0.5 + MAGIC).to_bits() - MAGIC.to_bits()).min(LUT_N as u32 - 1);
+            *i = f32::from_bits(k);
+            *e = t - k as i32 as f32;
+        }
+        for (e, i) in c.iter_mut().zip(index.iter()) {
+            let [a, d] = self.eotf_steps[i.to_bits() as usize];
+            let q = a + d * *e;
+            let q2 = q * q;
+            *e = q2 * q2;
+        }
+    }
+
     /// Row `y` of the frame in `raw` into `out` (`width × 3`, interleaved RGB); `scratch`
     /// holds the row's planes between calls. In steps that each run straight along the row
     /// (the compiler vectorises all but the table lookups).
@@ -219,12 +251,13 @@ impl Yuv {
         let luma = &raw[2 * w * y..2 * w * (y + 1)];
         let chroma = 2 * cw * self.chroma_height;
         let (cb_plane, cr_plane) = raw[2 * w * self.height..].split_at(chroma);
-        scratch.resize(5 * w + 2 * cw, 0.0);
+        scratch.resize(6 * w + 2 * cw, 0.0);
         let (r, rest) = scratch.split_at_mut(w);
         let (g, rest) = rest.split_at_mut(w);
         let (b, rest) = rest.split_at_mut(w);
         let (u, rest) = rest.split_at_mut(w);
         let (v, rest) = rest.split_at_mut(w);
+        let (index, rest) = rest.split_at_mut(w);
         let (cu, cv) = rest.split_at_mut(cw);
         // Chroma down the column, then across the row.
         let t = self.rows[y];
@@ -273,9 +306,7 @@ impl Yuv {
             *b = yp + self.b_cb * u;
         }
         for c in [&mut *r, &mut *g, &mut *b] {
-            for e in c.iter_mut() {
-                *e = self.eotf(*e);
-            }
+            self.eotf_row(c, index);
         }
         let m = &self.to709;
         for (((px, &r), &g), &b) in out
@@ -398,5 +429,65 @@ mod tests {
             // The codes are rounded to integers: R' within half a step, 0.1 % of the EOTF.
             assert!((g - w).abs() < 0.02 * l, "{:?} vs {want:?}", &row[..3]);
         }
+    }
+
+    #[test]
+    fn the_row_eotf_gives_the_scalar_eotfs_bits() {
+        let info = VideoInfo::for_test(8, 2, "yuv420p10le");
+        let yuv = Yuv::new(&info).unwrap();
+        // Every code step of 12 bits and between them, the ends, out of range, NaN; lengths
+        // that leave every tail a vector width can leave.
+        let mut values: Vec<f32> = (0..=8192).map(|k| k as f32 / 8192.0).collect();
+        values.extend([
+            -1.0,
+            -0.0,
+            1.0,
+            1.5,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            1e-30,
+        ]);
+        for len in [values.len(), 1, 3, 7, 9, 17] {
+            let mut row = values[..len].to_vec();
+            let mut index = vec![0.0; len];
+            yuv.eotf_row(&mut row, &mut index);
+            for (got, &e) in row.iter().zip(&values[..len]) {
+                let want = yuv.eotf(e);
+                assert_eq!(got.to_bits(), want.to_bits(), "{e}: {got} vs {want}");
+            }
+        }
+    }
+
+    /// Not a test: the conversion's time per pixel on a 1920 × 1080 frame of noise, for
+    /// the README (`cargo test --release -p hdrtm-pipeline yuv_row_speed -- --ignored
+    /// --nocapture`).
+    #[test]
+    #[ignore]
+    fn yuv_row_speed() {
+        let info = VideoInfo::for_test(1920, 1080, "yuv420p10le");
+        let yuv = Yuv::new(&info).unwrap();
+        let mut state = 1u32;
+        let raw: Vec<u8> = (0..yuv.frame_bytes() / 2)
+            .flat_map(|_| {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                (64 + (state >> 16) % 877).to_le_bytes()[..2].to_vec()
+            })
+            .collect();
+        let mut row = vec![0f32; 1920 * 3];
+        let mut scratch = Vec::new();
+        let mut best = f64::INFINITY;
+        for _ in 0..20 {
+            let t = std::time::Instant::now();
+            for y in 0..1080 {
+                yuv.row(&raw, y, &mut row, &mut scratch);
+            }
+            best = best.min(t.elapsed().as_secs_f64());
+        }
+        println!(
+            "yuv row: {:.2} ms a frame, {:.2} ns a pixel",
+            best * 1e3,
+            best * 1e9 / (1920.0 * 1080.0)
+        );
     }
 }
