@@ -1045,15 +1045,19 @@ impl Encoder {
                 ),
             ));
         }
-        self.bytes.clear();
-        match frame {
-            Mapped::U8(v) => self.bytes.extend_from_slice(v),
-            Mapped::U16(v) => self.bytes.extend(v.iter().flat_map(|s| s.to_le_bytes())),
+        // 8-bit samples are the bytes ffmpeg reads: sent as they are, without a copy.
+        let bytes: &[u8] = match frame {
+            Mapped::U8(v) => v,
+            Mapped::U16(v) => {
+                self.bytes.clear();
+                self.bytes.extend(v.iter().flat_map(|s| s.to_le_bytes()));
+                &self.bytes
+            }
             Mapped::F32(_) => unreachable!("checked above"),
-        }
+        };
         let frame_no = self.frames;
         let sent = match self.stdin.as_mut() {
-            Some(s) => s.write_all(&self.bytes),
+            Some(s) => s.write_all(bytes),
             None => Err(std::io::Error::other("the encoder is closed")),
         };
         if let Err(e) = sent {
