@@ -401,7 +401,7 @@ pub const FORMATS: &[FormatSupport] = &[
         name: "PNG",
         extensions: "`.png`",
         reads: "—",
-        writes: "8-bit (default) or 16-bit (`--bit-depth 16`), streamed row by row; `--png-compression`; tagged: sRGB chunk with gAMA/cHRM, or ICC profile and cICP for `--output-space display-p3|rec2020`; HDR, 16-bit: `--output-space rec2100-pq|rec2100-hlg`",
+        writes: "8-bit (default) or 16-bit (`--bit-depth 16`), streamed row by row (at the default `--png-compression fast`, filtered and deflated in strips on every core); `--png-compression`; tagged: sRGB chunk with gAMA/cHRM, or ICC profile and cICP for `--output-space display-p3|rec2020`; HDR, 16-bit: `--output-space rec2100-pq|rec2100-hlg`",
     },
     FormatSupport {
         name: "JPEG",

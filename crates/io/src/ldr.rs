@@ -89,12 +89,15 @@ pub fn icc_app2(icc: &[u8]) -> Vec<Vec<u8>> {
         .collect()
 }
 
-/// Streaming PNG writer: each row is filtered and deflated as it arrives, so memory does not
-/// depend on the height. 8-bit or 16-bit RGB(A), tagged with its colour space.
+/// Streaming PNG writer: rows are filtered and deflated as they arrive, so memory does not
+/// depend on the height. 8-bit or 16-bit RGB(A), tagged with its colour space. At
+/// [`PngCompression::Fast`] (fdeflate), strips of rows are filtered and deflated on the
+/// writer's own threads and joined into one stream (module `png_strips`); the other levels go
+/// through the `png` crate's single stream.
 pub struct PngWriter {
     path: PathBuf,
     file: Option<AtomicFile>,
-    stream: Option<png::StreamWriter<'static, Sink>>,
+    out: Option<PngOut>,
     row_samples: usize,
     height: usize,
     rows: usize,
@@ -167,13 +170,24 @@ impl PngWriter {
                 .write_chunk(png::chunk::ChunkType(*b"cICP"), &space.cicp())
                 .map_err(|e| png_err(path, e))?;
         }
-        let stream = writer
-            .into_stream_writer_with_size(1 << 20)
-            .map_err(|e| png_err(path, e))?;
+        let bpp = channels * usize::from(options.bit_depth / 8);
+        let out = if options.png_compression == PngCompression::Fast && crate::png_strips::usable()
+        {
+            PngOut::Strips(
+                writer,
+                crate::png_strips::Strips::new(width * bpp, bpp, height),
+            )
+        } else {
+            PngOut::Stream(
+                writer
+                    .into_stream_writer_with_size(1 << 20)
+                    .map_err(|e| png_err(path, e))?,
+            )
+        };
         Ok(PngWriter {
             path: path.to_path_buf(),
             file: Some(file),
-            stream: Some(stream),
+            out: Some(out),
             row_samples: width * channels,
             height,
             rows: 0,
@@ -197,20 +211,16 @@ impl RowWriter for PngWriter {
         if self.rows >= self.height {
             return Err(Error::usage(&self.path, "more rows than the image height"));
         }
-        let stream = self
-            .stream
-            .as_mut()
-            .ok_or_else(|| Error::usage(&self.path, "writer already failed"))?;
-        let result = match (row, self.depth) {
+        let bytes: &[u8] = match (row, self.depth) {
             (Row::U8(r), 8) => {
                 check_row_len(&self.path, r.len(), self.row_samples)?;
-                stream.write_all(r)
+                r
             }
             (Row::U16(r), 16) => {
                 check_row_len(&self.path, r.len(), self.row_samples)?;
                 self.bytes.clear();
                 self.bytes.extend(r.iter().flat_map(|v| v.to_be_bytes()));
-                stream.write_all(&self.bytes)
+                &self.bytes
             }
             _ => {
                 return Err(Error::usage(
@@ -219,7 +229,18 @@ impl RowWriter for PngWriter {
                 ))
             }
         };
-        result.map_err(|e| Error::io(&self.path, e))?;
+        let path = &self.path;
+        match self.out.as_mut() {
+            Some(PngOut::Stream(stream)) => {
+                stream.write_all(bytes).map_err(|e| Error::io(path, e))?;
+            }
+            Some(PngOut::Strips(writer, strips)) => {
+                strips
+                    .push_row(bytes, &mut |b| write_idat(path, writer, b))
+                    .map_err(|e| strip_err(path, e))?;
+            }
+            None => return Err(Error::usage(path, "writer already failed")),
+        }
         self.rows += 1;
         Ok(())
     }
@@ -231,17 +252,51 @@ impl RowWriter for PngWriter {
                 format!("{} of {} rows written", self.rows, self.height),
             ));
         }
-        let stream = self
-            .stream
-            .take()
-            .ok_or_else(|| Error::usage(&self.path, "writer already failed"))?;
+        let path = &self.path;
         // The sink's last flush happens as `finish` drops it; `commit` reports its errors.
-        stream.finish().map_err(|e| png_err(&self.path, e))?;
+        match self.out.take() {
+            Some(PngOut::Stream(stream)) => stream.finish().map_err(|e| png_err(path, e))?,
+            Some(PngOut::Strips(mut writer, strips)) => {
+                strips
+                    .finish(&mut |b| write_idat(path, &mut writer, b))
+                    .map_err(|e| strip_err(path, e))?;
+                writer.finish().map_err(|e| png_err(path, e))?;
+            }
+            None => return Err(Error::usage(path, "writer already failed")),
+        }
         let file = self
             .file
             .take()
             .ok_or_else(|| Error::usage(&self.path, "writer already finished"))?;
         file.commit()
+    }
+}
+
+/// Where a [`PngWriter`]'s image data goes.
+enum PngOut {
+    /// The `png` crate's filter and deflate, one stream on the writer's thread.
+    Stream(png::StreamWriter<'static, Sink>),
+    /// Strips deflated on the thread pool, written as IDAT chunks by the `png` crate's writer.
+    Strips(png::Writer<Sink>, crate::png_strips::Strips),
+}
+
+/// Writes a piece of the zlib stream as IDAT chunks (at most 1 GiB each: PNG's limit is
+/// 2³¹ − 1 bytes).
+fn write_idat(path: &Path, writer: &mut png::Writer<Sink>, bytes: &[u8]) -> Result<()> {
+    for part in bytes.chunks(1 << 30) {
+        writer
+            .write_chunk(png::chunk::IDAT, part)
+            .map_err(|e| png_err(path, e))?;
+    }
+    Ok(())
+}
+
+fn strip_err(path: &Path, e: crate::png_strips::StripError) -> Error {
+    match e {
+        crate::png_strips::StripError::Write(e) => e,
+        crate::png_strips::StripError::Encoder(m) => {
+            Error::format(path, format!("PNG encoder: {m}"), None)
+        }
     }
 }
 

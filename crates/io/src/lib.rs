@@ -18,6 +18,7 @@ pub mod gainmap;
 pub mod ldr;
 mod limits;
 pub mod pfm;
+mod png_strips;
 pub mod rgbe;
 pub mod space;
 

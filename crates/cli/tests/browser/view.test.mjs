@@ -191,7 +191,10 @@ try {
 
   await step('the operator switch lists every operator, unavailable ones disabled', async () => {
     const opts = await page.$$eval('#opA option', (os) => os.map((o) => ({ v: o.value, d: o.disabled, t: o.textContent })));
-    assert(opts.length === 11, `${opts.length} operators (Operator::ALL has 11)`);
+    assert(opts.length === 12, `${opts.length} operators (Operator::ALL has 12)`);
+    for (const v of ['barladian2005-local', 'agx', 'khronos-pbr-neutral', 'aces2']) {
+      assert(opts.some((o) => o.v === v && !o.d), `${v} listed and available`);
+    }
     assert(opts[0].v === 'barladian2005' && !opts[0].d);
     for (const o of opts) if (o.d) assert(/not implemented/.test(o.t), o.t);
     for (const o of opts.filter((o) => !o.d && o.v !== 'barladian2005')) {
