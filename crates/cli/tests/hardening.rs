@@ -131,16 +131,19 @@ fn full_standard_streams_are_errors_and_closed_pipes_end_quietly() {
     // --list-formats and score/compare outputs on a full stdout.
     let o = bin().arg("--list-formats").stdout(full).output().unwrap();
     assert_eq!(o.status.code(), Some(1));
-    // A closed pipe: quiet, 141 (128 + SIGPIPE), like any tool a SIGPIPE ended.
+    // A closed pipe: quiet, 141 (128 + SIGPIPE), like any tool a SIGPIPE ended. The read end
+    // is closed before the child starts (closing it after the spawn raced the child's write of
+    // a small JSON into the pipe's buffer, which then succeeded).
     for args in [vec!["--json"], vec!["-o", "-", "--format", "png"]] {
-        let mut child = bin()
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let child = bin()
             .arg(&input)
             .args(&args)
-            .stdout(Stdio::piped())
+            .stdout(writer)
             .stderr(Stdio::piped())
             .spawn()
             .unwrap();
-        drop(child.stdout.take());
         let o = child.wait_with_output().unwrap();
         assert_eq!(o.status.code(), Some(141), "{args:?}: {}", stderr(&o));
         assert_eq!(stderr(&o), "", "{args:?}: quiet");
