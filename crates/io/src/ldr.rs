@@ -276,7 +276,8 @@ impl RowWriter for PngWriter {
 enum PngOut {
     /// The `png` crate's filter and deflate, one stream on the writer's thread.
     Stream(png::StreamWriter<'static, Sink>),
-    /// Strips deflated on the thread pool, written as IDAT chunks by the `png` crate's writer.
+    /// Strips deflated on the writer's own threads, written as IDAT chunks by the `png`
+    /// crate's writer.
     Strips(png::Writer<Sink>, crate::png_strips::Strips),
 }
 

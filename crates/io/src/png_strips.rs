@@ -58,11 +58,10 @@ pub(crate) struct Strips {
     strip_rows: usize,
     /// The previous strip's last row, then the raw rows of the strip being filled.
     raw: Vec<u8>,
-    rows_in_strip: usize,
     rows_left: usize,
     first: bool,
+    /// Strips sent to be compressed, oldest first: at most `threads + 1`.
     in_flight: VecDeque<mpsc::Receiver<Result<Strip, String>>>,
-    max_in_flight: usize,
     /// The strip threads' queue, once they are started (not for an image of one strip).
     jobs: Option<mpsc::Sender<Job>>,
     threads: usize,
@@ -85,11 +84,9 @@ impl Strips {
                 raw.resize(row_bytes, 0);
                 raw
             },
-            rows_in_strip: 0,
             rows_left: height,
             first: true,
             in_flight: VecDeque::new(),
-            max_in_flight: rayon::current_num_threads() + 1,
             jobs: None,
             threads: rayon::current_num_threads(),
             adler: 1,
@@ -106,11 +103,11 @@ impl Strips {
         debug_assert_eq!(row.len(), self.row_bytes);
         debug_assert!(self.rows_left > 0);
         self.raw.extend_from_slice(row);
-        self.rows_in_strip += 1;
         self.rows_left -= 1;
-        if self.rows_in_strip == self.strip_rows || self.rows_left == 0 {
+        // `raw` holds the previous row before the strip's own.
+        if self.raw.len() == (self.strip_rows + 1) * self.row_bytes || self.rows_left == 0 {
             self.dispatch();
-            while self.in_flight.len() >= self.max_in_flight {
+            while self.in_flight.len() > self.threads {
                 self.emit_one(emit)?;
             }
         }
@@ -130,7 +127,8 @@ impl Strips {
         Ok(())
     }
 
-    /// Sends the strip being filled to the thread pool.
+    /// Sends the strip being filled to the strip threads (or compresses it here if it is the
+    /// image's only strip).
     fn dispatch(&mut self) {
         // The next strip's buffer, sized once: the previous row and up to `strip_rows` rows.
         let mut next = Vec::with_capacity((self.strip_rows + 1) * self.row_bytes);
@@ -152,7 +150,6 @@ impl Strips {
         }
         self.in_flight.push_back(rx);
         self.first = false;
-        self.rows_in_strip = 0;
     }
 
     /// Queues `job` for the strip threads, starting them on the first call. They are the
