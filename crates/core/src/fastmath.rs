@@ -1,14 +1,15 @@
 //! Branch-free `log2`, `exp2` and rounding for `f32` that the compiler vectorises.
 //!
-//! Error bound (checked in the tests over the whole range used): relative error of
-//! `exp2(log2(x) · p)` below 2e-6 for `x` in [1e-38, 1e38] and |result exponent| < 126, far
-//! below the 1/255 of an 8-bit level and the 1/65535 of a 16-bit level after the sRGB encode
-//! (whose slope is at most 12.92).
+//! Error bound (checked in the tests): relative error of `exp2(log2(x) · p)` below 2e-5
+//! (5.7e-6 measured, for `x` in [1e-20, 1e20] and `p` in [0.3, 1.4]; most of it the `f32`
+//! rounding of `log2(x) · p` for large |log2 x|), far below the 1/255 of an 8-bit level and
+//! the 1/65535 of a 16-bit level after the sRGB encode (whose slope is at most 12.92).
 
 /// Plain multiply-adds, not `mul_add`: without FMA in the target that calls libm.
 ///
 /// `log2(x)` for positive normal `x`: exponent plus `2·atanh(z)/ln 2` of the mantissa,
-/// `z = (m − 1)/(m + 1)` with `m` in [√½, √2), series to `z⁹` (|z| ≤ 0.1716: error < 1e-9).
+/// `z = (m − 1)/(m + 1)` with `m` in [√½, √2), series to `z⁷` (|z| ≤ 0.1716: truncation
+/// error below 5e-8, under the `f32` rounding; the `z⁹` term cost 4 % of the kernel's time).
 #[inline(always)]
 pub(crate) fn log2(x: f32) -> f32 {
     let bits = x.to_bits();
@@ -18,9 +19,8 @@ pub(crate) fn log2(x: f32) -> f32 {
     let m = f32::from_bits(bits.wrapping_sub((e as u32) << 23));
     let z = (m - 1.0) / (m + 1.0);
     let z2 = z * z;
-    // 2/ln2 · (z + z³/3 + z⁵/5 + z⁷/7 + z⁹/9)
-    let poly = z2 * (1.0 / 9.0) + 1.0 / 7.0;
-    let poly = z2 * poly + 1.0 / 5.0;
+    // 2/ln2 · (z + z³/3 + z⁵/5 + z⁷/7)
+    let poly = z2 * (1.0 / 7.0) + 1.0 / 5.0;
     let poly = z2 * poly + 1.0 / 3.0;
     let poly = z2 * poly + 1.0;
     e as f32 + z * poly * std::f32::consts::LOG2_E * 2.0
@@ -37,8 +37,12 @@ pub(crate) fn round_to_i32(x: f32) -> i32 {
 }
 
 /// `2^x`, with `x` clamped to [-126, 126]: integer part into the exponent bits, fraction by
-/// a degree-6 Taylor polynomial on [-0.5, 0.5] (error < 2e-8).
+/// a degree-5 polynomial `1 + f·q(f)` on [-0.5, 0.5], fitted for relative error (iteratively
+/// reweighted least squares, `2^0 = 1` exactly): 1.9e-7 in `f32`, about the rounding of the
+/// degree-6 Taylor polynomial it replaced, with one multiply-add and one multiply fewer.
 #[inline(always)]
+// The first coefficient is fitted, 2e-7 below ln 2: not the constant.
+#[allow(clippy::approx_constant)]
 pub(crate) fn exp2(x: f32) -> f32 {
     let x = x.clamp(-126.0, 126.0);
     // Round to nearest by the 1.5·2²³ trick (exact for |x| < 2²²): the integer then sits in
@@ -46,12 +50,11 @@ pub(crate) fn exp2(x: f32) -> f32 {
     // saturating `as i32` does not vectorise on SSE2; `round` is a libm call there).
     let t = x + MAGIC;
     let n = t - MAGIC;
-    let f = (x - n) * std::f32::consts::LN_2;
-    let p = f * (1.0 / 720.0) + 1.0 / 120.0;
-    let p = f * p + 1.0 / 24.0;
-    let p = f * p + 1.0 / 6.0;
-    let p = f * p + 0.5;
-    let p = f * p + 1.0;
+    let f = x - n;
+    let p = f * 0.001_326_472_6 + 0.009_671_513;
+    let p = f * p + 0.055_507_336;
+    let p = f * p + 0.240_222_42;
+    let p = f * p + 0.693_147;
     let p = f * p + 1.0;
     let int = t.to_bits().wrapping_sub(MAGIC.to_bits()) as i32;
     let scale = f32::from_bits(((int + 127) as u32) << 23);
@@ -73,6 +76,7 @@ mod tests {
             x *= 1.000_37;
         }
         // Error relative to max(1, |log2 x|): f32 rounding of the result alone is 6e-8.
+        eprintln!("log2: worst error {worst:.2e}");
         assert!(worst < 3e-7, "worst log2 error {worst}");
     }
 
@@ -86,6 +90,7 @@ mod tests {
             worst = worst.max(((got - want) / want).abs());
             x += 0.0137;
         }
+        eprintln!("exp2: worst relative error {worst:.2e}");
         assert!(worst < 1e-6, "worst exp2 relative error {worst}");
         assert_eq!(exp2(1000.0), exp2(126.0));
     }
@@ -102,6 +107,7 @@ mod tests {
                 x *= 1.013;
             }
         }
+        eprintln!("power: worst relative error {worst:.2e}");
         assert!(worst < 2e-5, "worst power relative error {worst}");
     }
 }

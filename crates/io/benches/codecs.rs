@@ -5,7 +5,8 @@
 //!
 //! `piz_3600x2060` compares the PIZ decompressors alone, the `exr` crate's and
 //! `hdrtm_io::exr::piz`, on every chunk of the scene stored as half PIZ by the crate
-//! (scanlines, and 64 × 64 tiles), one thread.
+//! (scanlines, and 64 × 64 tiles), one thread; `b44_3600x2060` the B44 ones
+//! (`hdrtm_io::exr::b44`) on the same scene stored as half B44.
 //!
 //! `cargo bench -p hdrtm-io --bench codecs`. Throughput is in pixels.
 
@@ -86,15 +87,18 @@ fn bench_png(c: &mut Criterion) {
     g.finish();
 }
 
-/// The scene as half RGB PIZ (`blocks`), written by the `exr` crate, with 2 % multiplicative
-/// grain as a photograph has (without it the Huffman stage has little to do); its header and
-/// the bounds and bytes of its compressed chunks.
-type PizChunks = (
+/// The scene as half RGB (`compression`, `blocks`), written by the `exr` crate, with 2 %
+/// multiplicative grain as a photograph has (without it PIZ's Huffman stage has little to do);
+/// its header and the bounds and bytes of its compressed chunks.
+type CodecChunks = (
     exr::meta::header::Header,
     Vec<(exr::meta::attribute::IntegerBounds, Vec<u8>)>,
 );
 
-fn piz_chunks(blocks: exr::image::Blocks) -> PizChunks {
+fn codec_chunks(
+    compression: exr::compression::Compression,
+    blocks: exr::image::Blocks,
+) -> CodecChunks {
     use exr::prelude::*;
     let mut rgb = [(); 3].map(|_| Vec::with_capacity(WIDTH * HEIGHT));
     let mut row = vec![0f32; WIDTH * 3];
@@ -119,7 +123,7 @@ fn piz_chunks(blocks: exr::image::Blocks) -> PizChunks {
         Vec2(WIDTH, HEIGHT),
         LayerAttributes::named("scene"),
         Encoding {
-            compression: Compression::PIZ,
+            compression,
             blocks,
             line_order: LineOrder::Increasing,
         },
@@ -155,46 +159,59 @@ fn piz_chunks(blocks: exr::image::Blocks) -> PizChunks {
     (header, chunks)
 }
 
+type Decompress = fn(
+    &exr::meta::header::Header,
+    &[u8],
+    exr::meta::attribute::IntegerBounds,
+) -> exr::error::Result<Vec<u8>>;
+
 fn bench_piz(c: &mut Criterion) {
-    let mut g = c.benchmark_group("piz_3600x2060");
-    g.warm_up_time(Duration::from_millis(500))
-        .measurement_time(Duration::from_secs(4))
-        .sample_size(10)
-        .throughput(Throughput::Elements((WIDTH * HEIGHT) as u64));
-    for (name, blocks) in [
-        ("scanlines", exr::image::Blocks::ScanLines),
-        (
-            "tiles64",
-            exr::image::Blocks::Tiles(exr::math::Vec2(64, 64)),
-        ),
-    ] {
-        let (header, chunks) = piz_chunks(blocks);
-        g.bench_function(format!("exr_crate_{name}"), |b| {
-            b.iter(|| {
-                for (bounds, bytes) in &chunks {
-                    black_box(
-                        header
-                            .compression
-                            .decompress_image_section_from_le(
-                                &header,
-                                bytes.clone(),
-                                *bounds,
-                                false,
-                            )
-                            .unwrap(),
-                    );
-                }
-            })
-        });
-        g.bench_function(format!("hdrtm_piz_{name}"), |b| {
-            b.iter(|| {
-                for (bounds, bytes) in &chunks {
-                    black_box(hdrtm_io::exr::piz::decompress(&header, bytes, *bounds).unwrap());
-                }
-            })
-        });
+    use exr::compression::Compression;
+    let codecs: [(&str, Compression, Decompress); 2] = [
+        ("piz", Compression::PIZ, hdrtm_io::exr::piz::decompress),
+        ("b44", Compression::B44, hdrtm_io::exr::b44::decompress),
+    ];
+    for (codec, compression, ours) in codecs {
+        let mut g = c.benchmark_group(format!("{codec}_3600x2060"));
+        g.warm_up_time(Duration::from_millis(500))
+            .measurement_time(Duration::from_secs(4))
+            .sample_size(10)
+            .throughput(Throughput::Elements((WIDTH * HEIGHT) as u64));
+        for (name, blocks) in [
+            ("scanlines", exr::image::Blocks::ScanLines),
+            (
+                "tiles64",
+                exr::image::Blocks::Tiles(exr::math::Vec2(64, 64)),
+            ),
+        ] {
+            let (header, chunks) = codec_chunks(compression, blocks);
+            g.bench_function(format!("exr_crate_{name}"), |b| {
+                b.iter(|| {
+                    for (bounds, bytes) in &chunks {
+                        black_box(
+                            header
+                                .compression
+                                .decompress_image_section_from_le(
+                                    &header,
+                                    bytes.clone(),
+                                    *bounds,
+                                    false,
+                                )
+                                .unwrap(),
+                        );
+                    }
+                })
+            });
+            g.bench_function(format!("hdrtm_{codec}_{name}"), |b| {
+                b.iter(|| {
+                    for (bounds, bytes) in &chunks {
+                        black_box(ours(&header, bytes, *bounds).unwrap());
+                    }
+                })
+            });
+        }
+        g.finish();
     }
-    g.finish();
 }
 
 criterion_group!(benches, bench_decode, bench_png, bench_piz);

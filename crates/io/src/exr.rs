@@ -20,6 +20,7 @@
 
 mod chunk;
 use crate::color;
+pub mod b44;
 mod fast;
 pub mod piz;
 mod reader;

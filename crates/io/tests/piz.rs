@@ -9,136 +9,34 @@
 
 mod common;
 
-use exr::block::chunk::{Chunk, CompressedBlock};
-use exr::block::UncompressedBlock;
-use exr::meta::header::Header;
+use common::chunks::{self, CodecChunk, Rng};
 use exr::meta::MetaData;
 use exr::prelude::*;
 use hdrtm_io::exr::piz;
-use std::io::Cursor;
-
-/// A PIZ chunk: its header's index, its bounds and its compressed bytes.
-struct PizChunk {
-    layer: usize,
-    bounds: IntegerBounds,
-    compressed: Vec<u8>,
-    chunk: Chunk,
-}
-
-/// Every PIZ chunk of `file` that `piz` handles (not subsampled, not stored raw).
-fn piz_chunks(file: &[u8]) -> (MetaData, Vec<PizChunk>) {
-    let reader = exr::block::read(Cursor::new(file), false).expect("exr meta data");
-    let meta = reader.meta_data().clone();
-    let mut out = Vec::new();
-    for chunk in reader.all_chunks(false).expect("exr chunks") {
-        let chunk = chunk.expect("exr chunk");
-        let header = &meta.headers[chunk.layer_index];
-        if header.compression != Compression::PIZ
-            || header
-                .channels
-                .list
-                .iter()
-                .any(|c| c.sampling != Vec2(1, 1))
-        {
-            continue;
-        }
-        let compressed = match &chunk.compressed_block {
-            CompressedBlock::ScanLine(b) => b.compressed_pixels_le.clone(),
-            CompressedBlock::Tile(b) => b.compressed_pixels_le.clone(),
-            _ => continue,
-        };
-        let bounds = header
-            .get_absolute_block_pixel_coordinates(
-                header
-                    .get_block_data_indices(&chunk.compressed_block)
-                    .unwrap(),
-            )
-            .unwrap();
-        if compressed.len() == bounds.size.area() * header.channels.bytes_per_pixel {
-            continue; // stored raw
-        }
-        out.push(PizChunk {
-            layer: chunk.layer_index,
-            bounds,
-            compressed,
-            chunk,
-        });
-    }
-    (meta, out)
-}
 
 /// Decodes every PIZ chunk of `file` both ways and asserts the same bytes; returns how many.
 fn assert_same_as_the_crate(file: &[u8], what: &str) -> usize {
-    let (meta, chunks) = piz_chunks(file);
-    for c in &chunks {
-        let header: &Header = &meta.headers[c.layer];
-        let reference = UncompressedBlock::decompress_chunk(c.chunk.clone(), &meta, false)
-            .unwrap_or_else(|e| panic!("{what}: the crate fails: {e}"))
-            .data;
-        let ours = piz::decompress(header, &c.compressed, c.bounds)
-            .unwrap_or_else(|e| panic!("{what}: piz fails on {:?}: {e}", c.bounds));
-        assert!(
-            ours == reference,
-            "{what}: block {:?} differs ({} bytes)",
-            c.bounds,
-            ours.len()
-        );
-    }
-    chunks.len()
+    chunks::assert_same_as_the_crate(file, &[Compression::PIZ], what, piz::decompress)
 }
 
 #[test]
 fn every_piz_chunk_of_the_corpus_decodes_as_the_crate_decodes_it() {
-    let Some(dir) = common::corpus() else {
+    let Some(files) = chunks::corpus_exr_files() else {
         return;
     };
-    let mut files = 0;
+    let mut count = 0;
     let mut chunks = 0;
-    let mut stack = vec![dir.clone()];
-    let mut names = Vec::new();
-    while let Some(d) = stack.pop() {
-        for entry in std::fs::read_dir(&d).unwrap() {
-            let path = entry.unwrap().path();
-            if path.is_dir() {
-                stack.push(path);
-            } else if path.extension().is_some_and(|e| e == "exr") {
-                names.push(path);
-            }
-        }
-    }
-    names.sort();
-    for path in names {
-        let bytes = std::fs::read(&path).unwrap();
-        // Files the crate cannot parse are the reader tests' business.
-        if exr::block::read(Cursor::new(&bytes[..]), false).is_err() {
-            continue;
-        }
-        let name = path.strip_prefix(&dir).unwrap().display().to_string();
+    for (name, bytes) in files {
         let n = assert_same_as_the_crate(&bytes, &name);
         if n > 0 {
             eprintln!("{name}: {n} PIZ chunks identical");
-            files += 1;
+            count += 1;
             chunks += n;
         }
     }
     // comp_piz.exr and the PIZ images of openexr-images at least.
-    assert!(files >= 2, "only {files} PIZ files in the corpus");
+    assert!(count >= 2, "only {count} PIZ files in the corpus");
     assert!(chunks > 0);
-}
-
-/// xorshift32.
-struct Rng(u32);
-
-impl Rng {
-    fn next(&mut self) -> u32 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 17;
-        self.0 ^= self.0 << 5;
-        self.0
-    }
-    fn below(&mut self, n: u32) -> u32 {
-        self.next() % n
-    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -199,23 +97,8 @@ fn random_image(rng: &mut Rng) -> (Vec<u8>, String) {
         Blocks::Tiles(Vec2(1 + rng.below(40) as usize, 1 + rng.below(40) as usize))
     };
     let what = format!("{w}×{h} {content:?} {kinds:?} {blocks:?}");
-    let layer = Layer::new(
-        Vec2(w, h),
-        LayerAttributes::named("piz"),
-        Encoding {
-            compression: Compression::PIZ,
-            blocks,
-            line_order: LineOrder::Increasing,
-        },
-        AnyChannels::sort(list),
-    );
-    let mut file = Cursor::new(Vec::new());
-    Image::from_layer(layer)
-        .write()
-        .non_parallel()
-        .to_buffered(&mut file)
-        .unwrap();
-    (file.into_inner(), what)
+    let file = chunks::write_exr(Vec2(w, h), Compression::PIZ, blocks, list);
+    (file, what)
 }
 
 #[test]
@@ -246,28 +129,20 @@ fn a_tile_of_more_than_16384_values_decodes_as_the_crate_decodes_it() {
         } else {
             FlatSamples::F16(ramp.iter().map(|&b| f16::from_bits(b as u16)).collect())
         };
-        let layer = Layer::new(
+        let channels = SmallVec::from_vec(vec![AnyChannel::new("Y", data)]);
+        let file = chunks::write_exr(
             Vec2(w, h),
-            LayerAttributes::named("piz"),
-            Encoding {
-                compression: Compression::PIZ,
-                blocks: Blocks::Tiles(Vec2(w, h)),
-                line_order: LineOrder::Increasing,
-            },
-            AnyChannels::sort(SmallVec::from_vec(vec![AnyChannel::new("Y", data)])),
+            Compression::PIZ,
+            Blocks::Tiles(Vec2(w, h)),
+            channels,
         );
-        let mut file = Cursor::new(Vec::new());
-        Image::from_layer(layer)
-            .write()
-            .to_buffered(&mut file)
-            .unwrap();
-        assert_eq!(assert_same_as_the_crate(file.get_ref(), "ramp"), 1);
+        assert_eq!(assert_same_as_the_crate(&file, "ramp"), 1);
     }
 }
 
 /// A real chunk: 64 × 16 smooth halves in 3 channels and a float channel of three values
 /// (values close together: spread ones would make the bitmap, and the chunk, stored raw).
-fn real_chunk() -> (MetaData, PizChunk) {
+fn real_chunk() -> (MetaData, CodecChunk) {
     let (w, h) = (64, 16);
     let mut rng = Rng(7);
     let mut list = SmallVec::<[AnyChannel<FlatSamples>; 4]>::new();
@@ -282,22 +157,8 @@ fn real_chunk() -> (MetaData, PizChunk) {
     }
     let z = (0..w * h).map(|_| [1.0, 2.0, 3.0][rng.below(3) as usize]);
     list.push(AnyChannel::new("Z", FlatSamples::F32(z.collect())));
-    let layer = Layer::new(
-        Vec2(w, h),
-        LayerAttributes::named("piz"),
-        Encoding {
-            compression: Compression::PIZ,
-            blocks: Blocks::ScanLines,
-            line_order: LineOrder::Increasing,
-        },
-        AnyChannels::sort(list),
-    );
-    let mut file = Cursor::new(Vec::new());
-    Image::from_layer(layer)
-        .write()
-        .to_buffered(&mut file)
-        .unwrap();
-    let (meta, mut chunks) = piz_chunks(file.get_ref());
+    let file = chunks::write_exr(Vec2(w, h), Compression::PIZ, Blocks::ScanLines, list);
+    let (meta, mut chunks) = chunks::codec_chunks(&file, &[Compression::PIZ]);
     assert_eq!(chunks.len(), 1, "one compressed chunk");
     (meta, chunks.remove(0))
 }
@@ -312,35 +173,13 @@ fn huffman_start(compressed: &[u8]) -> usize {
 #[test]
 fn every_truncation_of_a_chunk_is_an_error() {
     let (meta, c) = real_chunk();
-    let header = &meta.headers[0];
-    assert!(piz::decompress(header, &c.compressed, c.bounds).is_ok());
-    for n in 0..c.compressed.len() {
-        assert!(
-            piz::decompress(header, &c.compressed[..n], c.bounds).is_err(),
-            "truncated to {n} of {} bytes",
-            c.compressed.len()
-        );
-    }
+    chunks::assert_every_truncation_is_an_error(&meta.headers[0], &c, piz::decompress);
 }
 
 #[test]
 fn byte_flips_never_panic_and_a_success_has_the_block_size() {
     let (meta, c) = real_chunk();
-    let header = &meta.headers[0];
-    let size = c.bounds.size.area() * header.channels.bytes_per_pixel;
-    let mut rng = Rng(99);
-    let mut errors = 0;
-    for _ in 0..3000 {
-        let mut bytes = c.compressed.clone();
-        for _ in 0..1 + rng.below(3) {
-            let i = rng.below(bytes.len() as u32) as usize;
-            bytes[i] ^= 1 << rng.below(8);
-        }
-        match piz::decompress(header, &bytes, c.bounds) {
-            Ok(out) => assert_eq!(out.len(), size),
-            Err(_) => errors += 1,
-        }
-    }
+    let (errors, _) = chunks::flip_bits(&meta.headers[0], &c, piz::decompress, 99);
     // Flips in the Huffman data mostly break the code or the symbol count.
     assert!(errors > 500, "{errors} errors");
 }

@@ -87,15 +87,20 @@ fn a_costly_half_exr_is_decoded_once_and_maps_to_the_same_bytes_as_streaming() {
     let dir = tempfile::tempdir().unwrap();
     // Above the 2-megapixel streaming threshold, under the f16 budget.
     let (w, h) = (1600, 1400);
-    for compression in [Compression::PIZ, Compression::B44, Compression::ZIP16] {
+    for compression in [
+        Compression::PIZ,
+        Compression::PXR24,
+        Compression::B44,
+        Compression::ZIP16,
+    ] {
         let src = exr_scene(dir.path(), w, h, compression);
         let (once, twice) = (dir.path().join("once.png"), dir.path().join("twice.png"));
         let auto = hdrtm_pipeline::run(job(&src, &once)).unwrap();
         let mut j = job(&src, &twice);
         j.stream = Some(true);
         let streamed = hdrtm_pipeline::run(j).unwrap();
-        // ZIP's own fast path is cheap: it streams and decodes twice.
-        let costly = compression != Compression::ZIP16;
+        // ZIP's fast path and B44's decoder are cheap: they stream and decode twice.
+        let costly = matches!(compression, Compression::PIZ | Compression::PXR24);
         assert_eq!(auto.held_half, costly, "{compression:?}");
         assert_eq!(auto.streamed, !costly, "{compression:?}");
         assert!(!streamed.held_half && streamed.streamed && streamed.passes == 2);

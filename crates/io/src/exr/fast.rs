@@ -6,9 +6,9 @@
 //! ZIP and ZIPS chunks (the most common compression) are inflated by libdeflate, about 1.5×
 //! faster than the `exr` crate's inflater here, and the OpenEXR predictor and byte
 //! interleaving are undone in one pass ([`unpredict`]); PIZ chunks go through `piz`, written
-//! for speed; every other compression goes through the crate's own decompressor. All give
-//! the same bytes (tested on the corpus and on every compression the writers of the
-//! test-suite produce).
+//! for speed, and B44/B44A chunks through `b44`; every other compression goes through the
+//! crate's own decompressor. All give the same bytes (tested on the corpus and on every
+//! compression the writers of the test-suite produce).
 
 use exr::compression::Compression;
 use exr::meta::attribute::{IntegerBounds, SampleType};
@@ -216,6 +216,11 @@ fn decompress<T>(
             super::piz::with_decompressed(header, compressed, bounds, |bytes| f(bytes, true))
         }
         Compression::PIZ => f(compressed, true),
+        Compression::B44 | Compression::B44A
+            if compressed.len() != expected && super::b44::handles(header) =>
+        {
+            super::b44::with_decompressed(header, compressed, bounds, |bytes| f(bytes, true))
+        }
         _ => f(
             &header.compression.decompress_image_section_from_le(
                 header,

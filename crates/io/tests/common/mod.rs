@@ -2,6 +2,8 @@
 // Each test binary uses a different subset of these helpers.
 #![allow(dead_code)]
 
+pub mod chunks;
+
 use std::path::{Path, PathBuf};
 
 /// The shared corpus: `$HDRTM_CORPUS`, else `../shared/hdr` beside the repository. `None`
