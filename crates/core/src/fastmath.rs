@@ -9,7 +9,8 @@
 ///
 /// `log2(x)` for positive normal `x`: exponent plus `2·atanh(z)/ln 2` of the mantissa,
 /// `z = (m − 1)/(m + 1)` with `m` in [√½, √2), series to `z⁷` (|z| ≤ 0.1716: truncation
-/// error below 5e-8, under the `f32` rounding; the `z⁹` term cost 4 % of the kernel's time).
+/// error at most 4.2e-8, about the `f32` rounding of the result; the `z⁹` term cost 4 % of
+/// the kernel's time).
 #[inline(always)]
 pub(crate) fn log2(x: f32) -> f32 {
     let bits = x.to_bits();

@@ -90,8 +90,8 @@ fn random_image(rng: &mut Rng) -> (Vec<u8>, String) {
             1 => FlatSamples::F32(v.iter().map(|&b| f32::from_bits(b)).collect()),
             _ => FlatSamples::U32(v),
         };
-        // Names the crate writes without pLinear (it guesses pLinear for others, such as A).
-        list.push(AnyChannel::new(["B", "G", "R", "Y"][c], data));
+        // The crate flags A as pLinear (a name it does not know as colour): both kinds.
+        list.push(AnyChannel::new(["A", "B", "G", "R"][c], data));
     }
     let blocks = if rng.below(2) == 0 {
         Blocks::ScanLines
@@ -113,10 +113,32 @@ fn random_images_the_crate_writes_decode_as_the_crate_decodes_them() {
     for _ in 0..600 {
         let (file, what) = random_image(&mut rng);
         compared += assert_same_as_the_crate(&file, &what);
-        flat += usize::from(what.contains("B44A") && what.contains("Constant"));
+        flat += flat_chunks(&file);
     }
     assert!(compared > 300, "{compared} chunks compared");
-    assert!(flat > 10, "{flat} B44A images of flat blocks");
+    assert!(flat > 10, "{flat} chunks with 3-byte flat blocks");
+}
+
+/// Chunks of `file` shorter than 14 bytes for every block of their half channels (plus the
+/// raw bytes of the others): chunks that hold 3-byte flat blocks.
+fn flat_chunks(file: &[u8]) -> usize {
+    let (meta, found) = chunks::codec_chunks(file, &B44S);
+    found
+        .iter()
+        .filter(|c| {
+            let (w, h) = (c.bounds.size.x(), c.bounds.size.y());
+            let full: usize = meta.headers[c.layer]
+                .channels
+                .list
+                .iter()
+                .map(|ch| match ch.sample_type {
+                    SampleType::F16 => w.div_ceil(4) * h.div_ceil(4) * 14,
+                    _ => w * h * 4,
+                })
+                .sum();
+            c.compressed.len() < full
+        })
+        .count()
 }
 
 /// A real chunk: 37 × 32 halves (a partial block column at the right) in three channels
@@ -155,15 +177,55 @@ fn byte_flips_never_panic_and_a_success_has_the_block_size() {
 }
 
 #[test]
-fn a_larger_block_than_the_data_is_an_error_and_plinear_is_left_to_the_crate() {
+fn a_larger_block_than_the_data_is_an_error_and_subsampling_is_left_to_the_crate() {
     let (meta, c) = real_chunk();
     let header = &meta.headers[0];
     let mut bounds = c.bounds;
     bounds.size = Vec2(bounds.size.x() + 4, bounds.size.y());
     assert!(b44::decompress(header, &c.compressed, bounds).is_err());
     assert!(b44::decompress(header, &[], c.bounds).is_err());
-    let mut linear = header.clone();
-    linear.channels.list[0].quantize_linearly = true;
-    assert!(!b44::handles(&linear));
+    // A raw chunk (as long as the pixels) comes back as it is.
+    let raw: Vec<u8> = (0..c.bounds.size.area() * header.channels.bytes_per_pixel)
+        .map(|i| i as u8)
+        .collect();
+    assert_eq!(b44::decompress(header, &raw, c.bounds).unwrap(), raw);
+    let mut subsampled = header.clone();
+    subsampled.channels.list[0].sampling = Vec2(2, 2);
+    assert!(!b44::handles(&subsampled));
     assert!(b44::handles(header));
+}
+
+/// OpenEXR's table for pLinear channels, on every half value: 32 chunks of 2048 flat blocks
+/// (one value each, in B44's ordered form) of a pLinear channel, decoded both ways.
+#[test]
+fn every_half_value_of_a_plinear_channel_decodes_as_the_crate_decodes_it() {
+    let (w, h) = (1024, 32);
+    let ones = FlatSamples::F16(vec![f16::ONE; w * h]);
+    let list = SmallVec::from_vec(vec![AnyChannel::new("A", ones)]);
+    let file = chunks::write_exr(Vec2(w, h), Compression::B44, Blocks::ScanLines, list);
+    let (meta, _) = chunks::codec_chunks(&file, &B44S);
+    let header = &meta.headers[0];
+    assert!(header.channels.list[0].quantize_linearly, "A is pLinear");
+    let bounds = IntegerBounds::new(Vec2(0, 0), Vec2(w, h));
+    for part in 0..32u32 {
+        let compressed: Vec<u8> = (0..2048u32)
+            .flat_map(|i| {
+                let v = (part * 2048 + i) as u16;
+                let ordered = if v & 0x8000 != 0 { !v } else { v | 0x8000 };
+                let [a, b] = ordered.to_be_bytes();
+                [a, b, 0xfc]
+            })
+            .collect();
+        let ours = b44::decompress(header, &compressed, bounds).unwrap();
+        let theirs = header
+            .compression
+            .decompress_image_section_from_le(header, compressed, bounds, false)
+            .unwrap();
+        assert!(
+            ours == theirs,
+            "a value in {}..{}",
+            part * 2048,
+            (part + 1) * 2048
+        );
+    }
 }

@@ -18,9 +18,14 @@
 //!   of neighbouring values are small;
 //! - any other channel (float, uint) stored raw, line after line.
 //!
-//! Not handled, for the crate's decoder to take: subsampled channels, and half channels whose
-//! `pLinear` flag asks for the logarithmic quantisation (rare: OpenEXR's own writers never set
-//! it for colour channels).
+//! A half channel flagged `pLinear` ("perceptually linear": the encoder stored `e^(v/8)` to
+//! quantise it evenly) is brought back by OpenEXR's `logTable`, `8·ln(v)` rounded to a half,
+//! built here once (`f64` logarithm, rounded to `f32` then to `f16`, as OpenEXR's generator
+//! does: the same as the table the `exr` crate ships, tested on all 2¹⁶ values). The `exr`
+//! crate sets the flag on every channel it writes whose name is not R, G, B, L, Y, X or Z, so
+//! its RGBA files have it on alpha.
+//!
+//! Not handled, for `subsampled` to take: subsampled channels.
 
 use exr::error::{Error, Result};
 use exr::meta::attribute::{IntegerBounds, SampleType};
@@ -31,19 +36,41 @@ fn invalid(message: &'static str) -> Error {
     Error::Invalid(message.into())
 }
 
-/// Whether [`decompress`] handles `header`'s channels (none subsampled, no half channel
-/// quantised logarithmically).
+/// Whether [`decompress`] handles `header`'s channels (none subsampled).
 pub fn handles(header: &Header) -> bool {
-    header.channels.list.iter().all(|c| {
-        c.sampling == exr::math::Vec2(1, 1)
-            && !(c.sample_type == SampleType::F16 && c.quantize_linearly)
+    header
+        .channels
+        .list
+        .iter()
+        .all(|c| c.sampling == exr::math::Vec2(1, 1))
+}
+
+/// OpenEXR's `logTable` for `pLinear` half channels: `8·ln(v)` for finite `v > 0`, −∞ for
+/// ±0, and 0 for negative values, infinities and NaNs, as half bits.
+fn log_table() -> &'static [u16] {
+    static TABLE: std::sync::OnceLock<Vec<u16>> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        (0..=u16::MAX)
+            .map(|bits| {
+                let v = half::f16::from_bits(bits);
+                if bits & 0x7fff == 0 {
+                    half::f16::NEG_INFINITY.to_bits()
+                } else if v.is_finite() && v > half::f16::ZERO {
+                    // Rounded twice, through f32, as OpenEXR's table generator rounds.
+                    let l = (8.0 * f64::from(v.to_f32()).ln()) as f32;
+                    half::f16::from_f32(l).to_bits()
+                } else {
+                    0
+                }
+            })
+            .collect()
     })
 }
 
 /// Decompresses the B44 or B44A chunk `compressed` (the block `bounds` of `header`, whose
 /// channels [`handles`] must accept) into its uncompressed little-endian bytes: per line,
-/// channel after channel. `compressed` must not be a raw chunk (one as long as the
-/// uncompressed data), which OpenEXR stores when compressing does not pay.
+/// channel after channel. A chunk as long as the uncompressed data is raw (OpenEXR stores
+/// one so when compressing does not pay) and is returned as it is.
 pub fn decompress(header: &Header, compressed: &[u8], bounds: IntegerBounds) -> Result<Vec<u8>> {
     with_decompressed(header, compressed, bounds, |bytes| Ok(bytes.to_vec()))
 }
@@ -71,13 +98,18 @@ fn decode(
     out: &mut Vec<u8>,
 ) -> Result<()> {
     if !handles(header) {
-        return Err(Error::NotSupported(
-            "B44 with subsampled or pLinear channels".into(),
-        ));
+        return Err(Error::NotSupported("B44 with subsampled channels".into()));
     }
     let (w, h) = (bounds.size.x(), bounds.size.y());
     let line = w * header.channels.bytes_per_pixel;
     out.clear();
+    if compressed.len() == line * h {
+        out.extend_from_slice(compressed);
+        return Ok(());
+    }
+    if line == 0 || h == 0 {
+        return Err(invalid("b44 chunk of no pixels"));
+    }
     out.resize(line * h, 0);
     let mut pos = 0;
     // Where the current channel starts within a line.
@@ -97,8 +129,12 @@ fn decode(
             for by in (0..h).step_by(4) {
                 let rows = (h - by).min(4);
                 for bx in (0..w).step_by(4) {
-                    let (block, used) = unpack(compressed.get(pos..).unwrap_or(&[]))?;
+                    let (mut block, used) = unpack(compressed.get(pos..).unwrap_or(&[]))?;
                     pos += used;
+                    if channel.quantize_linearly {
+                        let table = log_table();
+                        block = block.map(|v| table[usize::from(v)]);
+                    }
                     let cols = (w - bx).min(4);
                     for r in 0..rows {
                         let start = (by + r) * line + offset + bx * 2;

@@ -216,9 +216,7 @@ fn decompress<T>(
             super::piz::with_decompressed(header, compressed, bounds, |bytes| f(bytes, true))
         }
         Compression::PIZ => f(compressed, true),
-        Compression::B44 | Compression::B44A
-            if compressed.len() != expected && super::b44::handles(header) =>
-        {
+        Compression::B44 | Compression::B44A if super::b44::handles(header) => {
             super::b44::with_decompressed(header, compressed, bounds, |bytes| f(bytes, true))
         }
         _ => f(
