@@ -216,7 +216,8 @@ fn decompress<T>(
             super::piz::with_decompressed(header, compressed, bounds, |bytes| f(bytes, true))
         }
         Compression::PIZ => f(compressed, true),
-        Compression::B44 | Compression::B44A if super::b44::handles(header) => {
+        // The fast path has no subsampled channels: every B44 chunk of it is `b44`'s.
+        Compression::B44 | Compression::B44A => {
             super::b44::with_decompressed(header, compressed, bounds, |bytes| f(bytes, true))
         }
         _ => f(

@@ -301,16 +301,16 @@ impl<R: Read + Seek> ExrReader<R> {
         // B44 decodes about as fast as ZIP since it has a decoder of its own (`b44`): decoding
         // it twice costs no more time than holding it (measured on `bench/matrix.py`'s
         // photograph), and half the memory.
-        let cheap_b44 = matches!(header.compression, Compression::B44 | Compression::B44A)
-            && super::b44::handles(header);
-        let costly = !cheap_b44
-            && !matches!(
-                header.compression,
-                Compression::Uncompressed
-                    | Compression::RLE
-                    | Compression::ZIP1
-                    | Compression::ZIP16
-            );
+        // (Subsampled B44 has no fast path, so it is never decoded once either way.)
+        let costly = !matches!(
+            header.compression,
+            Compression::Uncompressed
+                | Compression::RLE
+                | Compression::ZIP1
+                | Compression::ZIP16
+                | Compression::B44
+                | Compression::B44A
+        );
         let info = ImageInfo {
             path: path.to_path_buf(),
             format: InputFormat::Exr,
