@@ -15,6 +15,11 @@
 //!   slip through in between.
 //! - **Modes.** A new output gets `0666 & ~umask`, as any program's files; a replaced output
 //!   keeps its permission bits.
+//! - **Durability without the wait.** The data is synced before the rename, so that a crash
+//!   cannot leave the target empty or torn. Syncing 10 MB at the end took 16 ms here, about a
+//!   tenth of a whole run; so every [`WRITEBACK`] bytes a background thread syncs what is
+//!   written so far while the encoder goes on, and the final sync has only the tail left. A
+//!   background sync's error fails the write or the commit like any other.
 //! - **Standard output.** The target `-` is standard output: the output is written to an
 //!   anonymous temporary file (seekable, for PFM and OpenEXR, and never left behind) and
 //!   copied to standard output only when complete. A file named `-` is written as `./-`.
@@ -42,6 +47,9 @@ const RAND_CHARS: usize = 6;
 
 /// Size of the write buffers.
 const BUFFER: usize = 1 << 20;
+
+/// Bytes written to a temporary between the background syncs of [`Early`].
+pub const WRITEBACK: u64 = 4 << 20;
 
 /// The temporaries of this process that exist now, by id.
 static LIVE: Mutex<Vec<(u64, PathBuf)>> = Mutex::new(Vec::new());
@@ -71,13 +79,96 @@ enum Dest {
     Stdout,
 }
 
+/// A temporary's file, whose data is synced by a background thread each time another
+/// [`WRITEBACK`] bytes have been written (when the previous sync has finished), so that the
+/// sync before the rename finds little left to write.
+#[derive(Debug)]
+struct Early {
+    file: File,
+    /// Whether to sync early at all (not for an anonymous temporary: it is never synced).
+    enabled: bool,
+    unsynced: u64,
+    sync: Option<std::thread::JoinHandle<std::io::Result<()>>>,
+}
+
+impl Early {
+    fn new(file: File, enabled: bool) -> Self {
+        Early {
+            file,
+            enabled,
+            unsynced: 0,
+            sync: None,
+        }
+    }
+
+    /// Waits for the background sync, if one runs, and returns its result.
+    fn wait(&mut self) -> std::io::Result<()> {
+        match self.sync.take() {
+            Some(h) => h
+                .join()
+                .unwrap_or_else(|_| Err(std::io::Error::other("the background sync panicked"))),
+            None => Ok(()),
+        }
+    }
+
+    /// Starts a background sync if enough is unsynced and none runs; the last one's error.
+    fn maybe_sync(&mut self) -> std::io::Result<()> {
+        if !self.enabled
+            || self.unsynced < WRITEBACK
+            || self.sync.as_ref().is_some_and(|h| !h.is_finished())
+        {
+            return Ok(());
+        }
+        self.wait()?;
+        let file = self.file.try_clone()?;
+        #[cfg(test)]
+        EARLY_SYNCS.fetch_add(1, Ordering::Relaxed);
+        // No thread to be had: the final sync does all the work, as it would anyway.
+        self.sync = std::thread::Builder::new()
+            .name("hdrtm-sync".into())
+            .spawn(move || file.sync_data())
+            .ok();
+        self.unsynced = 0;
+        Ok(())
+    }
+}
+
+/// Background syncs started, for the tests.
+#[cfg(test)]
+static EARLY_SYNCS: AtomicU64 = AtomicU64::new(0);
+
+impl Write for Early {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.file.write(buf)?;
+        self.unsynced += n as u64;
+        self.maybe_sync()?;
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file.flush()
+    }
+}
+
+impl Seek for Early {
+    fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
+        self.file.seek(pos)
+    }
+}
+
+impl Drop for Early {
+    fn drop(&mut self) {
+        // Not left running past the file (which may be about to be removed).
+        let _ = self.wait();
+    }
+}
+
 /// The first error of the [`Sink`]s of one file, reported by [`AtomicFile::commit`].
 type ErrorSlot = Arc<Mutex<Option<std::io::Error>>>;
 
 /// A temporary file that becomes `target` on [`AtomicFile::commit`].
 #[derive(Debug)]
 pub struct AtomicFile {
-    out: Option<BufWriter<File>>,
+    out: Option<BufWriter<Early>>,
     dest: Option<Dest>,
     target: PathBuf,
     sink_error: ErrorSlot,
@@ -120,8 +211,9 @@ impl AtomicFile {
     }
 
     fn with(file: File, dest: Dest, target: PathBuf) -> Self {
+        let early = matches!(dest, Dest::Path { .. });
         AtomicFile {
-            out: Some(BufWriter::with_capacity(BUFFER, file)),
+            out: Some(BufWriter::with_capacity(BUFFER, Early::new(file, early))),
             dest: Some(dest),
             target,
             sink_error: Arc::new(Mutex::new(None)),
@@ -131,12 +223,12 @@ impl AtomicFile {
 
     fn file(&self) -> Result<&File> {
         match &self.out {
-            Some(o) => Ok(o.get_ref()),
+            Some(o) => Ok(&o.get_ref().file),
             None => Err(Error::usage(&self.target, "the file is already closed")),
         }
     }
 
-    fn out(&mut self) -> std::io::Result<&mut BufWriter<File>> {
+    fn out(&mut self) -> std::io::Result<&mut BufWriter<Early>> {
         self.out
             .as_mut()
             .ok_or_else(|| std::io::Error::other("the file is already closed"))
@@ -186,11 +278,13 @@ impl AtomicFile {
             .out
             .take()
             .ok_or_else(|| Error::usage(&target, "already committed"))?;
-        let mut file = out.into_inner().map_err(|e| io(e.into_error()))?;
+        let mut early = out.into_inner().map_err(|e| io(e.into_error()))?;
+        early.wait().map_err(io)?;
+        let mut file = &early.file;
         match self.dest.take() {
             Some(Dest::Path { tmp, id }) => {
                 let synced = file.sync_all();
-                drop(file);
+                drop(early);
                 let mut reg = live();
                 // On any error the temporary is removed (TempPath's drop) under the lock.
                 let persisted = synced
@@ -222,8 +316,9 @@ impl AtomicFile {
             .file()?
             .try_clone()
             .map_err(|e| Error::io(&self.target, e))?;
+        let early = matches!(self.dest, Some(Dest::Path { .. }));
         Ok(Sink {
-            out: Some(BufWriter::with_capacity(BUFFER, file)),
+            out: Some(BufWriter::with_capacity(BUFFER, Early::new(file, early))),
             error: Arc::clone(&self.sink_error),
             _alive: Arc::clone(&self.sinks),
         })
@@ -275,7 +370,7 @@ impl Write for AtomicFile {
 /// its first error, including one of the flush on drop, is kept for the commit to report.
 #[derive(Debug)]
 pub struct Sink {
-    out: Option<BufWriter<File>>,
+    out: Option<BufWriter<Early>>,
     error: ErrorSlot,
     _alive: Arc<()>,
 }
@@ -311,8 +406,15 @@ impl Write for Sink {
 impl Drop for Sink {
     fn drop(&mut self) {
         if let Some(out) = self.out.take() {
-            if let Err(e) = out.into_inner() {
-                self.keep(e.into_error());
+            match out.into_inner() {
+                Ok(mut early) => {
+                    if let Err(e) = early.wait() {
+                        self.keep(e);
+                    }
+                }
+                Err(e) => {
+                    self.keep(e.into_error());
+                }
             }
         }
     }
@@ -572,5 +674,98 @@ mod tests {
         let sink = f.sink().unwrap();
         assert!(f.commit().unwrap_err().to_string().contains("still open"));
         drop(sink);
+    }
+
+    /// Pseudo-random bytes (a xorshift), so that a misplaced buffer shows.
+    fn noise(n: usize) -> Vec<u8> {
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        (0..n)
+            .map(|_| {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                (x >> 32) as u8
+            })
+            .collect()
+    }
+
+    #[test]
+    fn large_outputs_are_synced_early_and_come_out_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        // Three and a bit writeback intervals, in pieces that do not divide them.
+        let data = noise(3 * WRITEBACK as usize + 12_345);
+        let before = EARLY_SYNCS.load(Ordering::Relaxed);
+        let p = dir.path().join("big.bin");
+        let mut f = AtomicFile::create(&p).unwrap();
+        for piece in data.chunks(777_777) {
+            f.write_all_named(piece).unwrap();
+        }
+        f.commit().unwrap();
+        assert!(std::fs::read(&p).unwrap() == data, "the file as written");
+        // Through a sink, as the PNG writer writes.
+        let q = dir.path().join("sunk.bin");
+        let f = AtomicFile::create(&q).unwrap();
+        let mut sink = f.sink().unwrap();
+        for piece in data.chunks(65_537) {
+            sink.write_all(piece).unwrap();
+        }
+        drop(sink);
+        f.commit().unwrap();
+        assert!(
+            std::fs::read(&q).unwrap() == data,
+            "the sunk file as written"
+        );
+        assert!(
+            EARLY_SYNCS.load(Ordering::Relaxed) >= before + 2,
+            "each file synced in the background at least once"
+        );
+        assert_eq!(names(dir.path()), vec!["big.bin", "sunk.bin"]);
+        // Standard output's anonymous temporary is never synced.
+        let f = AtomicFile::create(Path::new("-")).unwrap();
+        assert!(!f.out.as_ref().unwrap().get_ref().enabled);
+        assert!(!f.sink().unwrap().out.as_ref().unwrap().get_ref().enabled);
+    }
+
+    #[test]
+    fn a_failed_background_sync_fails_the_commit() {
+        let failed = || {
+            Some(std::thread::spawn(|| -> std::io::Result<()> {
+                Err(std::io::Error::other("the disk went away"))
+            }))
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("f.png");
+        let mut f = AtomicFile::create(&p).unwrap();
+        f.write_all_named(b"data").unwrap();
+        f.out.as_mut().unwrap().get_mut().sync = failed();
+        let e = f.commit().unwrap_err().to_string();
+        assert!(
+            e.contains("the disk went away") && e.contains("f.png"),
+            "{e}"
+        );
+        assert!(names(dir.path()).is_empty(), "no file, no temporary");
+        // The same through a sink: its drop keeps the error for the commit.
+        let f = AtomicFile::create(&p).unwrap();
+        let mut sink = f.sink().unwrap();
+        sink.write_all(b"data").unwrap();
+        sink.out.as_mut().unwrap().get_mut().sync = failed();
+        drop(sink);
+        let e = f.commit().unwrap_err().to_string();
+        assert!(e.contains("the disk went away"), "{e}");
+        assert!(names(dir.path()).is_empty(), "no file, no temporary");
+        // And one found running when the next is due fails the write.
+        let f = AtomicFile::create(&p).unwrap();
+        let mut sink = f.sink().unwrap();
+        sink.out.as_mut().unwrap().get_mut().sync = failed();
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        let e = sink
+            .write_all(&noise(WRITEBACK as usize + (1 << 20)))
+            .and_then(|()| sink.flush())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("the disk went away"), "{e}");
+        drop(sink);
+        assert!(f.commit().is_err());
+        assert!(names(dir.path()).is_empty(), "no file, no temporary");
     }
 }

@@ -10,8 +10,13 @@ use rayon::prelude::*;
 use std::sync::mpsc;
 use std::time::Instant;
 
-/// Target size of one block of rows mapped in parallel, in input values.
-const BLOCK_VALUES: usize = 1 << 20;
+/// Target size of one block of rows mapped in parallel, in input values (1 MiB of `f32`).
+/// Every block in flight is memory the run touches fresh, and a fresh page costs a fault
+/// (about 4 µs on the 2-core test machine): blocks of 2¹⁸ instead of 2²⁰ values took a
+/// streamed RGBE run of the matrix photograph from 5437 page faults to 2656 and from 28 to
+/// 16 MiB of peak memory, 5–10 % of its time, and the blocks are still 24 rows of 3600
+/// pixels, enough for the mapping's row-parallel split.
+const BLOCK_VALUES: usize = 1 << 18;
 
 /// Maps `rows` input rows of `src` into `out`, output rows in parallel. `width` and `rows`
 /// count input (sub)pixels; with supersampling by `n` each output row takes `n` input rows and
