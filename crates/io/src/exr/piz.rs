@@ -6,7 +6,9 @@
 //! its buffers per chunk; on small chunks (64 × 64 tiles) the tables cost more than the
 //! decoding. Here the tables cover only the symbols a chunk declares (`min..=max`), long codes
 //! are decoded canonically (no per-prefix lists), bits come from a 64-bit buffer refilled
-//! eight bytes at a time, and all buffers are kept per thread. The output is the same bytes
+//! eight bytes at a time, four codes of the lookup table are decoded per refill, the table
+//! has 2¹² entries (16 KiB, in the first-level cache) instead of OpenEXR's 2¹⁴, and all
+//! buffers are kept per thread. The output is the same bytes
 //! as the crate's `decompress_image_section_from_le` (tested on the corpus and on random
 //! images the crate writes, `crates/io/tests/piz.rs`), but little-endian.
 //!
@@ -208,9 +210,11 @@ fn read_u32(input: &mut &[u8]) -> Result<u32> {
 
 /// Symbols of the Huffman code: the 2¹⁶ values and the run-length symbol.
 const SYMBOLS: usize = (1 << 16) + 1;
-/// Bits of the direct lookup table (OpenEXR's `HUF_DECBITS`); longer codes are decoded
-/// canonically.
-const TABLE_BITS: u32 = 14;
+/// Bits of the direct lookup table; longer codes are decoded canonically. OpenEXR's
+/// `HUF_DECBITS` is 14, but a table of 2¹⁴ four-byte entries (64 KiB) spills out of the
+/// first-level cache, and each code's lookup waits for the one before: at 12 bits the matrix
+/// photograph's PIZ pass took 18 % less CPU (11 bits: no better than 12).
+const TABLE_BITS: u32 = 12;
 /// The longest code decoded; longer ones are rejected as corrupt. OpenEXR's format allows 58
 /// bits, but a Huffman code that long needs some 10¹¹ values in one chunk (its weights grow
 /// like Fibonacci numbers), and the 64-bit buffer holds 56 bits after a refill.
@@ -385,8 +389,38 @@ impl Huffman {
         let mut left = bit_count;
         let mut n = 0usize;
         let bits = TABLE_BITS;
+        // Codes of the table fit `BURST` at a time in one refill of 56 bits or more.
+        const BURST: usize = (56 / TABLE_BITS) as usize;
+        let burst_bits = BURST as u64 * u64::from(bits);
         while left > 0 {
-            reader.refill_if_below(32);
+            reader.refill_if_below(56);
+            // The common case, far from every end: `BURST` codes of the table in a row that
+            // are neither the run symbol nor long, with no refill and no bound checked per
+            // code (the refill holds them all, `left` and `out` have room for them). The
+            // first code that is not one falls through to the general step below, unread.
+            if u64::from(reader.count) >= burst_bits && left >= burst_bits && n + BURST <= out.len()
+            {
+                let mut k = 0;
+                while k < BURST {
+                    let entry = self.table[reader.peek(bits) as usize];
+                    let (symbol, length) = (entry >> 8, entry & 0x7f);
+                    if length == 0 || symbol == run {
+                        break;
+                    }
+                    reader.consume(length);
+                    left -= u64::from(length);
+                    out[n] = symbol as u16;
+                    n += 1;
+                    k += 1;
+                }
+                if k == BURST {
+                    continue;
+                }
+                // At least one table code is left in `left` and in the buffer after `k`
+                // short ones (`burst_bits` held `BURST` of them), but the buffer may have
+                // fewer than 32 bits now.
+                reader.refill_if_below(32);
+            }
             let entry = self.table[reader.peek(bits) as usize];
             let (symbol, length) = if entry & 0x7f != 0 {
                 (entry >> 8, u64::from(entry & 0x7f))
@@ -631,10 +665,15 @@ mod tests {
         // from (0 + 2) >> 1 = 1 ("1").
         let c = h.build().unwrap();
         assert_eq!((c.first[2], c.first[1]), (0, 1));
-        // Symbol 0 is "1": table entries 0b1xxx… ; symbol 2 is "00", symbol 3 "01".
-        assert_eq!(h.table[1 << 13], 1);
+        // Symbol 0 is "1": the table's upper half; symbol 2 is "00", its first quarter, and
+        // symbol 3 "01", its second (each end of each range checked).
+        let top = TABLE_BITS - 1;
+        assert_eq!(h.table[1 << top], 1);
+        assert_eq!(h.table[(1 << TABLE_BITS) - 1], 1);
         assert_eq!(h.table[0], (2 << 8) | 2);
-        assert_eq!(h.table[1 << 12], (3 << 8) | 2);
+        assert_eq!(h.table[(1 << (top - 1)) - 1], (2 << 8) | 2);
+        assert_eq!(h.table[1 << (top - 1)], (3 << 8) | 2);
+        assert_eq!(h.table[(1 << top) - 1], (3 << 8) | 2);
         // A run of 3 zeros (field 60) then length 1 for symbols 0..=4: 111100 000001 then
         // a final length 1 … 000001: 0xf0 0x10 0x40 (18 bits, padded).
         let used = h.read_lengths(&[0xf0, 0x10, 0x40], 0, 4).unwrap();
