@@ -19,7 +19,7 @@
 //!   cannot leave the target empty or torn. Syncing 10 MB at the end took 16 ms here, about a
 //!   tenth of a whole run; so every [`WRITEBACK`] bytes a background thread syncs what is
 //!   written so far while the encoder goes on, and the final sync has only the tail left. A
-//!   background sync's error fails the write or the commit like any other.
+//!   background sync's error fails every later write and the commit.
 //! - **Standard output.** The target `-` is standard output: the output is written to an
 //!   anonymous temporary file (seekable, for PFM and OpenEXR, and never left behind) and
 //!   copied to standard output only when complete. A file named `-` is written as `./-`.
@@ -81,14 +81,21 @@ enum Dest {
 
 /// A temporary's file, whose data is synced by a background thread each time another
 /// [`WRITEBACK`] bytes have been written (when the previous sync has finished), so that the
-/// sync before the rename finds little left to write.
+/// sync before the rename finds little left to write. A background sync's error is kept and
+/// returned by every later write, flush and [`Early::wait`]: the descriptors share one open
+/// file, whose error the final sync might no longer see.
 #[derive(Debug)]
 struct Early {
     file: File,
-    /// Whether to sync early at all (not for an anonymous temporary: it is never synced).
+    /// Whether to sync early at all (not for an anonymous temporary: it is never synced; not
+    /// for a file being abandoned).
     enabled: bool,
     unsynced: u64,
     sync: Option<std::thread::JoinHandle<std::io::Result<()>>>,
+    failed: Option<std::io::Error>,
+    /// Background syncs started, for the tests.
+    #[cfg(test)]
+    started: u64,
 }
 
 impl Early {
@@ -98,53 +105,69 @@ impl Early {
             enabled,
             unsynced: 0,
             sync: None,
+            failed: None,
+            #[cfg(test)]
+            started: 0,
         }
     }
 
-    /// Waits for the background sync, if one runs, and returns its result.
-    fn wait(&mut self) -> std::io::Result<()> {
-        match self.sync.take() {
-            Some(h) => h
-                .join()
-                .unwrap_or_else(|_| Err(std::io::Error::other("the background sync panicked"))),
+    /// The kept error, if a background sync failed.
+    fn kept(&self) -> std::io::Result<()> {
+        match &self.failed {
+            Some(e) => Err(std::io::Error::new(e.kind(), e.to_string())),
             None => Ok(()),
         }
     }
 
-    /// Starts a background sync if enough is unsynced and none runs; the last one's error.
-    fn maybe_sync(&mut self) -> std::io::Result<()> {
+    /// Waits for the background sync, if one runs; the error of any that failed.
+    fn wait(&mut self) -> std::io::Result<()> {
+        if let Some(h) = self.sync.take() {
+            let done = h
+                .join()
+                .unwrap_or_else(|_| Err(std::io::Error::other("the background sync panicked")));
+            if let Err(e) = done {
+                self.failed.get_or_insert(e);
+            }
+        }
+        self.kept()
+    }
+
+    /// Starts a background sync if enough is unsynced, none runs and none failed.
+    fn maybe_sync(&mut self) {
         if !self.enabled
             || self.unsynced < WRITEBACK
             || self.sync.as_ref().is_some_and(|h| !h.is_finished())
+            || self.wait().is_err()
         {
-            return Ok(());
+            return;
         }
-        self.wait()?;
-        let file = self.file.try_clone()?;
-        #[cfg(test)]
-        EARLY_SYNCS.fetch_add(1, Ordering::Relaxed);
-        // No thread to be had: the final sync does all the work, as it would anyway.
+        self.unsynced = 0;
+        // No descriptor or thread to be had: the final sync does all the work, as it would
+        // without this, so neither is an error.
+        let Ok(file) = self.file.try_clone() else {
+            return;
+        };
         self.sync = std::thread::Builder::new()
             .name("hdrtm-sync".into())
             .spawn(move || file.sync_data())
             .ok();
-        self.unsynced = 0;
-        Ok(())
+        #[cfg(test)]
+        {
+            self.started += u64::from(self.sync.is_some());
+        }
     }
 }
 
-/// Background syncs started, for the tests.
-#[cfg(test)]
-static EARLY_SYNCS: AtomicU64 = AtomicU64::new(0);
-
 impl Write for Early {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.kept()?;
         let n = self.file.write(buf)?;
         self.unsynced += n as u64;
-        self.maybe_sync()?;
+        self.maybe_sync();
         Ok(n)
     }
     fn flush(&mut self) -> std::io::Result<()> {
+        self.kept()?;
         self.file.flush()
     }
 }
@@ -347,7 +370,11 @@ impl AtomicFile {
 
 impl Drop for AtomicFile {
     fn drop(&mut self) {
-        // Close before removing (Windows cannot remove an open file).
+        // Close before removing (Windows cannot remove an open file); the buffer's last
+        // flush starts no sync of a file about to be removed.
+        if let Some(out) = self.out.as_mut() {
+            out.get_mut().enabled = false;
+        }
         drop(self.out.take());
         if let Some(Dest::Path { tmp, id }) = self.dest.take() {
             let mut reg = live();
@@ -694,12 +721,13 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         // Three and a bit writeback intervals, in pieces that do not divide them.
         let data = noise(3 * WRITEBACK as usize + 12_345);
-        let before = EARLY_SYNCS.load(Ordering::Relaxed);
         let p = dir.path().join("big.bin");
         let mut f = AtomicFile::create(&p).unwrap();
         for piece in data.chunks(777_777) {
             f.write_all_named(piece).unwrap();
         }
+        let started = f.out.as_ref().unwrap().get_ref().started;
+        assert!(started >= 1, "synced in the background while written");
         f.commit().unwrap();
         assert!(std::fs::read(&p).unwrap() == data, "the file as written");
         // Through a sink, as the PNG writer writes.
@@ -709,15 +737,16 @@ mod tests {
         for piece in data.chunks(65_537) {
             sink.write_all(piece).unwrap();
         }
+        let started = sink.out.as_ref().unwrap().get_ref().started;
+        assert!(
+            started >= 1,
+            "the sink synced in the background while written"
+        );
         drop(sink);
         f.commit().unwrap();
         assert!(
             std::fs::read(&q).unwrap() == data,
             "the sunk file as written"
-        );
-        assert!(
-            EARLY_SYNCS.load(Ordering::Relaxed) >= before + 2,
-            "each file synced in the background at least once"
         );
         assert_eq!(names(dir.path()), vec!["big.bin", "sunk.bin"]);
         // Standard output's anonymous temporary is never synced.
@@ -726,18 +755,25 @@ mod tests {
         assert!(!f.sink().unwrap().out.as_ref().unwrap().get_ref().enabled);
     }
 
+    /// An injected background sync that has failed (finished, so that the next write due
+    /// for a sync collects it).
+    fn failed_sync() -> Option<std::thread::JoinHandle<std::io::Result<()>>> {
+        let h = std::thread::spawn(|| -> std::io::Result<()> {
+            Err(std::io::Error::other("the disk went away"))
+        });
+        while !h.is_finished() {
+            std::thread::yield_now();
+        }
+        Some(h)
+    }
+
     #[test]
     fn a_failed_background_sync_fails_the_commit() {
-        let failed = || {
-            Some(std::thread::spawn(|| -> std::io::Result<()> {
-                Err(std::io::Error::other("the disk went away"))
-            }))
-        };
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("f.png");
         let mut f = AtomicFile::create(&p).unwrap();
         f.write_all_named(b"data").unwrap();
-        f.out.as_mut().unwrap().get_mut().sync = failed();
+        f.out.as_mut().unwrap().get_mut().sync = failed_sync();
         let e = f.commit().unwrap_err().to_string();
         assert!(
             e.contains("the disk went away") && e.contains("f.png"),
@@ -748,24 +784,29 @@ mod tests {
         let f = AtomicFile::create(&p).unwrap();
         let mut sink = f.sink().unwrap();
         sink.write_all(b"data").unwrap();
-        sink.out.as_mut().unwrap().get_mut().sync = failed();
+        sink.out.as_mut().unwrap().get_mut().sync = failed_sync();
         drop(sink);
         let e = f.commit().unwrap_err().to_string();
         assert!(e.contains("the disk went away"), "{e}");
         assert!(names(dir.path()).is_empty(), "no file, no temporary");
-        // And one found running when the next is due fails the write.
-        let f = AtomicFile::create(&p).unwrap();
-        let mut sink = f.sink().unwrap();
-        sink.out.as_mut().unwrap().get_mut().sync = failed();
-        std::thread::sleep(std::time::Duration::from_millis(50));
-        let e = sink
-            .write_all(&noise(WRITEBACK as usize + (1 << 20)))
-            .and_then(|()| sink.flush())
+        // One collected when the next is due fails every write after it, not the one that
+        // went through, and the commit.
+        let mut f = AtomicFile::create(&p).unwrap();
+        f.out.as_mut().unwrap().get_mut().sync = failed_sync();
+        let due = noise(WRITEBACK as usize + (1 << 20));
+        assert!(
+            f.write_all_named(&due).is_ok(),
+            "written before the error was known"
+        );
+        for _ in 0..2 {
+            let e = f.write_all_named(&due).unwrap_err().to_string();
+            assert!(e.contains("the disk went away"), "{e}");
+        }
+        assert!(f
+            .commit()
             .unwrap_err()
-            .to_string();
-        assert!(e.contains("the disk went away"), "{e}");
-        drop(sink);
-        assert!(f.commit().is_err());
+            .to_string()
+            .contains("the disk went away"));
         assert!(names(dir.path()).is_empty(), "no file, no temporary");
     }
 }

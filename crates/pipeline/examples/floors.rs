@@ -15,9 +15,11 @@
 //! - **decode**: every row read through the same reader as pass 2 reads them (the chunk-
 //!   parallel decoders included), into one reused row buffer; for an input decoded once,
 //!   pass 2 converts the held `f16` rows instead, so its decode is that conversion;
-//! - **map**: `Mapper::map_image` of the decoded image to 8-bit sRGB on every thread;
-//! - **encode**: the PNG writer of the run (`create_writer` with the default options, the
-//!   strip-parallel deflate) given the mapped rows, to a temporary file;
+//! - **map**: `Mapper::map_image` of the decoded image on every thread, to what the run's
+//!   writer takes (8-bit sRGB; `f32` for an input mapped in the wide working space);
+//! - **encode**: the PNG writer of the run (`create_writer` with the default options and
+//!   the input's working space, the strip-parallel deflate) given the mapped rows, to a
+//!   temporary file;
 //! - **run**: the whole `hdrtm_pipeline::run`, to a temporary PNG.
 //!
 //! The floor is pass 1 followed by pass 2 at the slower of its slowest stage and its stages'
@@ -27,7 +29,7 @@
 
 use half::f16;
 use half::slice::HalfFloatSliceExt;
-use hdrtm_core::{ImageView, Mapped, Mapper, OutputBuf, SampleKind};
+use hdrtm_core::{ImageView, Mapped, Mapper, Sampler};
 use hdrtm_io::{OpenOptions, OutputOptions, Row};
 use hdrtm_pipeline::{input, Job};
 use std::hint::black_box;
@@ -38,7 +40,7 @@ use std::time::Instant;
 fn cpu_seconds() -> Option<f64> {
     let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
     // Fields after the command's closing parenthesis; utime and stime are the 14th and 15th
-    // of the line, in clock ticks (USER_HZ, 100 on Linux).
+    // of the line, in clock ticks (USER_HZ, which Linux fixes at 100 for user space).
     let rest = &stat[stat.rfind(')')? + 2..];
     let fields: Vec<&str> = rest.split_whitespace().collect();
     let user: f64 = fields.get(11)?.parse().ok()?;
@@ -101,18 +103,23 @@ fn measure(path: &Path, runs: usize, dir: &Path) -> Result<Measured, String> {
     }
 
     // Pass 1 as the run does it: an estimate-only job streams the sampled rows; an input
-    // decoded once reads every row and holds it as f16.
+    // decoded once reads every row, samples the grid's rows and holds every row as f16.
     let pass1 = if held {
         let half_row = info.row_len();
         time(runs, || {
             let mut half = vec![f16::ZERO; half_row * height];
             let mut reader = input::open(path, &open).expect("open");
+            let mut sampler =
+                Sampler::new(width, height, &report.params, info.luminance_scale).expect("grid");
             let mut row = vec![0f32; half_row];
-            for dst in half.chunks_exact_mut(half_row) {
+            for (y, dst) in half.chunks_exact_mut(half_row).enumerate() {
                 reader.read_row(&mut row).expect("read");
+                if sampler.wants_row(y) {
+                    sampler.push_row(y, &row, sc).expect("sample");
+                }
                 dst.convert_from_f32_slice(&row);
             }
-            black_box(&half);
+            black_box((&half, sampler.finish()));
         })
     } else {
         let mut estimate_job = Job::new(path, None);
@@ -138,20 +145,27 @@ fn measure(path: &Path, runs: usize, dir: &Path) -> Result<Measured, String> {
             }
         })
     };
-    let mut mapped = vec![0u8; width * height * 3];
+    // The run's writer: 8-bit sRGB from Rec. 709 rows, or `f32` rows converted from the wide
+    // working space.
+    let encoded = dir.join("encoded.png");
+    let options = OutputOptions {
+        working: info.working,
+        ..OutputOptions::default()
+    };
+    let kind = hdrtm_io::create_writer(&encoded, width, height, 3, &options)
+        .map_err(|e| fail(&e))?
+        .sample_kind();
+    let len = width * height * 3;
+    let mut mapped = Mapped::zeroed(kind, len);
     let map = time(runs, || {
         mapper
-            .map_image(&view, OutputBuf::U8(&mut mapped), 3)
+            .map_image(&view, mapped.buf_mut(0..len), 3)
             .expect("map");
         black_box(&mapped);
     });
-    let mapped = Mapped::U8(mapped);
-    let encoded = dir.join("encoded.png");
-    let options = OutputOptions::default();
     let encode = time(runs, || {
         let mut writer =
             hdrtm_io::create_writer(&encoded, width, height, 3, &options).expect("writer");
-        assert_eq!(writer.sample_kind(), SampleKind::U8, "an 8-bit PNG");
         for y in 0..height {
             writer
                 .write_row(Row::of(&mapped, y * width * 3..(y + 1) * width * 3))
