@@ -48,7 +48,7 @@ const RAND_CHARS: usize = 6;
 /// Size of the write buffers.
 const BUFFER: usize = 1 << 20;
 
-/// Bytes written to a temporary between the background syncs of [`Early`].
+/// Bytes written to a temporary between its background syncs (see the module's text).
 pub const WRITEBACK: u64 = 4 << 20;
 
 /// The temporaries of this process that exist now, by id.
