@@ -225,7 +225,8 @@ impl AtomicFile {
         // Replacing a file keeps its permission bits (as editors and `sed -i` do).
         if let Ok(meta) = std::fs::metadata(target) {
             if meta.is_file() {
-                me.file()?
+                me.early()?
+                    .file
                     .set_permissions(meta.permissions())
                     .map_err(|e| Error::io(target, e))?;
             }
@@ -244,9 +245,9 @@ impl AtomicFile {
         }
     }
 
-    fn file(&self) -> Result<&File> {
+    fn early(&self) -> Result<&Early> {
         match &self.out {
-            Some(o) => Ok(&o.get_ref().file),
+            Some(o) => Ok(o.get_ref()),
             None => Err(Error::usage(&self.target, "the file is already closed")),
         }
     }
@@ -335,13 +336,17 @@ impl AtomicFile {
     /// through only one of the two; drop the [`Sink`] before [`AtomicFile::commit`], which
     /// reports the sink's errors, those of its last flush on drop included.
     pub fn sink(&self) -> Result<Sink> {
-        let file = self
-            .file()?
+        let own = self.early()?;
+        let file = own
+            .file
             .try_clone()
             .map_err(|e| Error::io(&self.target, e))?;
-        let early = matches!(self.dest, Some(Dest::Path { .. }));
         Ok(Sink {
-            out: Some(BufWriter::with_capacity(BUFFER, Early::new(file, early))),
+            // Synced early exactly when this file is.
+            out: Some(BufWriter::with_capacity(
+                BUFFER,
+                Early::new(file, own.enabled),
+            )),
             error: Arc::clone(&self.sink_error),
             _alive: Arc::clone(&self.sinks),
         })
@@ -703,17 +708,9 @@ mod tests {
         drop(sink);
     }
 
-    /// Pseudo-random bytes (a xorshift), so that a misplaced buffer shows.
+    /// Pseudo-random bytes, so that a misplaced buffer shows.
     fn noise(n: usize) -> Vec<u8> {
-        let mut x = 0x9E37_79B9_7F4A_7C15u64;
-        (0..n)
-            .map(|_| {
-                x ^= x << 13;
-                x ^= x >> 7;
-                x ^= x << 17;
-                (x >> 32) as u8
-            })
-            .collect()
+        crate::png_strips::tests::noise(0x9E37_79B9_7F4A_7C15, n)
     }
 
     #[test]

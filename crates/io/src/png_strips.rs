@@ -476,11 +476,11 @@ fn paeth(a: u8, b: u8, c: u8) -> u8 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    /// A deterministic generator (xorshift) for test rows.
-    fn noise(seed: u64, n: usize) -> Vec<u8> {
+    /// A deterministic generator (xorshift) for test rows (and the atomic writer's tests).
+    pub(crate) fn noise(seed: u64, n: usize) -> Vec<u8> {
         let mut s = seed | 1;
         (0..n)
             .map(|_| {

@@ -126,13 +126,13 @@ fn decode(
                 dst[offset..offset + run].copy_from_slice(src);
             }
         } else {
+            let log = channel.quantize_linearly.then(log_table);
             for by in (0..h).step_by(4) {
                 let rows = (h - by).min(4);
                 for bx in (0..w).step_by(4) {
                     let (mut block, used) = unpack(compressed.get(pos..).unwrap_or(&[]))?;
                     pos += used;
-                    if channel.quantize_linearly {
-                        let table = log_table();
+                    if let Some(table) = log {
                         block = block.map(|v| table[usize::from(v)]);
                     }
                     let cols = (w - bx).min(4);
