@@ -47,7 +47,7 @@ impl std::ops::AddAssign for RowStats {
 /// stay in registers and L1.
 const CHUNK: usize = 64;
 /// A ceiling on `Ldf` that keeps `Ldf · (C / Lw)` finite in `f32` (any value above 1 clips).
-const LDF_CEILING: f32 = 1e20;
+pub(crate) const LDF_CEILING: f32 = 1e20;
 
 /// Maps pixels with the estimated curve: eq. 1 (`T`), eq. 6 (`R` with the fine-tuned `W`),
 /// colour by ratio with saturation `s`, clipping, and the sRGB encode.
@@ -63,14 +63,14 @@ pub struct Mapper {
     weights: [f64; 3],
     saturation: f64,
     // f32 constants of the fast path: T(Lw') = 2^(log2_a + p·log2(Lw')).
-    log2_a: f32,
-    exponent: f32,
-    inv_white2: f32,
-    weights32: [f32; 3],
-    saturation32: f32,
+    pub(crate) log2_a: f32,
+    pub(crate) exponent: f32,
+    pub(crate) inv_white2: f32,
+    pub(crate) weights32: [f32; 3],
+    pub(crate) saturation32: f32,
     /// Where float outputs clip: display white (1) unless [`Mapper::unclipped`].
     ceiling: f32,
-    lut: &'static [u8; LUT_SIZE],
+    pub(crate) lut: &'static srgb::Lut8,
 }
 
 /// Linear display values of one chunk, per channel, already in [0, 1].
@@ -84,6 +84,11 @@ pub(crate) trait Sample: Copy + Send + Sync {
     fn encode_chunk<const DC: usize>(m: &Mapper, planes: &Planes, n: usize, dst: &mut [Self]);
     fn alpha(a: f32) -> Self;
     fn reference(v: f64) -> Self;
+    /// The samples as bytes when they are 8-bit (the kernel has a hand-written 8-bit path).
+    fn as_u8(dst: &mut [Self]) -> Option<&mut [u8]> {
+        let _ = dst;
+        None
+    }
 }
 
 impl Sample for u8 {
@@ -108,6 +113,9 @@ impl Sample for u8 {
     }
     fn reference(v: f64) -> Self {
         srgb::encode_u8(v)
+    }
+    fn as_u8(dst: &mut [Self]) -> Option<&mut [u8]> {
+        Some(dst)
     }
 }
 
@@ -690,17 +698,33 @@ mod tests {
         assert_eq!(a16, b16);
     }
 
-    #[test]
-    fn avx2_and_baseline_kernels_are_bit_identical() {
+    /// A row of `width × 4` values over twelve decades, negatives, NaN, ±∞, zeros,
+    /// subnormals and values near `f32::MAX` (the luminance overflows), at random places.
+    fn hostile_row(width: usize) -> Vec<f32> {
         let mut s = 7u32;
-        let mut row = vec![0f32; 4 * 1000];
+        let mut row = vec![0f32; 4 * width];
         for v in row.iter_mut() {
             s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
             *v = 10f32.powf((s >> 8) as f32 / 16_777_216.0 * 12.0 - 6.0)
                 * if s.is_multiple_of(97) { -1.0 } else { 1.0 };
+            *v = match s % 211 {
+                0 => f32::NAN,
+                1 => f32::INFINITY,
+                2 => f32::NEG_INFINITY,
+                3 => 0.0,
+                4 => 1e-40,
+                5 => f32::MAX / 2.0,
+                _ => *v,
+            };
         }
         row[5] = f32::NAN;
         row[77] = f32::INFINITY;
+        row
+    }
+
+    #[test]
+    fn avx2_and_baseline_kernels_are_bit_identical() {
+        let row = hostile_row(1000);
         for sat in [1.0, 0.7] {
             let p = Params {
                 saturation: sat,
@@ -708,26 +732,60 @@ mod tests {
             };
             let e = estimate(&ImageView::new(&row, 1000, 1, 4).unwrap(), &p, None).unwrap();
             let m = Mapper::new(&e, &p).unwrap();
-            for w in [1usize, 63, 64, 65, 1000] {
-                let src = &row[..w * 4];
-                let (mut a, mut b) = (vec![0u8; w * 4], vec![0u8; w * 4]);
-                let sa = m.map_chunks::<u8, 4, 4>(src, &mut a);
-                let Some(sb) = crate::simd::map_chunks_avx2::<u8, 4, 4>(&m, src, &mut b) else {
-                    eprintln!("no AVX2 on this CPU: only the baseline kernel is tested");
-                    return;
-                };
-                assert_eq!((a, sa), (b, sb), "u8, width {w}");
-                let (mut a, mut b) = (vec![0f32; w * 3], vec![0f32; w * 3]);
-                m.map_chunks::<f32, 4, 3>(src, &mut a);
-                crate::simd::map_chunks_avx2::<f32, 4, 3>(&m, src, &mut b);
-                assert!(
-                    a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()),
-                    "f32, width {w}"
-                );
-                let (mut a, mut b) = (vec![0u16; w * 3], vec![0u16; w * 3]);
-                m.map_chunks::<u16, 4, 3>(src, &mut a);
-                crate::simd::map_chunks_avx2::<u16, 4, 3>(&m, src, &mut b);
-                assert_eq!(a, b, "u16, width {w}");
+            // Widths around the hand-written 8-bit kernel's blocks of 64 pixels.
+            for w in [1usize, 7, 8, 63, 64, 65, 127, 128, 200, 1000] {
+                let src4 = &row[..w * 4];
+                let src3: Vec<f32> = src4
+                    .chunks_exact(4)
+                    .flat_map(|p| [p[0], p[1], p[2]])
+                    .collect();
+                macro_rules! same {
+                    ($t:ty, $zero:expr, $sc:literal, $dc:literal, $src:expr) => {{
+                        let (mut a, mut b) = (vec![$zero; w * $dc], vec![$zero; w * $dc]);
+                        let sa = m.map_chunks::<$t, $sc, $dc>($src, &mut a);
+                        let Some(sb) =
+                            crate::simd::map_chunks_avx2::<$t, $sc, $dc>(&m, $src, &mut b)
+                        else {
+                            eprintln!("no AVX2 on this CPU: only the baseline kernel is tested");
+                            return;
+                        };
+                        assert_eq!(
+                            sa,
+                            sb,
+                            "stats, {} {}→{}, width {w}",
+                            stringify!($t),
+                            $sc,
+                            $dc
+                        );
+                        assert!(
+                            a.iter().zip(&b).all(|(x, y)| x == y || (x != x && y != y)),
+                            "{} {}→{}, width {w}, saturation {sat}",
+                            stringify!($t),
+                            $sc,
+                            $dc
+                        );
+                        a
+                    }};
+                }
+                let a33 = same!(u8, 0u8, 3, 3, &src3);
+                let a34 = same!(u8, 0u8, 3, 4, &src3);
+                let a43 = same!(u8, 0u8, 4, 3, src4);
+                let a44 = same!(u8, 0u8, 4, 4, src4);
+                // The four layouts map the same colours, and alpha is what T::alpha makes.
+                for i in 0..w {
+                    assert_eq!(a33[i * 3..i * 3 + 3], a43[i * 3..i * 3 + 3]);
+                    assert_eq!(a33[i * 3..i * 3 + 3], a34[i * 4..i * 4 + 3]);
+                    assert_eq!(a33[i * 3..i * 3 + 3], a44[i * 4..i * 4 + 3]);
+                    assert_eq!(a34[i * 4 + 3], 255);
+                    assert_eq!(a44[i * 4 + 3], u8::alpha(src4[i * 4 + 3]));
+                }
+                let f = same!(f32, 0f32, 4, 3, src4);
+                assert!(f
+                    .iter()
+                    .all(|&v| v.to_bits() == v.to_bits() && (0.0..=1.0).contains(&v)));
+                same!(f32, 0f32, 3, 4, &src3);
+                same!(u16, 0u16, 4, 3, src4);
+                same!(u16, 0u16, 3, 3, &src3);
             }
         }
     }

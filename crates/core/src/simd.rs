@@ -4,10 +4,14 @@
 //! for the baseline target (SSE2 on x86-64) and once more inside a `#[target_feature]`
 //! function for AVX2 + FMA, which doubles the vector width. No fused multiply-adds are formed
 //! (Rust does not contract `a * b + c`), so both versions give bit-identical results (tested).
-//! This is the crate's only `unsafe`.
+//! The 8-bit kernel at saturation 1, the common case, is also written out in AVX2 intrinsics
+//! (`map_u8_avx2`), the same arithmetic in the same order, so its bytes are the portable
+//! kernel's too (tested). This is the crate's only `unsafe`.
 #![allow(unsafe_code)]
 
 use crate::map::{Mapper, RowStats, Sample};
+#[cfg(target_arch = "x86_64")]
+use crate::srgb::LUT_SIZE;
 
 /// Whether the AVX2 path may run: the CPU has AVX2 and FMA, and `HDRTM_NO_SIMD` is unset.
 pub(crate) fn has_avx2() -> bool {
@@ -53,5 +57,238 @@ fn avx2_fma<T: Sample, const SC: usize, const DC: usize>(
     src: &[f32],
     dst: &mut [T],
 ) -> RowStats {
+    if m.saturation32 == 1.0 {
+        if let Some(d) = T::as_u8(dst) {
+            return map_u8_avx2::<SC, DC>(m, src, d);
+        }
+    }
     m.map_chunks::<T, SC, DC>(src, dst)
+}
+
+/// The 8-bit kernel written out in AVX2 intrinsics, for saturation 1 (the default), eight
+/// pixels at a time; the last `width % 8` pixels go through [`Mapper::map_chunks`].
+///
+/// The compiled form of `map_chunks` spends most of its time outside the arithmetic: the
+/// interleaved RGB loads and the validity counts become scalar code, and the sRGB table is
+/// read one byte at a time. Here the loads are three vector loads and a fixed shuffle
+/// (blends, then one permute per channel), the counts are mask bits, and the table is read
+/// with 32-bit gathers from the padded byte table. Every arithmetic step is the one
+/// `map_chunk` performs, in the same order and without fused multiply-adds, so the bytes are
+/// those of the portable kernel (tested against it).
+/// Vectors of eight pixels per block of the 8-bit kernel.
+const BLOCK: usize = 8;
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn map_u8_avx2<const SC: usize, const DC: usize>(
+    m: &Mapper,
+    src: &[f32],
+    dst: &mut [u8],
+) -> RowStats {
+    use std::arch::x86_64::*;
+    let n = src.len() / SC;
+    let n8 = n / (8 * BLOCK) * (8 * BLOCK);
+    let ps = |v: f32| _mm256_set1_ps(v);
+    let [wr, wg, wb] = m.weights32.map(ps);
+    let (log2_a, p, inv_w2) = (ps(m.log2_a), ps(m.exponent), ps(m.inv_white2));
+    let (zero, one) = (_mm256_setzero_ps(), ps(1.0));
+    let exp_mask = _mm256_set1_epi32(0x7f80_0000);
+    let inf = ps(f32::INFINITY);
+    let magic = ps(crate::fastmath::MAGIC);
+    let magic_bits = _mm256_set1_epi32(crate::fastmath::MAGIC.to_bits() as i32);
+    let lut = m.lut.as_ptr().cast::<i32>();
+    let low_byte = _mm256_set1_epi32(0xff);
+    // Per-lane counts: a row of up to 2^34 pixels cannot overflow them.
+    let (mut nonfinite, mut negative) = (_mm256_setzero_si256(), _mm256_setzero_si256());
+    // Exponent all ones: NaN or ±∞. Sign bit on a non-zero value: negative.
+    let special = |v: __m256| {
+        let e = _mm256_and_si256(_mm256_castps_si256(v), exp_mask);
+        _mm256_cmpeq_epi32(e, exp_mask)
+    };
+    let lt0 = |v: __m256| _mm256_cmp_ps::<_CMP_LT_OQ>(v, zero);
+    // sanitize: c > 0 and c < ∞, else 0.
+    let clean = |v: __m256| {
+        let ok = _mm256_and_ps(
+            _mm256_cmp_ps::<_CMP_GT_OQ>(v, zero),
+            _mm256_cmp_ps::<_CMP_LT_OQ>(v, inf),
+        );
+        _mm256_and_ps(ok, v)
+    };
+    // Blocks of BLOCK vectors in three loops: the loads and luminances, the curve, the
+    // encode. The curve is a long chain of dependent operations (two divisions, two
+    // polynomials); in one loop with the rest, too few iterations fit the CPU's window to
+    // overlap, and the kernel ran at the chain's latency.
+    for i0 in (0..n8).step_by(8 * BLOCK) {
+        let mut planes = [[zero; BLOCK]; 4];
+        let mut lsel = [one; BLOCK];
+        let mut inv = [zero; BLOCK];
+        for j in 0..BLOCK {
+            let i = i0 + 8 * j;
+            // SAFETY: pixels i..i + 8 lie inside `src` (i + 8 <= n8 <= n) and `dst`
+            // (check_row made dst hold n pixels of DC samples).
+            let sp = unsafe { src.as_ptr().add(i * SC) };
+            let load = |k: usize| unsafe { _mm256_loadu_ps(sp.add(8 * k)) };
+            let (r, g, b, a) = if SC == 3 {
+                // a = r0 g0 b0 r1 g1 b1 r2 g2, b = b2 r3 g3 b3 r4 g4 b4 r5, c = g5 b5 r6 g6 b6 r7 g7 b7.
+                let (x, y, z) = (load(0), load(1), load(2));
+                let pick = |t: __m256, [a, b, c, d, e, f, g, h]: [i32; 8]| {
+                    _mm256_permutevar8x32_ps(t, _mm256_setr_epi32(a, b, c, d, e, f, g, h))
+                };
+                let r = _mm256_blend_ps::<0x24>(_mm256_blend_ps::<0x92>(x, y), z);
+                let g = _mm256_blend_ps::<0x49>(_mm256_blend_ps::<0x24>(x, y), z);
+                let b = _mm256_blend_ps::<0x92>(_mm256_blend_ps::<0x49>(x, y), z);
+                (
+                    pick(r, [0, 3, 6, 1, 4, 7, 2, 5]),
+                    pick(g, [1, 4, 7, 2, 5, 0, 3, 6]),
+                    pick(b, [2, 5, 0, 3, 6, 1, 4, 7]),
+                    one,
+                )
+            } else {
+                // Four pixels to a pair of registers; a 4 × 4 transpose in each lane leaves the
+                // pixels in the order 0 2 4 6 1 3 5 7, put right when the bytes are packed.
+                let (x, y, z, w) = (load(0), load(1), load(2), load(3));
+                let (t0, t1) = (_mm256_unpacklo_ps(x, y), _mm256_unpackhi_ps(x, y));
+                let (t2, t3) = (_mm256_unpacklo_ps(z, w), _mm256_unpackhi_ps(z, w));
+                (
+                    _mm256_shuffle_ps::<0x44>(t0, t2),
+                    _mm256_shuffle_ps::<0xee>(t0, t2),
+                    _mm256_shuffle_ps::<0x44>(t1, t3),
+                    _mm256_shuffle_ps::<0xee>(t1, t3),
+                )
+            };
+            // A true lane is all ones, -1: subtracting it counts the pixel.
+            let bad = _mm256_or_si256(_mm256_or_si256(special(r), special(g)), special(b));
+            nonfinite = _mm256_sub_epi32(nonfinite, bad);
+            let neg = _mm256_or_ps(_mm256_or_ps(lt0(r), lt0(g)), lt0(b));
+            negative = _mm256_sub_epi32(negative, _mm256_castps_si256(neg));
+            let (r, g, b) = (clean(r), clean(g), clean(b));
+            let l = _mm256_add_ps(
+                _mm256_add_ps(_mm256_mul_ps(wr, r), _mm256_mul_ps(wg, g)),
+                _mm256_mul_ps(wb, b),
+            );
+            let valid = _mm256_cmp_ps::<_CMP_GE_OQ>(l, ps(f32::MIN_POSITIVE));
+            lsel[j] = _mm256_blendv_ps(one, l, valid);
+            inv[j] = _mm256_and_ps(valid, _mm256_div_ps(one, l));
+            planes[0][j] = r;
+            planes[1][j] = g;
+            planes[2][j] = b;
+            planes[3][j] = a;
+        }
+        let mut ldf = [zero; BLOCK];
+        for j in 0..BLOCK {
+            let x = exp2(_mm256_add_ps(log2_a, _mm256_mul_ps(p, log2(lsel[j]))));
+            let rh = _mm256_mul_ps(
+                _mm256_div_ps(x, _mm256_add_ps(one, x)),
+                _mm256_add_ps(one, _mm256_mul_ps(x, inv_w2)),
+            );
+            ldf[j] = _mm256_min_ps(rh, ps(super::map::LDF_CEILING));
+        }
+        for j in 0..BLOCK {
+            let i = i0 + 8 * j;
+            let (ldf, inv) = (ldf[j], inv[j]);
+            let (r, g, b, a) = (planes[0][j], planes[1][j], planes[2][j], planes[3][j]);
+            // clamp(ldf · (c · 1/Lw'), 0, 1), then the table index round(v · (LUT_SIZE − 1)).
+            let index = |c: __m256| {
+                let v = _mm256_mul_ps(ldf, _mm256_mul_ps(c, inv));
+                let v = _mm256_min_ps(_mm256_max_ps(v, zero), one);
+                let t = _mm256_add_ps(_mm256_mul_ps(v, ps((LUT_SIZE - 1) as f32)), magic);
+                _mm256_sub_epi32(_mm256_castps_si256(t), magic_bits)
+            };
+            // SAFETY: every index is in 0..LUT_SIZE and the table has LUT_PAD bytes after its
+            // last entry, so each 4-byte read stays inside it.
+            let gather = |c: __m256| unsafe {
+                _mm256_and_si256(_mm256_i32gather_epi32::<1>(lut, index(c)), low_byte)
+            };
+            let rgb = _mm256_or_si256(
+                _mm256_or_si256(gather(r), _mm256_slli_epi32::<8>(gather(g))),
+                _mm256_slli_epi32::<16>(gather(b)),
+            );
+            let px = if DC == 4 {
+                // T::alpha: (sanitize(a).min(1) · 255 + 0.5) truncated.
+                let a = _mm256_min_ps(clean(a), one);
+                let a = _mm256_cvttps_epi32(_mm256_add_ps(_mm256_mul_ps(a, ps(255.0)), ps(0.5)));
+                _mm256_or_si256(rgb, _mm256_slli_epi32::<24>(a))
+            } else {
+                rgb
+            };
+            let px = if SC == 4 {
+                _mm256_permutevar8x32_epi32(px, _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7))
+            } else {
+                px
+            };
+            // SAFETY: as for the loads, pixels i..i + 8 of `dst`: 8 · DC bytes from i · DC.
+            let dp = unsafe { dst.as_mut_ptr().add(i * DC) };
+            if DC == 4 {
+                unsafe { _mm256_storeu_si256(dp.cast(), px) };
+            } else {
+                // Drop every fourth byte in each lane, then close the gap between the lanes.
+                let shuf = _mm256_setr_epi8(
+                    0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1, //
+                    0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1,
+                );
+                let packed = _mm256_permutevar8x32_epi32(
+                    _mm256_shuffle_epi8(px, shuf),
+                    _mm256_setr_epi32(0, 1, 2, 4, 5, 6, 7, 7),
+                );
+                unsafe {
+                    _mm_storeu_si128(dp.cast(), _mm256_castsi256_si128(packed));
+                    _mm_storel_epi64(dp.add(16).cast(), _mm256_extracti128_si256::<1>(packed));
+                }
+            }
+        }
+    }
+    let mut stats = m.map_chunks::<u8, SC, DC>(&src[n8 * SC..], &mut dst[n8 * DC..]);
+    let total = |v: __m256i| {
+        let mut lanes = [0u32; 8];
+        // SAFETY: eight 32-bit lanes into an array of eight u32.
+        unsafe { _mm256_storeu_si256(lanes.as_mut_ptr().cast(), v) };
+        lanes.iter().map(|&c| u64::from(c)).sum::<u64>()
+    };
+    stats.nonfinite += total(nonfinite);
+    stats.negative += total(negative);
+    stats
+}
+
+/// `fastmath::log2`, eight lanes, the same operations.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn log2(x: std::arch::x86_64::__m256) -> std::arch::x86_64::__m256 {
+    use std::arch::x86_64::*;
+    let ps = |v: f32| _mm256_set1_ps(v);
+    let bits = _mm256_castps_si256(x);
+    let e = _mm256_srai_epi32::<23>(_mm256_sub_epi32(bits, _mm256_set1_epi32(0x3f35_04f3)));
+    let m = _mm256_castsi256_ps(_mm256_sub_epi32(bits, _mm256_slli_epi32::<23>(e)));
+    let one = ps(1.0);
+    let z = _mm256_div_ps(_mm256_sub_ps(m, one), _mm256_add_ps(m, one));
+    let z2 = _mm256_mul_ps(z, z);
+    let poly = _mm256_add_ps(_mm256_mul_ps(z2, ps(1.0 / 7.0)), ps(1.0 / 5.0));
+    let poly = _mm256_add_ps(_mm256_mul_ps(z2, poly), ps(1.0 / 3.0));
+    let poly = _mm256_add_ps(_mm256_mul_ps(z2, poly), one);
+    let t = _mm256_mul_ps(_mm256_mul_ps(z, poly), ps(std::f32::consts::LOG2_E));
+    _mm256_add_ps(_mm256_cvtepi32_ps(e), _mm256_mul_ps(t, ps(2.0)))
+}
+
+/// `fastmath::exp2`, eight lanes, the same operations.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::approx_constant)]
+fn exp2(x: std::arch::x86_64::__m256) -> std::arch::x86_64::__m256 {
+    use std::arch::x86_64::*;
+    let ps = |v: f32| _mm256_set1_ps(v);
+    let magic = ps(crate::fastmath::MAGIC);
+    let x = _mm256_min_ps(_mm256_max_ps(x, ps(-126.0)), ps(126.0));
+    let t = _mm256_add_ps(x, magic);
+    let f = _mm256_sub_ps(x, _mm256_sub_ps(t, magic));
+    let step = |p: __m256, c: f32| _mm256_add_ps(_mm256_mul_ps(f, p), ps(c));
+    let p = _mm256_add_ps(_mm256_mul_ps(f, ps(0.001_326_472_6)), ps(0.009_671_513));
+    let p = step(p, 0.055_507_336);
+    let p = step(p, 0.240_222_42);
+    let p = step(p, 0.693_147);
+    let p = step(p, 1.0);
+    let int = _mm256_sub_epi32(
+        _mm256_castps_si256(t),
+        _mm256_set1_epi32(crate::fastmath::MAGIC.to_bits() as i32),
+    );
+    let scale = _mm256_slli_epi32::<23>(_mm256_add_epi32(int, _mm256_set1_epi32(127)));
+    _mm256_mul_ps(p, _mm256_castsi256_ps(scale))
 }

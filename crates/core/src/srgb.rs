@@ -69,17 +69,21 @@ pub fn encode_row(linear: &[f32], out: crate::OutputBuf<'_>) {
 
 /// Entries of the 8-bit lookup table, indexed by `round(v · (LUT_SIZE − 1))`.
 pub(crate) const LUT_SIZE: usize = 1 << 14;
+/// Zero bytes after the table, so that a 32-bit gather at the last entry stays inside it.
+pub(crate) const LUT_PAD: usize = 3;
+/// The 8-bit table and its padding.
+pub(crate) type Lut8 = [u8; LUT_SIZE + LUT_PAD];
 
 /// The 8-bit table: entry `i` is the exact encode of `i / (LUT_SIZE − 1)`, indexed by
 /// `round(v · (LUT_SIZE − 1))`. The steepest slope
 /// of the encode is 12.92 · 255 = 3295 levels per unit, so a half step of the index,
 /// 0.5 / 16383, moves the result by at most 0.1 level: the table is never more than 1 level
 /// from [`encode_u8`] (tested exhaustively over the `f32` values of [0, 1] in the tests).
-pub(crate) fn lut_u8() -> &'static [u8; LUT_SIZE] {
-    static LUT: OnceLock<Box<[u8; LUT_SIZE]>> = OnceLock::new();
+pub(crate) fn lut_u8() -> &'static Lut8 {
+    static LUT: OnceLock<Box<Lut8>> = OnceLock::new();
     LUT.get_or_init(|| {
-        let mut t = Box::new([0u8; LUT_SIZE]);
-        for (i, e) in t.iter_mut().enumerate() {
+        let mut t = Box::new([0u8; LUT_SIZE + LUT_PAD]);
+        for (i, e) in t.iter_mut().take(LUT_SIZE).enumerate() {
             *e = encode_u8(i as f64 / (LUT_SIZE - 1) as f64);
         }
         t
@@ -98,7 +102,7 @@ pub(crate) fn lut_index(v: f32) -> u32 {
 
 /// Fast 8-bit encode through the table.
 #[cfg(test)]
-pub(crate) fn encode_u8_lut(lut: &[u8; LUT_SIZE], v: f32) -> u8 {
+pub(crate) fn encode_u8_lut(lut: &Lut8, v: f32) -> u8 {
     lut[(lut_index(v) as usize).min(LUT_SIZE - 1)]
 }
 
