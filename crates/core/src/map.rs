@@ -69,7 +69,7 @@ pub struct Mapper {
     pub(crate) weights32: [f32; 3],
     pub(crate) saturation32: f32,
     /// Where float outputs clip: display white (1) unless [`Mapper::unclipped`].
-    ceiling: f32,
+    pub(crate) ceiling: f32,
     pub(crate) lut: &'static srgb::Lut8,
 }
 
@@ -84,11 +84,9 @@ pub(crate) trait Sample: Copy + Send + Sync {
     fn encode_chunk<const DC: usize>(m: &Mapper, planes: &Planes, n: usize, dst: &mut [Self]);
     fn alpha(a: f32) -> Self;
     fn reference(v: f64) -> Self;
-    /// The samples as bytes when they are 8-bit (the kernel has a hand-written 8-bit path).
-    fn as_u8(dst: &mut [Self]) -> Option<&mut [u8]> {
-        let _ = dst;
-        None
-    }
+    /// The samples as the destination of their type (for the hand-written AVX2 kernel).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    fn buf(dst: &mut [Self]) -> OutputBuf<'_>;
 }
 
 impl Sample for u8 {
@@ -114,8 +112,8 @@ impl Sample for u8 {
     fn reference(v: f64) -> Self {
         srgb::encode_u8(v)
     }
-    fn as_u8(dst: &mut [Self]) -> Option<&mut [u8]> {
-        Some(dst)
+    fn buf(dst: &mut [Self]) -> OutputBuf<'_> {
+        OutputBuf::U8(dst)
     }
 }
 
@@ -140,6 +138,9 @@ impl Sample for u16 {
     fn reference(v: f64) -> Self {
         srgb::encode_u16(v)
     }
+    fn buf(dst: &mut [Self]) -> OutputBuf<'_> {
+        OutputBuf::U16(dst)
+    }
 }
 
 impl Sample for f32 {
@@ -157,6 +158,9 @@ impl Sample for f32 {
     }
     fn reference(v: f64) -> Self {
         v.clamp(0.0, 1.0) as f32
+    }
+    fn buf(dst: &mut [Self]) -> OutputBuf<'_> {
+        OutputBuf::F32(dst)
     }
 }
 
@@ -780,12 +784,44 @@ mod tests {
                     assert_eq!(a44[i * 4 + 3], u8::alpha(src4[i * 4 + 3]));
                 }
                 let f = same!(f32, 0f32, 4, 3, src4);
-                assert!(f
-                    .iter()
-                    .all(|&v| v.to_bits() == v.to_bits() && (0.0..=1.0).contains(&v)));
+                assert!(f.iter().all(|v| (0.0..=1.0).contains(v)));
+                same!(f32, 0f32, 3, 3, &src3);
                 same!(f32, 0f32, 3, 4, &src3);
-                same!(u16, 0u16, 4, 3, src4);
+                let f44 = same!(f32, 0f32, 4, 4, src4);
                 same!(u16, 0u16, 3, 3, &src3);
+                same!(u16, 0u16, 3, 4, &src3);
+                same!(u16, 0u16, 4, 3, src4);
+                let a16 = same!(u16, 0u16, 4, 4, src4);
+                for i in 0..w {
+                    assert_eq!(f44[i * 4 + 3], f32::alpha(src4[i * 4 + 3]));
+                    assert_eq!(a16[i * 4 + 3], u16::alpha(src4[i * 4 + 3]));
+                }
+            }
+        }
+        // Float outputs above display white (the wide working space): luminances over six
+        // decades, the top ones mapped above white.
+        let row4: Vec<f32> = (0..4000)
+            .map(|i| 10f32.powf((i / 4) as f32 / 166.0 - 2.0) * [1.0, 0.6, 0.2, 0.5][i % 4])
+            .collect();
+        let p = Params::default();
+        let e = estimate(&ImageView::new(&row4, 1000, 1, 4).unwrap(), &p, None).unwrap();
+        let m = Mapper::new(&e, &p).unwrap().unclipped();
+        let row3: Vec<f32> = row4
+            .chunks_exact(4)
+            .flat_map(|p| [p[0], p[1], p[2]])
+            .collect();
+        for sc in [3, 4] {
+            let (mut a, mut b) = (vec![0f32; 4000], vec![0f32; 4000]);
+            let avx2 = if sc == 3 {
+                m.map_chunks::<f32, 3, 4>(&row3, &mut a);
+                crate::simd::map_chunks_avx2::<f32, 3, 4>(&m, &row3, &mut b).is_some()
+            } else {
+                m.map_chunks::<f32, 4, 4>(&row4, &mut a);
+                crate::simd::map_chunks_avx2::<f32, 4, 4>(&m, &row4, &mut b).is_some()
+            };
+            assert!(a.iter().any(|&v| v > 1.2), "nothing above white");
+            if avx2 {
+                assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
             }
         }
     }

@@ -4,14 +4,15 @@
 //! for the baseline target (SSE2 on x86-64) and once more inside a `#[target_feature]`
 //! function for AVX2 + FMA, which doubles the vector width. No fused multiply-adds are formed
 //! (Rust does not contract `a * b + c`), so both versions give bit-identical results (tested).
-//! The 8-bit kernel at saturation 1, the common case, is also written out in AVX2 intrinsics
-//! (`map_u8_avx2`), the same arithmetic in the same order, so its bytes are the portable
+//! At saturation 1, the common case, the AVX2 kernel is written out in intrinsics instead
+//! (`map_avx2`), the same arithmetic in the same order, so its samples are the portable
 //! kernel's too (tested). This is the crate's only `unsafe`.
 #![allow(unsafe_code)]
 
 use crate::map::{Mapper, RowStats, Sample};
 #[cfg(target_arch = "x86_64")]
 use crate::srgb::LUT_SIZE;
+use crate::OutputBuf;
 
 /// Whether the AVX2 path may run: the CPU has AVX2 and FMA, and `HDRTM_NO_SIMD` is unset.
 pub(crate) fn has_avx2() -> bool {
@@ -58,32 +59,32 @@ fn avx2_fma<T: Sample, const SC: usize, const DC: usize>(
     dst: &mut [T],
 ) -> RowStats {
     if m.saturation32 == 1.0 {
-        if let Some(d) = T::as_u8(dst) {
-            return map_u8_avx2::<SC, DC>(m, src, d);
-        }
+        return map_avx2::<SC, DC>(m, src, T::buf(dst));
     }
     m.map_chunks::<T, SC, DC>(src, dst)
 }
 
-/// The 8-bit kernel written out in AVX2 intrinsics, for saturation 1 (the default), eight
-/// pixels at a time; the last `width % 8` pixels go through [`Mapper::map_chunks`].
-///
-/// The compiled form of `map_chunks` spends most of its time outside the arithmetic: the
-/// interleaved RGB loads and the validity counts become scalar code, and the sRGB table is
-/// read one byte at a time. Here the loads are three vector loads and a fixed shuffle
-/// (blends, then one permute per channel), the counts are mask bits, and the table is read
-/// with 32-bit gathers from the padded byte table. Every arithmetic step is the one
-/// `map_chunk` performs, in the same order and without fused multiply-adds, so the bytes are
-/// those of the portable kernel (tested against it).
-/// Vectors of eight pixels per block of the 8-bit kernel.
+/// Vectors of eight pixels per block of the hand-written kernel.
+#[cfg(target_arch = "x86_64")]
 const BLOCK: usize = 8;
 
+/// The kernel written out in AVX2 intrinsics for saturation 1 (the default), blocks of 64
+/// pixels at a time; the last `width % 64` pixels go through [`Mapper::map_chunks`].
+///
+/// The compiled form of `map_chunks` spends much of its time outside the arithmetic: the
+/// interleaved RGB loads and the validity counts become scalar code, and the 8-bit sRGB table
+/// is read one byte at a time. Here the loads are three (RGB) or four (RGBA) vector loads and a
+/// fixed shuffle, the counts stay in vector lanes, the curve runs in its own loop over the
+/// block, and the 8-bit table is read with 32-bit gathers from its padded copy (16-bit and
+/// float samples are encoded in vectors and interleaved by scalar stores). Every arithmetic
+/// step is the one `map_chunk` performs, in the same order and without fused multiply-adds,
+/// so the samples are those of the portable kernel, bit for bit (tested against it).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn map_u8_avx2<const SC: usize, const DC: usize>(
+fn map_avx2<const SC: usize, const DC: usize>(
     m: &Mapper,
     src: &[f32],
-    dst: &mut [u8],
+    mut out: OutputBuf<'_>,
 ) -> RowStats {
     use std::arch::x86_64::*;
     let n = src.len() / SC;
@@ -98,6 +99,17 @@ fn map_u8_avx2<const SC: usize, const DC: usize>(
     let magic_bits = _mm256_set1_epi32(crate::fastmath::MAGIC.to_bits() as i32);
     let lut = m.lut.as_ptr().cast::<i32>();
     let low_byte = _mm256_set1_epi32(0xff);
+    // Float outputs clip at the mapper's ceiling, 8 and 16 bits at display white.
+    let hi = match out {
+        OutputBuf::F32(_) => ps(m.ceiling),
+        _ => one,
+    };
+    // Where pixel p of a group sits in the lanes: RGBA loads leave them as 0 2 4 6 1 3 5 7.
+    let lane: [usize; 8] = if SC == 4 {
+        [0, 4, 1, 5, 2, 6, 3, 7]
+    } else {
+        [0, 1, 2, 3, 4, 5, 6, 7]
+    };
     // Per-lane counts: a row of up to 2^34 pixels cannot overflow them.
     let (mut nonfinite, mut negative) = (_mm256_setzero_si256(), _mm256_setzero_si256());
     // Exponent all ones: NaN or ±∞. Sign bit on a non-zero value: negative.
@@ -187,63 +199,109 @@ fn map_u8_avx2<const SC: usize, const DC: usize>(
             let i = i0 + 8 * j;
             let (ldf, inv) = (ldf[j], inv[j]);
             let (r, g, b, a) = (planes[0][j], planes[1][j], planes[2][j], planes[3][j]);
-            // clamp(ldf · (c · 1/Lw'), 0, 1), then the table index round(v · (LUT_SIZE − 1)).
-            let index = |c: __m256| {
+            // clamp(ldf · (c · 1/Lw'), 0, hi): the display values.
+            let disp = |c: __m256| {
                 let v = _mm256_mul_ps(ldf, _mm256_mul_ps(c, inv));
-                let v = _mm256_min_ps(_mm256_max_ps(v, zero), one);
-                let t = _mm256_add_ps(_mm256_mul_ps(v, ps((LUT_SIZE - 1) as f32)), magic);
-                _mm256_sub_epi32(_mm256_castps_si256(t), magic_bits)
+                _mm256_min_ps(_mm256_max_ps(v, zero), hi)
             };
-            // SAFETY: every index is in 0..LUT_SIZE and the table has LUT_PAD bytes after its
-            // last entry, so each 4-byte read stays inside it.
-            let gather = |c: __m256| unsafe {
-                _mm256_and_si256(_mm256_i32gather_epi32::<1>(lut, index(c)), low_byte)
-            };
-            let rgb = _mm256_or_si256(
-                _mm256_or_si256(gather(r), _mm256_slli_epi32::<8>(gather(g))),
-                _mm256_slli_epi32::<16>(gather(b)),
-            );
-            let px = if DC == 4 {
-                // T::alpha: (sanitize(a).min(1) · 255 + 0.5) truncated.
-                let a = _mm256_min_ps(clean(a), one);
-                let a = _mm256_cvttps_epi32(_mm256_add_ps(_mm256_mul_ps(a, ps(255.0)), ps(0.5)));
-                _mm256_or_si256(rgb, _mm256_slli_epi32::<24>(a))
-            } else {
-                rgb
-            };
-            let px = if SC == 4 {
-                _mm256_permutevar8x32_epi32(px, _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7))
-            } else {
-                px
-            };
-            // SAFETY: as for the loads, pixels i..i + 8 of `dst`: 8 · DC bytes from i · DC.
-            let dp = unsafe { dst.as_mut_ptr().add(i * DC) };
-            if DC == 4 {
-                unsafe { _mm256_storeu_si256(dp.cast(), px) };
-            } else {
-                // Drop every fourth byte in each lane, then close the gap between the lanes.
-                let shuf = _mm256_setr_epi8(
-                    0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1, //
-                    0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1,
-                );
-                let packed = _mm256_permutevar8x32_epi32(
-                    _mm256_shuffle_epi8(px, shuf),
-                    _mm256_setr_epi32(0, 1, 2, 4, 5, 6, 7, 7),
-                );
-                unsafe {
-                    _mm_storeu_si128(dp.cast(), _mm256_castsi256_si128(packed));
-                    _mm_storel_epi64(dp.add(16).cast(), _mm256_extracti128_si256::<1>(packed));
+            let (r, g, b) = (disp(r), disp(g), disp(b));
+            match &mut out {
+                OutputBuf::U8(d) => {
+                    // clamp(ldf · (c · 1/Lw'), 0, 1), then the table index round(v · (LUT_SIZE − 1)).
+                    let index = |v: __m256| {
+                        let t = _mm256_add_ps(_mm256_mul_ps(v, ps((LUT_SIZE - 1) as f32)), magic);
+                        _mm256_sub_epi32(_mm256_castps_si256(t), magic_bits)
+                    };
+                    // SAFETY: every index is in 0..LUT_SIZE and the table has LUT_PAD bytes after its
+                    // last entry, so each 4-byte read stays inside it.
+                    let gather = |c: __m256| unsafe {
+                        _mm256_and_si256(_mm256_i32gather_epi32::<1>(lut, index(c)), low_byte)
+                    };
+                    let rgb = _mm256_or_si256(
+                        _mm256_or_si256(gather(r), _mm256_slli_epi32::<8>(gather(g))),
+                        _mm256_slli_epi32::<16>(gather(b)),
+                    );
+                    let px = if DC == 4 {
+                        // T::alpha: (sanitize(a).min(1) · 255 + 0.5) truncated.
+                        let a = _mm256_min_ps(clean(a), one);
+                        let a = _mm256_cvttps_epi32(_mm256_add_ps(
+                            _mm256_mul_ps(a, ps(255.0)),
+                            ps(0.5),
+                        ));
+                        _mm256_or_si256(rgb, _mm256_slli_epi32::<24>(a))
+                    } else {
+                        rgb
+                    };
+                    let px = if SC == 4 {
+                        _mm256_permutevar8x32_epi32(px, _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7))
+                    } else {
+                        px
+                    };
+                    // SAFETY: as for the loads, pixels i..i + 8 of `d`: 8 · DC bytes from i · DC.
+                    let dp = unsafe { d.as_mut_ptr().add(i * DC) };
+                    if DC == 4 {
+                        unsafe { _mm256_storeu_si256(dp.cast(), px) };
+                    } else {
+                        // Drop every fourth byte in each lane, then close the gap between the lanes.
+                        let shuf = _mm256_setr_epi8(
+                            0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1, //
+                            0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1,
+                        );
+                        let packed = _mm256_permutevar8x32_epi32(
+                            _mm256_shuffle_epi8(px, shuf),
+                            _mm256_setr_epi32(0, 1, 2, 4, 5, 6, 7, 7),
+                        );
+                        unsafe {
+                            _mm_storeu_si128(dp.cast(), _mm256_castsi256_si128(packed));
+                            _mm_storel_epi64(
+                                dp.add(16).cast(),
+                                _mm256_extracti128_si256::<1>(packed),
+                            );
+                        }
+                    }
+                }
+                OutputBuf::U16(d) => {
+                    // srgb::encode_u16_fast, then T::alpha.
+                    let enc = |v: __m256| {
+                        let v = _mm256_min_ps(_mm256_max_ps(v, zero), one);
+                        let lg = log2(_mm256_max_ps(v, ps(1e-30)));
+                        let pw = exp2(_mm256_mul_ps(lg, ps(1.0 / 2.4)));
+                        let curve = _mm256_sub_ps(_mm256_mul_ps(ps(1.055), pw), ps(0.055));
+                        let lin = _mm256_mul_ps(ps(12.92), v);
+                        let low = _mm256_cmp_ps::<_CMP_LE_OQ>(v, ps(0.003_130_8));
+                        let e = _mm256_blendv_ps(curve, lin, low);
+                        let t = _mm256_add_ps(_mm256_mul_ps(e, ps(65535.0)), magic);
+                        _mm256_sub_epi32(_mm256_castps_si256(t), magic_bits)
+                    };
+                    let alpha = |a: __m256| {
+                        let a = _mm256_min_ps(clean(a), one);
+                        _mm256_cvttps_epi32(_mm256_add_ps(_mm256_mul_ps(a, ps(65535.0)), ps(0.5)))
+                    };
+                    let v = [enc(r), enc(g), enc(b), alpha(a)].map(|v| lanes_u32(v));
+                    for (p, px) in d[i * DC..(i + 8) * DC].chunks_exact_mut(DC).enumerate() {
+                        for (k, s) in px.iter_mut().enumerate() {
+                            *s = v[k][lane[p]] as u16;
+                        }
+                    }
+                }
+                OutputBuf::F32(d) => {
+                    let a = _mm256_min_ps(clean(a), one);
+                    let v = [r, g, b, a].map(|v| lanes_f32(v));
+                    for (p, px) in d[i * DC..(i + 8) * DC].chunks_exact_mut(DC).enumerate() {
+                        for (k, s) in px.iter_mut().enumerate() {
+                            *s = v[k][lane[p]];
+                        }
+                    }
                 }
             }
         }
     }
-    let mut stats = m.map_chunks::<u8, SC, DC>(&src[n8 * SC..], &mut dst[n8 * DC..]);
-    let total = |v: __m256i| {
-        let mut lanes = [0u32; 8];
-        // SAFETY: eight 32-bit lanes into an array of eight u32.
-        unsafe { _mm256_storeu_si256(lanes.as_mut_ptr().cast(), v) };
-        lanes.iter().map(|&c| u64::from(c)).sum::<u64>()
+    let mut stats = match out {
+        OutputBuf::U8(d) => m.map_chunks::<u8, SC, DC>(&src[n8 * SC..], &mut d[n8 * DC..]),
+        OutputBuf::U16(d) => m.map_chunks::<u16, SC, DC>(&src[n8 * SC..], &mut d[n8 * DC..]),
+        OutputBuf::F32(d) => m.map_chunks::<f32, SC, DC>(&src[n8 * SC..], &mut d[n8 * DC..]),
     };
+    let total = |v: __m256i| lanes_u32(v).iter().map(|&c| u64::from(c)).sum::<u64>();
     stats.nonfinite += total(nonfinite);
     stats.negative += total(negative);
     stats
@@ -291,4 +349,24 @@ fn exp2(x: std::arch::x86_64::__m256) -> std::arch::x86_64::__m256 {
     );
     let scale = _mm256_slli_epi32::<23>(_mm256_add_epi32(int, _mm256_set1_epi32(127)));
     _mm256_mul_ps(p, _mm256_castsi256_ps(scale))
+}
+
+/// The eight lanes of an integer vector.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn lanes_u32(v: std::arch::x86_64::__m256i) -> [u32; 8] {
+    let mut out = [0u32; 8];
+    // SAFETY: eight 32-bit lanes into an array of eight u32.
+    unsafe { std::arch::x86_64::_mm256_storeu_si256(out.as_mut_ptr().cast(), v) };
+    out
+}
+
+/// The eight lanes of a float vector.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn lanes_f32(v: std::arch::x86_64::__m256) -> [f32; 8] {
+    let mut out = [0f32; 8];
+    // SAFETY: eight f32 lanes into an array of eight f32.
+    unsafe { std::arch::x86_64::_mm256_storeu_ps(out.as_mut_ptr(), v) };
+    out
 }
