@@ -370,3 +370,35 @@ fn lanes_f32(v: std::arch::x86_64::__m256) -> [f32; 8] {
     unsafe { std::arch::x86_64::_mm256_storeu_ps(out.as_mut_ptr(), v) };
     out
 }
+
+/// Work to run compiled for the CPU's vector extensions where it has them: see [`with_simd`].
+pub trait SimdWork {
+    /// What the work returns.
+    type Output;
+    /// Does the work. Mark it `#[inline(always)]`, and the functions its loops call too: only
+    /// code inlined into it is compiled for the extensions.
+    fn run(self) -> Self::Output;
+}
+
+/// Runs `work` in a copy compiled for AVX2 and FMA when the CPU has them (and
+/// `HDRTM_NO_SIMD` is unset), else in the baseline build (SSE2 on x86-64): the compiler then
+/// vectorises the work's loops eight floats wide instead of four. Rust forms no fused
+/// multiply-adds on its own, so both copies give the same bits.
+#[inline]
+pub fn with_simd<W: SimdWork>(work: W) -> W::Output {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if has_avx2() {
+            // SAFETY: `simd_work_avx2` only requires the CPU to support AVX2 and FMA, which
+            // `has_avx2` has just checked at run time.
+            return unsafe { simd_work_avx2(work) };
+        }
+    }
+    work.run()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn simd_work_avx2<W: SimdWork>(work: W) -> W::Output {
+    work.run()
+}

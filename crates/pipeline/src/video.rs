@@ -478,8 +478,21 @@ impl Wire {
         }
     }
 
-    /// Row `y` of the frame in `raw` into `out` (`width × 3` interleaved RGB).
+    /// Row `y` of the frame in `raw` into `out` (`width × 3` interleaved RGB), compiled for
+    /// the CPU's vector extensions where it has them ([`hdrtm_core::with_simd`]).
     fn row(&self, raw: &[u8], y: usize, out: &mut [f32], scratch: &mut Vec<f32>) {
+        hdrtm_core::with_simd(RowWork {
+            wire: self,
+            raw,
+            y,
+            out,
+            scratch,
+        })
+    }
+
+    /// [`Wire::row`] in whichever build `with_simd` picks.
+    #[inline(always)]
+    fn row_here(&self, raw: &[u8], y: usize, out: &mut [f32], scratch: &mut Vec<f32>) {
         match self {
             Wire::Float {
                 width,
@@ -512,6 +525,23 @@ impl Wire {
         rgb.par_chunks_mut(self.size().0 * 3)
             .enumerate()
             .for_each_init(Vec::new, |scratch, (y, row)| self.row(raw, y, row, scratch));
+    }
+}
+
+/// One row's conversion, as work for [`hdrtm_core::with_simd`].
+struct RowWork<'a> {
+    wire: &'a Wire,
+    raw: &'a [u8],
+    y: usize,
+    out: &'a mut [f32],
+    scratch: &'a mut Vec<f32>,
+}
+
+impl hdrtm_core::SimdWork for RowWork<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        self.wire.row_here(self.raw, self.y, self.out, self.scratch);
     }
 }
 

@@ -227,6 +227,7 @@ impl Yuv {
     /// does not vectorise at all and took 1.9× as long. `index` holds the indices (as
     /// `f32` bits, so that the row's scratch holds them). The same arithmetic in the same
     /// order as [`Yuv::eotf`], so the same bits (tested).
+    #[inline(always)]
     fn eotf_row(&self, c: &mut [f32], index: &mut [f32]) {
         const MAGIC: f32 = 12_582_912.0;
         for (e, i) in c.iter_mut().zip(index.iter_mut()) {
@@ -246,6 +247,7 @@ impl Yuv {
     /// Row `y` of the frame in `raw` into `out` (`width × 3`, interleaved RGB); `scratch`
     /// holds the row's planes between calls. In steps that each run straight along the row
     /// (the compiler vectorises all but the table lookups).
+    #[inline(always)]
     pub(super) fn row(&self, raw: &[u8], y: usize, out: &mut [f32], scratch: &mut Vec<f32>) {
         let (w, cw) = (self.width, self.chroma_width);
         let luma = &raw[2 * w * y..2 * w * (y + 1)];
@@ -323,6 +325,7 @@ impl Yuv {
 }
 
 /// 16-bit little-endian samples as floats.
+#[inline(always)]
 fn samples(bytes: &[u8]) -> impl Iterator<Item = f32> + '_ {
     bytes
         .chunks_exact(2)
@@ -459,35 +462,66 @@ mod tests {
         }
     }
 
-    /// Not a test: the conversion's time per pixel on a 1920 × 1080 frame of noise, for
-    /// the README (`cargo test --release -p hdrtm-pipeline yuv_row_speed -- --ignored
-    /// --nocapture`).
-    #[test]
-    #[ignore]
-    fn yuv_row_speed() {
+    /// The 1920 × 1080 4:2:0 10-bit conversion, a frame of noise in limited range for it, and
+    /// the same conversion as the decoder's wire (which runs it through `with_simd`).
+    fn noise_fixture() -> (Yuv, Vec<u8>, super::super::Wire) {
         let info = VideoInfo::for_test(1920, 1080, "yuv420p10le");
         let yuv = Yuv::new(&info).unwrap();
         let mut state = 1u32;
-        let raw: Vec<u8> = (0..yuv.frame_bytes() / 2)
+        let raw = (0..yuv.frame_bytes() / 2)
             .flat_map(|_| {
                 state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
                 (64 + (state >> 16) % 877).to_le_bytes()[..2].to_vec()
             })
             .collect();
+        (yuv, raw, super::super::Wire::Yuv(Yuv::new(&info).unwrap()))
+    }
+
+    #[test]
+    fn the_vector_build_gives_the_baseline_bits() {
+        let (yuv, raw, wire) = noise_fixture();
+        let (mut a, mut b) = (vec![0f32; 1920 * 3], vec![0f32; 1920 * 3]);
+        let (mut sa, mut sb) = (Vec::new(), Vec::new());
+        for y in [0, 1, 2, 539, 1078, 1079] {
+            // Baseline build here; through `with_simd` (AVX2 where the CPU has it) there.
+            yuv.row(&raw, y, &mut a, &mut sa);
+            wire.row(&raw, y, &mut b, &mut sb);
+            assert!(
+                a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()),
+                "row {y}"
+            );
+            assert!(a.iter().all(|v| v.is_finite()));
+        }
+    }
+
+    /// Not a test: the conversion's time per pixel on a 1920 × 1080 frame of noise, in the
+    /// baseline build and through `with_simd`, for the README (`cargo test --release -p
+    /// hdrtm-pipeline yuv_row_speed -- --ignored --nocapture`).
+    #[test]
+    #[ignore]
+    fn yuv_row_speed() {
+        let (yuv, raw, wire) = noise_fixture();
         let mut row = vec![0f32; 1920 * 3];
         let mut scratch = Vec::new();
-        let mut best = f64::INFINITY;
+        let (mut base, mut simd) = (f64::INFINITY, f64::INFINITY);
         for _ in 0..20 {
             let t = std::time::Instant::now();
             for y in 0..1080 {
                 yuv.row(&raw, y, &mut row, &mut scratch);
             }
-            best = best.min(t.elapsed().as_secs_f64());
+            base = base.min(t.elapsed().as_secs_f64());
+            let t = std::time::Instant::now();
+            for y in 0..1080 {
+                wire.row(&raw, y, &mut row, &mut scratch);
+            }
+            simd = simd.min(t.elapsed().as_secs_f64());
         }
-        println!(
-            "yuv row: {:.2} ms a frame, {:.2} ns a pixel",
-            best * 1e3,
-            best * 1e9 / (1920.0 * 1080.0)
-        );
+        for (name, best) in [("baseline", base), ("with_simd", simd)] {
+            println!(
+                "yuv row, {name}: {:.2} ms a frame, {:.2} ns a pixel",
+                best * 1e3,
+                best * 1e9 / (1920.0 * 1080.0)
+            );
+        }
     }
 }
