@@ -736,7 +736,7 @@ mod tests {
             };
             let e = estimate(&ImageView::new(&row, 1000, 1, 4).unwrap(), &p, None).unwrap();
             let m = Mapper::new(&e, &p).unwrap();
-            // Widths around the hand-written 8-bit kernel's blocks of 64 pixels.
+            // Widths around the hand-written kernel's blocks of 64 pixels.
             for w in [1usize, 7, 8, 63, 64, 65, 127, 128, 200, 1000] {
                 let src4 = &row[..w * 4];
                 let src3: Vec<f32> = src4

@@ -126,6 +126,11 @@ fn map_avx2<const SC: usize, const DC: usize>(
         );
         _mm256_and_ps(ok, v)
     };
+    // T::alpha for 8 and 16 bits: (sanitize(a).min(1) · full + 0.5) truncated.
+    let alpha_levels = |a: __m256, full: f32| {
+        let a = _mm256_min_ps(clean(a), one);
+        _mm256_cvttps_epi32(_mm256_add_ps(_mm256_mul_ps(a, ps(full)), ps(0.5)))
+    };
     // Blocks of BLOCK vectors in three loops: the loads and luminances, the curve, the
     // encode. The curve is a long chain of dependent operations (two divisions, two
     // polynomials); in one loop with the rest, too few iterations fit the CPU's window to
@@ -207,7 +212,7 @@ fn map_avx2<const SC: usize, const DC: usize>(
             let (r, g, b) = (disp(r), disp(g), disp(b));
             match &mut out {
                 OutputBuf::U8(d) => {
-                    // clamp(ldf · (c · 1/Lw'), 0, 1), then the table index round(v · (LUT_SIZE − 1)).
+                    // The table index round(v · (LUT_SIZE − 1)) of a display value.
                     let index = |v: __m256| {
                         let t = _mm256_add_ps(_mm256_mul_ps(v, ps((LUT_SIZE - 1) as f32)), magic);
                         _mm256_sub_epi32(_mm256_castps_si256(t), magic_bits)
@@ -222,13 +227,7 @@ fn map_avx2<const SC: usize, const DC: usize>(
                         _mm256_slli_epi32::<16>(gather(b)),
                     );
                     let px = if DC == 4 {
-                        // T::alpha: (sanitize(a).min(1) · 255 + 0.5) truncated.
-                        let a = _mm256_min_ps(clean(a), one);
-                        let a = _mm256_cvttps_epi32(_mm256_add_ps(
-                            _mm256_mul_ps(a, ps(255.0)),
-                            ps(0.5),
-                        ));
-                        _mm256_or_si256(rgb, _mm256_slli_epi32::<24>(a))
+                        _mm256_or_si256(rgb, _mm256_slli_epi32::<24>(alpha_levels(a, 255.0)))
                     } else {
                         rgb
                     };
@@ -263,7 +262,7 @@ fn map_avx2<const SC: usize, const DC: usize>(
                 OutputBuf::U16(d) => {
                     // srgb::encode_u16_fast, then T::alpha.
                     let enc = |v: __m256| {
-                        let v = _mm256_min_ps(_mm256_max_ps(v, zero), one);
+                        // v is in [0, 1] already (hi is 1): the encode's own clamp is a no-op.
                         let lg = log2(_mm256_max_ps(v, ps(1e-30)));
                         let pw = exp2(_mm256_mul_ps(lg, ps(1.0 / 2.4)));
                         let curve = _mm256_sub_ps(_mm256_mul_ps(ps(1.055), pw), ps(0.055));
@@ -273,11 +272,8 @@ fn map_avx2<const SC: usize, const DC: usize>(
                         let t = _mm256_add_ps(_mm256_mul_ps(e, ps(65535.0)), magic);
                         _mm256_sub_epi32(_mm256_castps_si256(t), magic_bits)
                     };
-                    let alpha = |a: __m256| {
-                        let a = _mm256_min_ps(clean(a), one);
-                        _mm256_cvttps_epi32(_mm256_add_ps(_mm256_mul_ps(a, ps(65535.0)), ps(0.5)))
-                    };
-                    let v = [enc(r), enc(g), enc(b), alpha(a)].map(|v| lanes_u32(v));
+                    let v =
+                        [enc(r), enc(g), enc(b), alpha_levels(a, 65535.0)].map(|v| lanes_u32(v));
                     for (p, px) in d[i * DC..(i + 8) * DC].chunks_exact_mut(DC).enumerate() {
                         for (k, s) in px.iter_mut().enumerate() {
                             *s = v[k][lane[p]] as u16;
