@@ -25,6 +25,7 @@ mod estimate;
 mod fastmath;
 mod image;
 mod map;
+pub mod memory;
 pub mod operators;
 mod params;
 pub mod resample;

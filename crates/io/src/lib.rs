@@ -120,6 +120,48 @@ pub trait RowReader: Send {
         let mut scratch = vec![0.0; self.info().row_len()];
         self.read_row(&mut scratch)
     }
+
+    /// Decodes every row not read yet into `dst`, which must hold exactly that many rows, as
+    /// `f16` (the file's values for half data, rounded otherwise; a NaN stays a NaN, its
+    /// payload the file's where the reader copies the bits), calling `progress` with the rows
+    /// decoded so far now and then. For a picture held compactly between two passes: the
+    /// OpenEXR reader decodes half chunks straight into `dst`, with no `f32` rows between;
+    /// the default converts the rows [`RowReader::read_row`] gives.
+    fn read_rest_half(
+        &mut self,
+        dst: &mut [half::f16],
+        progress: &mut dyn FnMut(usize),
+    ) -> Result<()> {
+        read_rest_half_by_rows(self, dst, progress)
+    }
+}
+
+/// [`RowReader::read_rest_half`] through [`RowReader::read_row`], row by row.
+pub(crate) fn read_rest_half_by_rows<R: RowReader + ?Sized>(
+    reader: &mut R,
+    dst: &mut [half::f16],
+    progress: &mut dyn FnMut(usize),
+) -> Result<()> {
+    use half::slice::HalfFloatSliceExt;
+    let row_len = reader.info().row_len();
+    if row_len == 0 {
+        return Ok(());
+    }
+    let mut row = vec![0.0; row_len];
+    for (i, d) in dst.chunks_mut(row_len).enumerate() {
+        if d.len() != row_len {
+            return Err(Error::usage(
+                &reader.info().path,
+                "the half buffer does not hold whole rows",
+            ));
+        }
+        reader.read_row(&mut row)?;
+        d.convert_from_f32_slice(&row);
+        if i % 64 == 63 {
+            progress(i + 1);
+        }
+    }
+    Ok(())
 }
 
 /// The sample type a writer wants its rows in: core's, so that a mapped row and a written

@@ -18,13 +18,34 @@ use std::time::Instant;
 /// pixels, enough for the mapping's row-parallel split.
 const BLOCK_VALUES: usize = 1 << 18;
 
+/// Input rows as the mapping kernel takes them: `f32` as they are, `f16` (a picture held
+/// compactly) converted a row group at a time on the mapping thread that maps it.
+trait InputRows: Copy + Send + Sync {
+    /// `src` as `f32`, in `scratch` when it needs converting.
+    fn as_f32<'a>(src: &'a [Self], scratch: &'a mut Vec<f32>) -> &'a [f32];
+}
+
+impl InputRows for f32 {
+    fn as_f32<'a>(src: &'a [f32], _: &'a mut Vec<f32>) -> &'a [f32] {
+        src
+    }
+}
+
+impl InputRows for f16 {
+    fn as_f32<'a>(src: &'a [f16], scratch: &'a mut Vec<f32>) -> &'a [f32] {
+        scratch.resize(src.len(), 0.0);
+        src.convert_to_f32_slice(scratch);
+        scratch
+    }
+}
+
 /// Maps `rows` input rows of `src` into `out`, output rows in parallel. `width` and `rows`
 /// count input (sub)pixels; with supersampling by `n` each output row takes `n` input rows and
 /// each output pixel `n × n` subpixels.
 #[allow(clippy::too_many_arguments)]
-fn map_block(
+fn map_block<T: InputRows>(
     mapper: &Mapper,
-    src: &[f32],
+    src: &[T],
     sc: usize,
     out: &mut Mapped,
     dc: usize,
@@ -40,7 +61,8 @@ fn map_block(
             $v[..rows / n * row_out]
                 .par_chunks_mut(row_out)
                 .zip(src.par_chunks(row_in * n))
-                .map(|(d, s)| {
+                .map_init(Vec::new, |scratch, (d, s)| {
+                    let s = T::as_f32(s, scratch);
                     if n == 1 {
                         mapper.map_row(s, sc, OutputBuf::$variant(d), dc)
                     } else {
@@ -167,15 +189,14 @@ pub(crate) fn run(
     } else if held_half {
         job.open.limits.check_alloc(&job.input, info.half_bytes())?;
         half = vec![f16::ZERO; row_len * height];
+        // Decoded straight into the held picture (no `f32` rows in between), then the
+        // sampled rows, a tenth or less, converted for the estimate.
+        reader.read_rest_half(&mut half, &mut |rows| at(rows as u64))?;
         let mut row = vec![0f32; row_len];
-        for (y, dst) in half.chunks_exact_mut(row_len).enumerate() {
-            reader.read_row(&mut row)?;
+        for (y, src) in half.chunks_exact(row_len.max(1)).enumerate() {
             if sampler.wants_row(y) {
+                src.convert_to_f32_slice(&mut row);
                 sampler.push_row(y, &row, sc).map_err(ctx)?;
-            }
-            dst.convert_from_f32_slice(&row);
-            if y % 64 == 0 {
-                at(y as u64);
             }
         }
         at(height as u64);
@@ -220,6 +241,11 @@ pub(crate) fn run(
         at(height as u64);
     }
     drop(reader);
+    if held_half {
+        // The decoders' threads leave freed buffers in their arenas; pass 2's threads would
+        // not reuse them, and the held picture makes this run's peak.
+        hdrtm_core::memory::trim_heap();
+    }
     let estimate = match job.estimate {
         Some(e) => e,
         None => sampler.finish(),
@@ -272,7 +298,7 @@ pub(crate) fn run(
         let writer =
             hdrtm_io::create_writer(out_path, width / n, height / n, dc, &job.out_options)?;
         let source = if held_half {
-            Source::Half(&half)
+            Source::Half(&mut half)
         } else if streamed {
             let reader = crate::input::open(&job.input, &open)?;
             check_same(&info, reader.info())?;
@@ -320,8 +346,9 @@ enum Source<'a> {
     Memory(&'a [f32]),
     /// A second reader over the file.
     Stream(Box<dyn RowReader>),
-    /// The image decoded in pass 1, held as `f16` (exact: the file's own half values).
-    Half(&'a [f16]),
+    /// The image decoded in pass 1, held as `f16` (exact: the file's own half values), its
+    /// memory given back as pass 2 maps it.
+    Half(&'a mut [f16]),
 }
 
 /// The most a costly decoder's image is held as `f16` instead of being decoded twice: a
@@ -379,14 +406,14 @@ fn map_and_write(
         let (to_mapper, from_reader) =
             mpsc::sync_channel::<hdrtm_io::Result<(Vec<f32>, usize)>>(IN_FLIGHT);
         let (free_in, free_in_rx) = mpsc::channel::<Vec<f32>>();
-        let memory = match source {
-            Source::Memory(image) => Some(image),
-            source => {
-                let mut source = source;
+        let (memory, mut half) = match source {
+            Source::Memory(image) => (Some(image), None),
+            Source::Half(h) => (None, Some(h)),
+            Source::Stream(mut reader) => {
                 let blocks = blocks.clone();
                 scope.spawn(move || {
                     let mut spare = IN_FLIGHT;
-                    for &(y, rows) in &blocks {
+                    for &(_, rows) in &blocks {
                         let mut buf = if spare > 0 {
                             spare -= 1;
                             vec![0f32; block_rows * row_in]
@@ -396,25 +423,16 @@ fn map_and_write(
                                 Err(_) => return,
                             }
                         };
-                        let read = match &mut source {
-                            Source::Stream(reader) => buf[..rows * row_in]
-                                .chunks_exact_mut(row_in)
-                                .try_for_each(|r| reader.read_row(r)),
-                            Source::Half(h) => {
-                                let at = y * row_in;
-                                h[at..at + rows * row_in]
-                                    .convert_to_f32_slice(&mut buf[..rows * row_in]);
-                                Ok(())
-                            }
-                            Source::Memory(_) => unreachable!("served by the mapping thread"),
-                        };
+                        let read = buf[..rows * row_in]
+                            .chunks_exact_mut(row_in)
+                            .try_for_each(|r| reader.read_row(r));
                         let failed = read.is_err();
                         if to_mapper.send(read.map(|()| (buf, rows))).is_err() || failed {
                             return;
                         }
                     }
                 });
-                None
+                (None, None)
             }
         };
 
@@ -426,18 +444,28 @@ fn map_and_write(
             let Ok(mut out) = free_out_rx.recv() else {
                 break;
             };
-            let mapped = match memory {
-                Some(image) => map_block(
+            let span = y * row_in..(y + rows) * row_in;
+            let held = if let Some(image) = memory {
+                Some(map_block(
                     mapper,
-                    &image[y * row_in..(y + rows) * row_in],
+                    &image[span],
                     sc,
                     &mut out,
                     dc,
                     width,
                     rows,
                     n,
-                )
-                .map_err(|e| Error::core(&info.path, e)),
+                ))
+            } else if let Some(h) = half.as_deref_mut() {
+                let m = map_block(mapper, &h[span.clone()], sc, &mut out, dc, width, rows, n);
+                // Mapped: its pages (all but those shared with the next block) go back.
+                hdrtm_core::memory::release_pages(h[span].reinterpret_cast_mut());
+                Some(m)
+            } else {
+                None
+            };
+            let mapped = match held {
+                Some(m) => m.map_err(|e| Error::core(&info.path, e)),
                 None => match from_reader.recv() {
                     Ok(Ok((buf, got))) => {
                         debug_assert_eq!(got, rows);

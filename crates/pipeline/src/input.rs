@@ -110,4 +110,11 @@ impl RowReader for HeldReader {
     fn skip_row(&mut self) -> hdrtm_io::Result<()> {
         self.inner.skip_row()
     }
+    fn read_rest_half(
+        &mut self,
+        dst: &mut [half::f16],
+        progress: &mut dyn FnMut(usize),
+    ) -> hdrtm_io::Result<()> {
+        self.inner.read_rest_half(dst, progress)
+    }
 }

@@ -82,6 +82,32 @@ fn exr_scene(
 }
 
 #[test]
+fn the_held_picture_maps_as_streaming_does_at_16_bits_and_supersampled() {
+    // Pass 2 maps the held `f16` rows on the mapping threads and gives their memory back
+    // block by block: a page released too early would map as zeros.
+    use exr::compression::Compression;
+    let dir = tempfile::tempdir().unwrap();
+    let src = exr_scene(dir.path(), 1602, 1402, Compression::PIZ);
+    for (n, bits, ext) in [(2, 8, "png"), (1, 16, "png"), (1, 8, "pfm")] {
+        let mut outs = Vec::new();
+        for stream in [None, Some(true)] {
+            let dst = dir.path().join(format!("out-{n}-{bits}-{stream:?}.{ext}"));
+            let mut j = job(&src, &dst);
+            j.stream = stream;
+            j.supersample = n;
+            j.out_options.bit_depth = bits;
+            let r = hdrtm_pipeline::run(j).unwrap();
+            assert_eq!(r.held_half, stream.is_none(), "{n} {bits} {ext}");
+            outs.push((std::fs::read(&dst).unwrap(), r.pixels));
+        }
+        assert!(
+            outs[0] == outs[1],
+            "{n} {bits} {ext}: the held image maps otherwise"
+        );
+    }
+}
+
+#[test]
 fn a_costly_half_exr_is_decoded_once_and_maps_to_the_same_bytes_as_streaming() {
     use exr::compression::Compression;
     let dir = tempfile::tempdir().unwrap();

@@ -13,6 +13,8 @@
 use exr::compression::Compression;
 use exr::meta::attribute::{IntegerBounds, SampleType};
 use exr::meta::header::Header;
+use half::f16;
+use half::slice::HalfFloatSliceExt;
 
 /// Where each stored channel goes in an output pixel.
 #[derive(Debug, Clone)]
@@ -26,13 +28,82 @@ pub(super) struct Layout {
     sources: Vec<Option<usize>>,
     /// The conversion to linear Rec.709, if the file's primaries differ.
     matrix: Option<[[f32; 3]; 3]>,
+    /// Per output position, where its channel starts in a line, in bytes per pixel of width
+    /// (`None` for 0), when every channel read is half and there is no matrix: such lines
+    /// are copied to `f16` pixels as they are, with no conversion.
+    half_starts: Option<Vec<Option<usize>>>,
 }
 
 /// Where a block's pixels go: line `j` of the block at `out[j * stride + x0 * channels ..]`.
-pub(super) struct Dest<'a> {
-    pub(super) out: &'a mut [f32],
+pub(super) struct Dest<'a, T> {
+    pub(super) out: &'a mut [T],
     pub(super) stride: usize,
     pub(super) x0: usize,
+}
+
+/// A sample type the fast path decodes into: `f32` (the rows every reader gives), or `f16`
+/// for a picture held compactly ([`crate::RowReader::read_rest_half`]).
+pub(super) trait Sample: Copy + Default + Send + Sync + 'static {
+    /// Writes the pixels of one stored `line` into `dst`.
+    fn store(layout: &Layout, line: &[u8], little_endian: bool, s: &mut Scratch, dst: &mut [Self]);
+}
+
+/// A decoding thread's buffers for one block's lines.
+#[derive(Default)]
+pub(super) struct Scratch {
+    /// One plane per channel read, and a plane of zeros for missing ones.
+    planes: Vec<Vec<f32>>,
+    /// Half samples' bits, for their slice conversion.
+    bits: Vec<u16>,
+    /// A line as `f32`, for `f16` outputs that need the conversion.
+    line: Vec<f32>,
+}
+
+impl Sample for f32 {
+    fn store(layout: &Layout, line: &[u8], little_endian: bool, s: &mut Scratch, dst: &mut [f32]) {
+        layout.line_f32(line, little_endian, s, dst);
+    }
+}
+
+impl Sample for f16 {
+    fn store(layout: &Layout, line: &[u8], little_endian: bool, s: &mut Scratch, dst: &mut [f16]) {
+        let Some(starts) = &layout.half_starts else {
+            let mut row = std::mem::take(&mut s.line);
+            row.resize(dst.len(), 0.0);
+            layout.line_f32(line, little_endian, s, &mut row);
+            dst.convert_from_f32_slice(&row);
+            s.line = row;
+            return;
+        };
+        let width = dst.len() / starts.len();
+        let channel = |p: usize| starts[p].map(|at| &line[at * width..(at + 2) * width]);
+        if starts.len() == 4 {
+            copy_half(
+                [channel(0), channel(1), channel(2), channel(3)],
+                little_endian,
+                dst,
+            );
+        } else {
+            copy_half([channel(0), channel(1), channel(2)], little_endian, dst);
+        }
+    }
+}
+
+/// Interleaves `C` stored half channels (`None`: zeros) into pixels of `C` values, bit for
+/// bit.
+fn copy_half<const C: usize>(channels: [Option<&[u8]>; C], little_endian: bool, dst: &mut [f16]) {
+    for (x, px) in dst.chunks_exact_mut(C).enumerate() {
+        for (v, c) in px.iter_mut().zip(&channels) {
+            *v = c.map_or(f16::ZERO, |c| {
+                let b = [c[2 * x], c[2 * x + 1]];
+                f16::from_bits(if little_endian {
+                    u16::from_le_bytes(b)
+                } else {
+                    u16::from_ne_bytes(b)
+                })
+            });
+        }
+    }
 }
 
 impl Layout {
@@ -45,17 +116,33 @@ impl Layout {
         matrix: Option<[[f32; 3]; 3]>,
     ) -> Self {
         let mut planes = 0;
-        let mut plane_of = vec![None; header.channels.list.len()];
+        let list = &header.channels.list;
+        let mut plane_of = vec![None; list.len()];
         for &c in sources[..channels].iter().flatten() {
             if plane_of[c].is_none() {
                 plane_of[c] = Some(planes);
                 planes += 1;
             }
         }
+        let all_half = sources[..channels]
+            .iter()
+            .flatten()
+            .all(|&c| list[c].sample_type == SampleType::F16);
+        let half_starts = (all_half && matrix.is_none()).then(|| {
+            sources[..channels]
+                .iter()
+                .map(|s| {
+                    s.map(|c| {
+                        list[..c]
+                            .iter()
+                            .map(|d| d.sample_type.bytes_per_sample())
+                            .sum()
+                    })
+                })
+                .collect()
+        });
         Layout {
-            targets: header
-                .channels
-                .list
+            targets: list
                 .iter()
                 .zip(&plane_of)
                 .map(|(d, &p)| (d.sample_type, p))
@@ -66,18 +153,19 @@ impl Layout {
                 .map(|s| s.and_then(|c| plane_of[c]))
                 .collect(),
             matrix,
+            half_starts,
         }
     }
 
     /// Decompresses `compressed` (the block `bounds` of `header`; the crate's decompressor,
     /// for other compressions than ZIP, takes the buffer) and writes the pixels of its lines
     /// `j` for which `wanted(j)` into `dest`.
-    pub(super) fn decode_into(
+    pub(super) fn decode_into<T: Sample>(
         &self,
         header: &Header,
         compressed: &mut Vec<u8>,
         bounds: IntegerBounds,
-        dest: Dest<'_>,
+        dest: Dest<'_, T>,
         wanted: &(dyn Fn(usize) -> bool + Sync),
     ) -> exr::error::Result<()> {
         let Dest { out, stride, x0 } = dest;
@@ -101,9 +189,7 @@ impl Layout {
                 if bytes.len() != line_bytes * bh {
                     return Err(super::invalid("decompressed block size"));
                 }
-                // One plane per channel read, and a plane of zeros for missing ones.
-                let mut planes = vec![vec![0f32; bw]; self.planes + 1];
-                let mut bits = Vec::with_capacity(bw);
+                let mut scratch = Scratch::default();
                 for (j, line) in bytes.chunks_exact(line_bytes.max(1)).take(bh).enumerate() {
                     if !wanted(j) {
                         continue;
@@ -112,41 +198,53 @@ impl Layout {
                     let dst = out
                         .get_mut(start..start + bw * ch)
                         .ok_or_else(|| super::invalid("block outside the rows"))?;
-                    let mut pos = 0;
-                    for &(kind, plane) in &self.targets {
-                        let n = bw * kind.bytes_per_sample();
-                        if let Some(p) = plane {
-                            to_f32(
-                                kind,
-                                &line[pos..pos + n],
-                                little_endian,
-                                &mut bits,
-                                &mut planes[p],
-                            );
-                        }
-                        pos += n;
-                    }
-                    let source = |p: usize| match self.sources[p] {
-                        Some(i) => planes[i].as_slice(),
-                        None => planes[self.planes].as_slice(),
-                    };
-                    if ch == 4 {
-                        interleave([source(0), source(1), source(2), source(3)], dst);
-                    } else {
-                        interleave([source(0), source(1), source(2)], dst);
-                    }
-                    if let Some(m) = &self.matrix {
-                        for px in dst.chunks_exact_mut(ch) {
-                            let rgb = [px[0], px[1], px[2]];
-                            for (i, row) in m.iter().enumerate() {
-                                px[i] = row[0] * rgb[0] + row[1] * rgb[1] + row[2] * rgb[2];
-                            }
-                        }
-                    }
+                    T::store(self, line, little_endian, &mut scratch, dst);
                 }
                 Ok(())
             },
         )
+    }
+
+    /// Converts one stored `line` (its channels one after the other) to interleaved `f32`
+    /// pixels in `dst`, through the matrix if there is one.
+    fn line_f32(&self, line: &[u8], little_endian: bool, s: &mut Scratch, dst: &mut [f32]) {
+        let ch = self.sources.len();
+        let bw = dst.len() / ch;
+        let Scratch { planes, bits, .. } = s;
+        if planes.len() != self.planes + 1 || planes[0].len() != bw {
+            *planes = vec![vec![0f32; bw]; self.planes + 1];
+        }
+        let mut pos = 0;
+        for &(kind, plane) in &self.targets {
+            let n = bw * kind.bytes_per_sample();
+            if let Some(p) = plane {
+                to_f32(
+                    kind,
+                    &line[pos..pos + n],
+                    little_endian,
+                    bits,
+                    &mut planes[p],
+                );
+            }
+            pos += n;
+        }
+        let source = |p: usize| match self.sources[p] {
+            Some(i) => planes[i].as_slice(),
+            None => planes[self.planes].as_slice(),
+        };
+        if ch == 4 {
+            interleave([source(0), source(1), source(2), source(3)], dst);
+        } else {
+            interleave([source(0), source(1), source(2)], dst);
+        }
+        if let Some(m) = &self.matrix {
+            for px in dst.chunks_exact_mut(ch) {
+                let rgb = [px[0], px[1], px[2]];
+                for (i, row) in m.iter().enumerate() {
+                    px[i] = row[0] * rgb[0] + row[1] * rgb[1] + row[2] * rgb[2];
+                }
+            }
+        }
     }
 }
 

@@ -387,17 +387,35 @@ impl<R: Read + Seek + Send> ExrReader<R> {
         Ok(())
     }
 
-    /// The fast path: decodes chunk rows `k0..k0 + n` into `band` (replacing it), each chunk
-    /// straight into its rows. Chunks are decompressed in parallel (rayon) while the next
-    /// ones are read; tiles are decoded into their own buffers first, then copied.
+    /// The fast path: decodes chunk rows `k0..k0 + n` into `band` (replacing it).
     fn load_band(&mut self, layout: &fast::Layout, k0: usize, n: usize) -> Result<()> {
-        let height = self.info.height;
+        let (block_height, row) = (self.block_height, self.info.row_len());
+        let y_first = k0 * block_height;
+        let y_end = self.info.height.min((k0 + n) * block_height);
+        let mut band = std::mem::take(&mut self.band);
+        band.resize((y_end - y_first) * row, 0.0);
+        let decoded = self.decode_rows(layout, k0, n, &mut band);
+        self.band = band;
+        decoded?;
+        self.band_start = y_first;
+        self.loaded_end = y_end;
+        Ok(())
+    }
+
+    /// Decodes chunk rows `k0..k0 + n` into `band` (their rows, from the first line of chunk
+    /// row `k0`), each chunk straight into its rows. Chunks are decompressed in parallel
+    /// (rayon) while the next ones are read; tiles are decoded into their own buffers first,
+    /// then copied.
+    fn decode_rows<T: fast::Sample>(
+        &mut self,
+        layout: &fast::Layout,
+        k0: usize,
+        n: usize,
+        band: &mut [T],
+    ) -> Result<()> {
         let (row, channels) = (self.info.row_len(), self.info.channels);
         let (block_height, blocks_across) = (self.block_height, self.blocks_across);
         let y_first = k0 * block_height;
-        let y_end = height.min((k0 + n) * block_height);
-        let mut band = std::mem::take(&mut self.band);
-        band.resize((y_end - y_first) * row, 0.0);
         let part = Part {
             path: &self.path,
             meta: &self.meta,
@@ -454,7 +472,7 @@ impl<R: Read + Seek + Send> ExrReader<R> {
                                 x0: bounds.position.x() as usize,
                             }),
                             None => {
-                                let mut tile = vec![0f32; bw * bh * channels];
+                                let mut tile = vec![T::default(); bw * bh * channels];
                                 let stride = bw * channels;
                                 decode(fast::Dest {
                                     out: &mut tile,
@@ -488,9 +506,6 @@ impl<R: Read + Seek + Send> ExrReader<R> {
                 band[at..at + len].copy_from_slice(src);
             }
         }
-        self.band = band;
-        self.band_start = y_first;
-        self.loaded_end = y_end;
         Ok(())
     }
 }
@@ -523,6 +538,53 @@ impl<R: Read + Seek + Send> RowReader for ExrReader<R> {
         }
         self.next_row += 1;
         Ok(())
+    }
+
+    fn read_rest_half(
+        &mut self,
+        dst: &mut [half::f16],
+        progress: &mut dyn FnMut(usize),
+    ) -> Result<()> {
+        let (height, row) = (self.info.height, self.info.row_len());
+        let first = self.next_row;
+        let at_chunk_row =
+            first == self.loaded_end && first == self.next_block_row * self.block_height;
+        if self.wanted.is_some() || !at_chunk_row {
+            return crate::read_rest_half_by_rows(self, dst, progress);
+        }
+        let Some(layout) = self.fast.take() else {
+            return crate::read_rest_half_by_rows(self, dst, progress);
+        };
+        if dst.len() != (height - first) * row {
+            self.fast = Some(layout);
+            return Err(Error::usage(
+                &self.path,
+                format!(
+                    "the half buffer holds {} values, expected {} rows of {row}",
+                    dst.len(),
+                    height - first
+                ),
+            ));
+        }
+        // Chunk rows in batches as for `f32` rows, each decoded straight into its place.
+        let per_batch = BATCH_LINES.div_ceil(self.block_height).max(1);
+        let mut result = Ok(());
+        while self.loaded_end < height {
+            let k = self.next_block_row;
+            let n = per_batch.min(height.div_ceil(self.block_height) - k);
+            let y_end = height.min((k + n) * self.block_height);
+            let rows = &mut dst[(self.loaded_end - first) * row..(y_end - first) * row];
+            result = self.decode_rows(&layout, k, n, rows);
+            if result.is_err() {
+                break;
+            }
+            self.next_block_row += n;
+            self.loaded_end = y_end;
+            self.next_row = y_end;
+            progress(y_end - first);
+        }
+        self.fast = Some(layout);
+        result
     }
 
     fn read_row(&mut self, dst: &mut [f32]) -> Result<()> {

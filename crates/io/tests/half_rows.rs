@@ -1,0 +1,213 @@
+//! `RowReader::read_rest_half`, which decodes a picture straight into the `f16` buffer held
+//! between two passes: every value must be the one the `f32` rows give, converted to `f16`
+//! (exactly the file's value for half data), on the corpus's OpenEXR files and on files the
+//! `exr` crate writes with every compression, scanlines and tiles that do not divide the
+//! picture, RGB, RGBA, missing and luminance-only channels, half, float and mixed channels
+//! (NaNs compare as NaNs: their payloads are the file's when copied).
+
+mod common;
+
+use common::chunks::{self, Rng};
+use exr::prelude::*;
+use half::slice::HalfFloatSliceExt;
+use hdrtm_io::{OpenOptions, RowReader};
+use std::sync::Arc;
+
+fn open(bytes: &[u8]) -> Box<dyn RowReader> {
+    hdrtm_io::open_bytes(Arc::from(bytes), "<test>".as_ref(), &OpenOptions::default()).unwrap()
+}
+
+/// Every row through `read_row`, as `f16` bits.
+fn by_rows(bytes: &[u8]) -> Vec<u16> {
+    let mut reader = open(bytes);
+    let (row_len, height) = (reader.info().row_len(), reader.info().height);
+    let mut row = vec![0f32; row_len];
+    let mut out = vec![half::f16::ZERO; row_len * height];
+    for dst in out.chunks_exact_mut(row_len.max(1)) {
+        reader.read_row(&mut row).unwrap();
+        dst.convert_from_f32_slice(&row);
+    }
+    out.iter().map(|v| v.to_bits()).collect()
+}
+
+/// The rows after the first `skip` (read with `read_row`) through `read_rest_half`, as bits,
+/// and the rows reported as decoded.
+fn by_rest(bytes: &[u8], skip: usize) -> (Vec<u16>, Vec<usize>) {
+    let mut reader = open(bytes);
+    let (row_len, height) = (reader.info().row_len(), reader.info().height);
+    let mut row = vec![0f32; row_len];
+    for _ in 0..skip {
+        reader.read_row(&mut row).unwrap();
+    }
+    let mut out = vec![half::f16::ZERO; row_len * (height - skip)];
+    let mut reported = Vec::new();
+    reader
+        .read_rest_half(&mut out, &mut |rows| reported.push(rows))
+        .unwrap();
+    // Nothing is left to read.
+    assert!(reader.read_row(&mut row).is_err() || row_len == 0);
+    (out.iter().map(|v| v.to_bits()).collect(), reported)
+}
+
+/// A half NaN: its payload is the file's through `read_rest_half` and quieted through `f32`
+/// (the corpus's `AllHalfValues` has signalling ones); a NaN either way.
+fn is_nan(bits: u16) -> bool {
+    bits & 0x7c00 == 0x7c00 && bits & 0x03ff != 0
+}
+
+fn assert_same(bytes: &[u8], what: &str) {
+    let rows = by_rows(bytes);
+    let height = open(bytes).info().height;
+    let row_len = rows.len() / height.max(1);
+    for skip in [0, 1.min(height), height.min(37)] {
+        let (rest, reported) = by_rest(bytes, skip);
+        let first_bad = rest
+            .iter()
+            .zip(&rows[skip * row_len..])
+            .position(|(&a, &b)| a != b && !(is_nan(a) && is_nan(b)));
+        assert_eq!(
+            rest.len(),
+            rows.len() - skip * row_len,
+            "{what}, after {skip} rows"
+        );
+        assert!(
+            first_bad.is_none(),
+            "{what}, after {skip} rows: value {} of the rest (row {}) differs: {:#06x} for {:#06x}",
+            first_bad.unwrap(),
+            skip + first_bad.unwrap() / row_len.max(1),
+            rest[first_bad.unwrap()],
+            rows[skip * row_len + first_bad.unwrap()]
+        );
+        // Progress only grows and never passes the rows asked for.
+        assert!(
+            reported.windows(2).all(|w| w[0] < w[1]),
+            "{what}: {reported:?}"
+        );
+        assert!(
+            reported.iter().all(|&r| r <= height - skip),
+            "{what}: {reported:?}"
+        );
+    }
+}
+
+/// A random picture of `w × h` with the named channels, each half (0), float (1) or, in a
+/// mixed file, either.
+fn random_file(rng: &mut Rng, w: usize, h: usize, names: &[&str], kind: u32) -> Vec<u8> {
+    let mut list = SmallVec::<[AnyChannel<FlatSamples>; 4]>::new();
+    for name in names {
+        let k = if kind == 2 { rng.below(2) } else { kind };
+        let v: Vec<f32> = (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f32, (i / w) as f32);
+                // Smooth with noise, a few negatives and a wide range.
+                let n = rng.below(1000) as f32 / 1000.0;
+                (x * 0.05 + y * 0.11).sin().exp2() * (1.0 + n) * 10f32.powi((i % 7) as i32 - 3)
+                    - if rng.below(50) == 0 { 0.5 } else { 0.0 }
+            })
+            .collect();
+        let data = if k == 0 {
+            FlatSamples::F16(v.iter().map(|&x| half::f16::from_f32(x)).collect())
+        } else {
+            FlatSamples::F32(v)
+        };
+        list.push(AnyChannel::new(*name, data));
+    }
+    let compression = [
+        Compression::Uncompressed,
+        Compression::RLE,
+        Compression::ZIP1,
+        Compression::ZIP16,
+        Compression::PIZ,
+        Compression::PXR24,
+        Compression::B44,
+        Compression::B44A,
+        Compression::DWAA(None),
+        Compression::DWAB(None),
+    ][rng.below(10) as usize];
+    let blocks = if rng.below(2) == 0 {
+        Blocks::ScanLines
+    } else {
+        Blocks::Tiles(Vec2(1 + rng.below(40) as usize, 1 + rng.below(40) as usize))
+    };
+    chunks::write_exr(Vec2(w, h), compression, blocks, list)
+}
+
+#[test]
+fn decoded_half_rows_are_the_f32_rows_converted_on_files_the_crate_writes() {
+    let mut rng = Rng(0x2545_f491);
+    let sets: [&[&str]; 6] = [
+        &["R", "G", "B"],
+        &["R", "G", "B", "A"],
+        &["R", "G"],
+        &["Y"],
+        &["B", "G", "R", "Z"],
+        &["A", "R", "G", "B"],
+    ];
+    for i in 0..60 {
+        let (w, h) = (1 + rng.below(150) as usize, 1 + rng.below(150) as usize);
+        let names = sets[i % sets.len()];
+        // Mostly half (the held pictures); float and mixed take the conversion.
+        let kind = [0, 0, 1, 2][rng.below(4) as usize];
+        let bytes = random_file(&mut rng, w, h, names, kind);
+        let header = &exr::meta::MetaData::read_from_buffered(&bytes[..], false)
+            .unwrap()
+            .headers[0];
+        let what = format!(
+            "file {i}: {w}×{h} {names:?} kind {kind} {:?} {:?}",
+            header.compression, header.blocks
+        );
+        assert_same(&bytes, &what);
+    }
+}
+
+#[test]
+fn decoded_half_rows_are_the_f32_rows_converted_on_the_corpus() {
+    let Some(files) = chunks::corpus_exr_files() else {
+        return;
+    };
+    let mut count = 0;
+    for (name, bytes) in files {
+        // Files the reader refuses are the reader tests' business.
+        if hdrtm_io::open_bytes(
+            Arc::from(&bytes[..]),
+            "<test>".as_ref(),
+            &OpenOptions::default(),
+        )
+        .is_err()
+        {
+            continue;
+        }
+        assert_same(&bytes, &name);
+        count += 1;
+    }
+    assert!(count >= 20, "only {count} corpus files read");
+}
+
+#[test]
+fn a_wrong_buffer_or_a_truncated_file_is_an_error() {
+    let mut rng = Rng(7);
+    let bytes = random_file(&mut rng, 64, 80, &["R", "G", "B"], 0);
+    let mut reader = open(&bytes);
+    let row_len = reader.info().row_len();
+    let mut short = vec![half::f16::ZERO; row_len * 79];
+    let e = reader.read_rest_half(&mut short, &mut |_| {}).unwrap_err();
+    assert!(e.to_string().contains("half buffer"), "{e}");
+    // A truncated PIZ file: an error naming the problem, not a panic.
+    let mut list = SmallVec::<[AnyChannel<FlatSamples>; 4]>::new();
+    for name in ["R", "G", "B"] {
+        let v = (0..300 * 200)
+            .map(|i| half::f16::from_f32((i % 977) as f32 * 0.01))
+            .collect();
+        list.push(AnyChannel::new(name, FlatSamples::F16(v)));
+    }
+    let piz = chunks::write_exr(Vec2(300, 200), Compression::PIZ, Blocks::ScanLines, list);
+    for cut in [piz.len() - 1, piz.len() * 3 / 4, piz.len() / 2] {
+        let mut reader = open(&piz[..cut]);
+        let mut out = vec![half::f16::ZERO; reader.info().row_len() * reader.info().height];
+        assert!(
+            reader.read_rest_half(&mut out, &mut |_| {}).is_err(),
+            "cut at {cut} of {}",
+            piz.len()
+        );
+    }
+}
