@@ -510,6 +510,10 @@ impl<R: Read + Seek + Send> ExrReader<R> {
     }
 }
 
+/// The most lines [`RowReader::read_rest_half`] decodes at once, whatever the thread count:
+/// a bound on the decoders' memory beside the held picture.
+const HALF_LINES_IN_FLIGHT: usize = 512;
+
 impl<R: Read + Seek + Send> RowReader for ExrReader<R> {
     fn info(&self) -> &ImageInfo {
         &self.info
@@ -566,8 +570,14 @@ impl<R: Read + Seek + Send> RowReader for ExrReader<R> {
                 ),
             ));
         }
-        // Chunk rows in batches as for `f32` rows, each decoded straight into its place.
-        let per_batch = BATCH_LINES.div_ceil(self.block_height).max(1);
+        // Chunk rows in batches as for `f32` rows, but one a thread up to 512 lines in
+        // flight (DWAB's chunks are 256 lines: one a batch left the second core idle, and
+        // each costs its decoder about 25 MB), each decoded straight into its place.
+        let bh = self.block_height.max(1);
+        let per_batch = BATCH_LINES
+            .div_ceil(bh)
+            .max(rayon::current_num_threads().min(HALF_LINES_IN_FLIGHT / bh))
+            .max(1);
         let mut result = Ok(());
         while self.loaded_end < height {
             let k = self.next_block_row;
