@@ -4,12 +4,13 @@
 //! `libc` crate's declarations), and both are no-ops where they do not exist.
 
 /// Gives back to the system the memory pages lying wholly inside `buf`, whose values are not
-/// needed any more: on Linux they read as 0 afterwards (fresh zero pages fault in if the
-/// buffer is touched again), elsewhere as whatever the system leaves, and a partly covered
-/// first or last page stays as it is. Any bit pattern is a valid `u16`, so the buffer stays
-/// safe to use and to drop.
+/// needed any more (on Linux and Android; a no-op elsewhere, where `MADV_DONTNEED` frees
+/// nothing or does not exist): a private anonymous page (any heap buffer) reads as 0
+/// afterwards, a fresh zero page faulting in if the buffer is touched again, and a partly
+/// covered first or last page stays as it is. Any bit pattern is a valid `u16`, so the buffer
+/// stays safe to use and to drop.
 pub fn release_pages(buf: &mut [u16]) {
-    #[cfg(unix)]
+    #[cfg(any(target_os = "linux", target_os = "android"))]
     {
         // SAFETY: `sysconf` has no preconditions.
         #[allow(unsafe_code)]
@@ -22,24 +23,21 @@ pub fn release_pages(buf: &mut [u16]) {
         }
         let start = buf.as_mut_ptr() as usize;
         let end = start + std::mem::size_of_val(buf);
-        let first = start.div_ceil(page) * page;
+        let first = start.next_multiple_of(page);
         let last = end / page * page;
         if last > first {
-            // SAFETY: [first, last) lies inside `buf`, which this call borrows mutably, so no
-            // one else reads it meanwhile; `MADV_DONTNEED` only replaces the contents of
-            // private pages (with zeros on Linux), never unmaps them, and every bit pattern
-            // is a valid `u16`.
+            // SAFETY: [first, last) lies inside `buf` (the pointer is derived from it), which
+            // this call borrows mutably, so no one else reads it meanwhile; `MADV_DONTNEED`
+            // only replaces the contents of private pages (with zeros), never unmaps them,
+            // and every bit pattern is a valid `u16`.
             #[allow(unsafe_code)]
             unsafe {
-                libc::madvise(
-                    first as *mut libc::c_void,
-                    last - first,
-                    libc::MADV_DONTNEED,
-                );
+                let at = buf.as_mut_ptr().cast::<u8>().add(first - start);
+                libc::madvise(at.cast(), last - first, libc::MADV_DONTNEED);
             }
         }
     }
-    #[cfg(not(unix))]
+    #[cfg(not(any(target_os = "linux", target_os = "android")))]
     let _ = buf;
 }
 
@@ -68,7 +66,7 @@ mod tests {
         assert!(buf[..a].iter().all(|&v| v == 7), "before the range");
         assert!(buf[b..].iter().all(|&v| v == 7), "after the range");
         let inside = &buf[a..b];
-        if cfg!(target_os = "linux") {
+        if cfg!(any(target_os = "linux", target_os = "android")) {
             // Whole pages inside the range are zero (pages of up to 64 KiB), the partial
             // first and last pages not.
             let zeros = inside.iter().filter(|&&v| v == 0).count();

@@ -107,7 +107,8 @@ pub struct ExrReader<R> {
     next_row: usize,
     scratch: Vec<Vec<f32>>,
     /// The fast path (no subsampling, RGB(A) or Y): chunks decoded straight into `band`,
-    /// final rows `band_start..loaded_end`.
+    /// final rows `band_start..loaded_end` (empty once `read_rest_half` has decoded the rest
+    /// into its caller's buffer).
     fast: Option<fast::Layout>,
     band: Vec<f32>,
     band_start: usize,

@@ -124,9 +124,12 @@ pub trait RowReader: Send {
     /// Decodes every row not read yet into `dst`, which must hold exactly that many rows, as
     /// `f16` (the file's values for half data, rounded otherwise; a NaN stays a NaN, its
     /// payload the file's where the reader copies the bits), calling `progress` with the rows
-    /// decoded so far now and then. For a picture held compactly between two passes: the
-    /// OpenEXR reader decodes half chunks straight into `dst`, with no `f32` rows between;
-    /// the default converts the rows [`RowReader::read_row`] gives.
+    /// decoded so far now and then (not necessarily the last count). For a picture held
+    /// compactly between two passes: the OpenEXR reader decodes half chunks straight into
+    /// `dst`, with no `f32` rows between; the default converts the rows
+    /// [`RowReader::read_row`] gives, so after [`RowReader::announce_rows`] it fails on the
+    /// first row not announced. A `dst` of a wrong size is an error (the default, which does
+    /// not know how many rows are left, checks whole rows only, before reading any).
     fn read_rest_half(
         &mut self,
         dst: &mut [half::f16],
@@ -147,14 +150,14 @@ pub(crate) fn read_rest_half_by_rows<R: RowReader + ?Sized>(
     if row_len == 0 {
         return Ok(());
     }
+    if !dst.len().is_multiple_of(row_len) {
+        return Err(Error::usage(
+            &reader.info().path,
+            "the half buffer does not hold whole rows",
+        ));
+    }
     let mut row = vec![0.0; row_len];
-    for (i, d) in dst.chunks_mut(row_len).enumerate() {
-        if d.len() != row_len {
-            return Err(Error::usage(
-                &reader.info().path,
-                "the half buffer does not hold whole rows",
-            ));
-        }
+    for (i, d) in dst.chunks_exact_mut(row_len).enumerate() {
         reader.read_row(&mut row)?;
         d.convert_from_f32_slice(&row);
         if i % 64 == 63 {

@@ -59,7 +59,8 @@ fn assert_same(bytes: &[u8], what: &str) {
     let rows = by_rows(bytes);
     let height = open(bytes).info().height;
     let row_len = rows.len() / height.max(1);
-    for skip in [0, 1.min(height), height.min(37)] {
+    // From the start, within the first band, and from band boundaries (64 lines).
+    for skip in [0, 1, 37, 64, 128].map(|k: usize| k.min(height)) {
         let (rest, reported) = by_rest(bytes, skip);
         let first_bad = rest
             .iter()
@@ -95,7 +96,13 @@ fn assert_same(bytes: &[u8], what: &str) {
 fn random_file(rng: &mut Rng, w: usize, h: usize, names: &[&str], kind: u32) -> Vec<u8> {
     let mut list = SmallVec::<[AnyChannel<FlatSamples>; 4]>::new();
     for name in names {
-        let k = if kind == 2 { rng.below(2) } else { kind };
+        // An unread D channel is float in a half file: the half channels after it start
+        // 4 bytes a pixel later than their own kind would say.
+        let k = match (kind, *name) {
+            (0, "D") => 1,
+            (2, _) => rng.below(2),
+            _ => kind,
+        };
         let v: Vec<f32> = (0..w * h)
             .map(|i| {
                 let (x, y) = ((i % w) as f32, (i / w) as f32);
@@ -135,13 +142,15 @@ fn random_file(rng: &mut Rng, w: usize, h: usize, names: &[&str], kind: u32) -> 
 #[test]
 fn decoded_half_rows_are_the_f32_rows_converted_on_files_the_crate_writes() {
     let mut rng = Rng(0x2545_f491);
+    // (The crate sorts channels by name; D and Z are read by nobody, and D, before G and R,
+    // shifts where they start in a line.)
     let sets: [&[&str]; 6] = [
         &["R", "G", "B"],
         &["R", "G", "B", "A"],
         &["R", "G"],
         &["Y"],
         &["B", "G", "R", "Z"],
-        &["A", "R", "G", "B"],
+        &["A", "B", "D", "G", "R"],
     ];
     for i in 0..60 {
         let (w, h) = (1 + rng.below(150) as usize, 1 + rng.below(150) as usize);

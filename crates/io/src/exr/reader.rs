@@ -510,8 +510,9 @@ impl<R: Read + Seek + Send> ExrReader<R> {
     }
 }
 
-/// The most lines [`RowReader::read_rest_half`] decodes at once, whatever the thread count:
-/// a bound on the decoders' memory beside the held picture.
+/// The most lines [`RowReader::read_rest_half`] decodes at once, whatever the thread count
+/// (unless one row of chunks is taller): a bound on the decoders' memory beside the held
+/// picture.
 const HALF_LINES_IN_FLIGHT: usize = 512;
 
 impl<R: Read + Seek + Send> RowReader for ExrReader<R> {
@@ -551,16 +552,7 @@ impl<R: Read + Seek + Send> RowReader for ExrReader<R> {
     ) -> Result<()> {
         let (height, row) = (self.info.height, self.info.row_len());
         let first = self.next_row;
-        let at_chunk_row =
-            first == self.loaded_end && first == self.next_block_row * self.block_height;
-        if self.wanted.is_some() || !at_chunk_row {
-            return crate::read_rest_half_by_rows(self, dst, progress);
-        }
-        let Some(layout) = self.fast.take() else {
-            return crate::read_rest_half_by_rows(self, dst, progress);
-        };
         if dst.len() != (height - first) * row {
-            self.fast = Some(layout);
             return Err(Error::usage(
                 &self.path,
                 format!(
@@ -570,14 +562,25 @@ impl<R: Read + Seek + Send> RowReader for ExrReader<R> {
                 ),
             ));
         }
-        // Chunk rows in batches as for `f32` rows, but one a thread up to 512 lines in
+        let at_chunk_row =
+            first == self.loaded_end && first == self.next_block_row * self.block_height;
+        if self.wanted.is_some() || !at_chunk_row {
+            return crate::read_rest_half_by_rows(self, dst, progress);
+        }
+        let Some(layout) = self.fast.take() else {
+            return crate::read_rest_half_by_rows(self, dst, progress);
+        };
+        // The `f32` band is not used again.
+        self.band = Vec::new();
+        self.band_start = self.loaded_end;
+        // Chunk rows in batches as for `f32` rows, but a chunk a thread up to 512 lines in
         // flight (DWAB's chunks are 256 lines: one a batch left the second core idle, and
-        // each costs its decoder about 25 MB), each decoded straight into its place.
-        let bh = self.block_height.max(1);
+        // each costs its decoder about 25 MB), each decoded straight into its place. A row of
+        // tiles is already a chunk for each of several threads.
+        let threads = rayon::current_num_threads().div_ceil(self.blocks_across.max(1));
         let per_batch = BATCH_LINES
-            .div_ceil(bh)
-            .max(rayon::current_num_threads().min(HALF_LINES_IN_FLIGHT / bh))
-            .max(1);
+            .div_ceil(self.block_height)
+            .max(threads.min(HALF_LINES_IN_FLIGHT / self.block_height));
         let mut result = Ok(());
         while self.loaded_end < height {
             let k = self.next_block_row;
