@@ -136,20 +136,23 @@ fn invalid(message: &'static str) -> exr::error::Error {
     exr::error::Error::Invalid(message.into())
 }
 
+/// The bits of the stored half sample at the start of `bytes`.
+#[inline(always)]
+fn half_bits(bytes: &[u8], little_endian: bool) -> u16 {
+    let b = [bytes[0], bytes[1]];
+    if little_endian {
+        u16::from_le_bytes(b)
+    } else {
+        u16::from_ne_bytes(b)
+    }
+}
+
 /// Converts one stored sample to `f32`.
 // Always inlined: the fast path calls it per sample in a loop over one sample type.
 #[inline(always)]
 fn sample_to_f32(kind: SampleType, bytes: &[u8], little_endian: bool) -> f32 {
     match kind {
-        SampleType::F16 => {
-            let b = [bytes[0], bytes[1]];
-            half::f16::from_bits(if little_endian {
-                u16::from_le_bytes(b)
-            } else {
-                u16::from_ne_bytes(b)
-            })
-            .to_f32()
-        }
+        SampleType::F16 => half::f16::from_bits(half_bits(bytes, little_endian)).to_f32(),
         SampleType::F32 | SampleType::U32 => {
             let b = [bytes[0], bytes[1], bytes[2], bytes[3]];
             let bits = if little_endian {

@@ -61,18 +61,21 @@ pub(super) struct Scratch {
 
 impl Sample for f32 {
     fn store(layout: &Layout, line: &[u8], little_endian: bool, s: &mut Scratch, dst: &mut [f32]) {
-        layout.line_f32(line, little_endian, s, dst);
+        layout.line_f32(line, little_endian, &mut s.planes, &mut s.bits, dst);
     }
 }
 
 impl Sample for f16 {
     fn store(layout: &Layout, line: &[u8], little_endian: bool, s: &mut Scratch, dst: &mut [f16]) {
         let Some(starts) = &layout.half_starts else {
-            let mut row = std::mem::take(&mut s.line);
+            let Scratch {
+                planes,
+                bits,
+                line: row,
+            } = s;
             row.resize(dst.len(), 0.0);
-            layout.line_f32(line, little_endian, s, &mut row);
-            dst.convert_from_f32_slice(&row);
-            s.line = row;
+            layout.line_f32(line, little_endian, planes, bits, row);
+            dst.convert_from_f32_slice(row);
             return;
         };
         let width = dst.len() / starts.len();
@@ -95,12 +98,7 @@ fn copy_half<const C: usize>(channels: [Option<&[u8]>; C], little_endian: bool, 
     for (x, px) in dst.chunks_exact_mut(C).enumerate() {
         for (v, c) in px.iter_mut().zip(&channels) {
             *v = c.map_or(f16::ZERO, |c| {
-                let b = [c[2 * x], c[2 * x + 1]];
-                f16::from_bits(if little_endian {
-                    u16::from_le_bytes(b)
-                } else {
-                    u16::from_ne_bytes(b)
-                })
+                f16::from_bits(super::half_bits(&c[2 * x..], little_endian))
             });
         }
     }
@@ -207,10 +205,16 @@ impl Layout {
 
     /// Converts one stored `line` (its channels one after the other) to interleaved `f32`
     /// pixels in `dst`, through the matrix if there is one.
-    fn line_f32(&self, line: &[u8], little_endian: bool, s: &mut Scratch, dst: &mut [f32]) {
+    fn line_f32(
+        &self,
+        line: &[u8],
+        little_endian: bool,
+        planes: &mut Vec<Vec<f32>>,
+        bits: &mut Vec<u16>,
+        dst: &mut [f32],
+    ) {
         let ch = self.sources.len();
         let bw = dst.len() / ch;
-        let Scratch { planes, bits, .. } = s;
         if planes.len() != self.planes + 1 || planes[0].len() != bw {
             *planes = vec![vec![0f32; bw]; self.planes + 1];
         }
@@ -275,14 +279,12 @@ fn to_f32(
         return;
     }
     bits.clear();
-    bits.extend(bytes.chunks_exact(2).map(|b| {
-        if little_endian {
-            u16::from_le_bytes([b[0], b[1]])
-        } else {
-            u16::from_ne_bytes([b[0], b[1]])
-        }
-    }));
-    use half::slice::{HalfBitsSliceExt, HalfFloatSliceExt};
+    bits.extend(
+        bytes
+            .chunks_exact(2)
+            .map(|b| super::half_bits(b, little_endian)),
+    );
+    use half::slice::HalfBitsSliceExt;
     bits.reinterpret_cast::<half::f16>()
         .convert_to_f32_slice(&mut out[..bits.len()]);
 }
