@@ -362,6 +362,7 @@ fn run_video_input(args: &SequenceArgs, setup: &Setup, input: &Path, video_out: 
         );
         return ExitCode::from(2);
     }
+    let _encoders = video_out.then(video::look_up_encoders);
     let info = match video::probe(input).and_then(|i| i.transfer(input).map(|_| i)) {
         Ok(i) => i,
         Err(e) => return fail(e.into()),

@@ -398,3 +398,156 @@ pub fn with_simd<W: SimdWork>(work: W) -> W::Output {
 fn simd_work_avx2<W: SimdWork>(work: W) -> W::Output {
     work.run()
 }
+
+/// `1.5·2²³`: added to a float in [0, 2²²], the sum is rounded to a whole number held in the
+/// low bits of its representation.
+const ROUND_MAGIC: f32 = 12_582_912.0;
+
+/// Looks every value of `values` up in a table of `pairs.len()` intervals over [0, 1], each
+/// `[value at its start, step to the next]`, linear between the points, and raises the
+/// result to the fourth power: a table of a function's fourth root (smoother, so finer for
+/// the same size) read back as the function. The value is clamped to [0, 1] first (NaN stays
+/// NaN); the interval is `t − ½` rounded, `t = value·len` (`floor(t)`, or `t − 1` with a
+/// weight of 1 when `t` is whole: either interpolates the same), at most the last.
+///
+/// The lookups are AVX2 gathers where the CPU has them: by hand because the compiler leaves
+/// a table lookup scalar, and it was half of the HDR10 conversion's time. The same arithmetic
+/// in the same order either way, so the same bits (tested).
+///
+/// # Panics
+/// When `pairs` is empty or longer than 2²².
+pub fn lerp_pow4(pairs: &[[f32; 2]], values: &mut [f32]) {
+    assert!(
+        !pairs.is_empty() && pairs.len() <= 1 << 22,
+        "a table of 1 to 2²² intervals"
+    );
+    #[cfg(target_arch = "x86_64")]
+    {
+        if has_avx2() {
+            // SAFETY: `lerp_pow4_avx2` only requires the CPU to support AVX2 and FMA, which
+            // `has_avx2` has just checked at run time.
+            return unsafe { lerp_pow4_avx2(pairs, values) };
+        }
+    }
+    lerp_pow4_scalar(pairs, values);
+}
+
+/// [`lerp_pow4`] one value at a time: its definition.
+#[inline(always)]
+fn lerp_pow4_scalar(pairs: &[[f32; 2]], values: &mut [f32]) {
+    let n = pairs.len() as f32;
+    let last = pairs.len() as u32 - 1;
+    for e in values {
+        let t = e.clamp(0.0, 1.0) * n;
+        let k = (t - 0.5 + ROUND_MAGIC)
+            .to_bits()
+            .wrapping_sub(ROUND_MAGIC.to_bits())
+            .min(last);
+        let w = t - k as i32 as f32;
+        let [a, d] = pairs[k as usize];
+        let q = a + d * w;
+        let q2 = q * q;
+        *e = q2 * q2;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn lerp_pow4_avx2(pairs: &[[f32; 2]], values: &mut [f32]) {
+    use std::arch::x86_64::*;
+    let n = _mm256_set1_ps(pairs.len() as f32);
+    let last = _mm256_set1_epi32(pairs.len() as i32 - 1);
+    let (zero, one) = (_mm256_setzero_ps(), _mm256_set1_ps(1.0));
+    let (half, magic) = (_mm256_set1_ps(0.5), _mm256_set1_ps(ROUND_MAGIC));
+    let magic_bits = _mm256_set1_epi32(ROUND_MAGIC.to_bits() as i32);
+    let base = pairs.as_ptr().cast::<f32>();
+    let mut chunks = values.chunks_exact_mut(8);
+    for c in &mut chunks {
+        // SAFETY: `c` holds eight floats, read and written unaligned.
+        let e = unsafe { _mm256_loadu_ps(c.as_ptr()) };
+        // `max(0, e)` and `min(1, ·)` return their second operand for a NaN, as `clamp`
+        // keeps it; -0 stays -0 as there.
+        let t = _mm256_mul_ps(_mm256_min_ps(one, _mm256_max_ps(zero, e)), n);
+        let r = _mm256_add_ps(_mm256_sub_ps(t, half), magic);
+        let k = _mm256_min_epu32(_mm256_sub_epi32(_mm256_castps_si256(r), magic_bits), last);
+        let w = _mm256_sub_ps(t, _mm256_cvtepi32_ps(k));
+        // SAFETY: every index is at most `last`, so both gathers read inside `pairs`
+        // (a pair is 8 bytes: the scale; the step is the float after the value).
+        let (a, d) = unsafe {
+            (
+                _mm256_i32gather_ps::<8>(base, k),
+                _mm256_i32gather_ps::<8>(base.add(1), k),
+            )
+        };
+        let q = _mm256_add_ps(a, _mm256_mul_ps(d, w));
+        let q2 = _mm256_mul_ps(q, q);
+        // SAFETY: as the load.
+        unsafe { _mm256_storeu_ps(c.as_mut_ptr(), _mm256_mul_ps(q2, q2)) };
+    }
+    lerp_pow4_scalar(pairs, chunks.into_remainder());
+}
+
+#[cfg(test)]
+mod lerp_tests {
+    use super::*;
+
+    #[test]
+    fn the_gathers_give_the_scalar_bits() {
+        // A table of a fourth root's shape, with steps of both signs; every kind of value:
+        // NaN, ±0, ±∞, outside [0, 1], on the grid points and between, subnormal.
+        for len in [1usize, 2, 7, 4096] {
+            let pairs: Vec<[f32; 2]> = (0..len)
+                .map(|i| {
+                    let x = i as f32 / len as f32;
+                    [x.sqrt().sqrt(), 0.3 - x * 0.5]
+                })
+                .collect();
+            let mut state = 9u32 + len as u32;
+            let mut values: Vec<f32> = (0..1003)
+                .map(|i| {
+                    state ^= state << 13;
+                    state ^= state >> 17;
+                    state ^= state << 5;
+                    match i % 7 {
+                        0 => (state % (len as u32 + 1)) as f32 / len as f32,
+                        1 => f32::from_bits(state),
+                        _ => (state >> 8) as f32 / (1 << 24) as f32 * 1.2 - 0.1,
+                    }
+                })
+                .collect();
+            values.extend([
+                f32::NAN,
+                0.0,
+                -0.0,
+                1.0,
+                f32::INFINITY,
+                f32::NEG_INFINITY,
+                1e-40,
+            ]);
+            let mut want = values.clone();
+            lerp_pow4_scalar(&pairs, &mut want);
+            let mut got = values.clone();
+            lerp_pow4(&pairs, &mut got);
+            for ((v, g), w) in values.iter().zip(&got).zip(&want) {
+                assert!(
+                    g.to_bits() == w.to_bits() || (g.is_nan() && w.is_nan()),
+                    "table of {len}, {v:e}: {g:e} vs {w:e}"
+                );
+            }
+            // The definition at worked points: the ends of the table, and half way
+            // along the first interval.
+            let mut ends = [0.0, 1.0, 0.5 / len as f32];
+            lerp_pow4(&pairs, &mut ends);
+            let [a0, d0] = pairs[0];
+            let [al, dl] = pairs[len - 1];
+            let p4 = |q: f32| (q * q) * (q * q);
+            assert_eq!(ends[0].to_bits(), p4(a0).to_bits(), "0");
+            assert_eq!(ends[1].to_bits(), p4(al + dl).to_bits(), "1");
+            assert_eq!(
+                ends[2].to_bits(),
+                p4(a0 + d0 * 0.5).to_bits(),
+                "½ of the first"
+            );
+        }
+    }
+}

@@ -16,8 +16,9 @@
 //!   is renamed onto the output only when ffmpeg has exited with status 0.
 
 use crate::{Error, Result};
+use hdrtm_core::operators::Operator;
 use hdrtm_core::temporal::TemporalFilter;
-use hdrtm_core::{Estimate, ImageView, Mapped, Params, SampleKind};
+use hdrtm_core::{Estimate, ImageView, Mapped, Mapper, OutputBuf, Params, SampleKind};
 use std::io::{BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, ChildStdout, Command, ExitStatus, Stdio};
@@ -855,6 +856,27 @@ fn encoders(about: &Path) -> Result<String> {
     Ok(text)
 }
 
+/// The encoder list asked for on another thread, so that ffmpeg's start-up (about a tenth of a
+/// second) overlaps the probe and the first pass instead of coming between the passes. Joined
+/// when dropped: no ffmpeg outlives the run. A failure is not kept: [`Encoder::create`] asks
+/// again and reports it for its output.
+pub struct EncoderLookUp(Option<JoinHandle<()>>);
+
+impl Drop for EncoderLookUp {
+    fn drop(&mut self) {
+        if let Some(t) = self.0.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// Starts the look-up of the installed ffmpeg's encoders (see [`EncoderLookUp`]).
+pub fn look_up_encoders() -> EncoderLookUp {
+    EncoderLookUp(Some(std::thread::spawn(|| {
+        let _ = encoders(Path::new("ffmpeg"));
+    })))
+}
+
 /// Pipes mapped frames (rawvideo RGB) to an ffmpeg that encodes them into a temporary file,
 /// renamed onto the output by [`Encoder::finish`] once ffmpeg has exited cleanly.
 pub struct Encoder {
@@ -1168,6 +1190,7 @@ const VIDEO_SCALE: Option<f64> = Some(1.0);
 const AHEAD: usize = 2;
 
 /// One decoded frame: as it came over, and converted to RGB unless only rows are wanted.
+#[derive(Clone)]
 struct Frame {
     raw: Vec<u8>,
     rgb: Vec<f32>,
@@ -1250,23 +1273,71 @@ pub fn estimate_video(
     progress: &dyn Fn(u64),
 ) -> Result<Vec<Estimate>> {
     let mut out = Vec::new();
-    let mut row = vec![0f32; info.width * 3];
-    let mut scratch = Vec::new();
+    let mut rows = SampledRows::new(info);
     for_each_frame(path, info, m, false, &mut |i, wire, frame| {
+        out.push(rows.estimate(path, info, m, Decoded::new(i, wire, frame))?);
+        progress(i + 1);
+        Ok(())
+    })?;
+    Ok(out)
+}
+
+/// Frame `i` as the decoder handed it over: its bytes, how they are laid out, and its
+/// linear RGB where the whole frame was converted (else empty).
+#[derive(Clone, Copy)]
+struct Decoded<'a> {
+    i: u64,
+    wire: &'a Wire,
+    raw: &'a [u8],
+    rgb: &'a [f32],
+}
+
+impl<'a> Decoded<'a> {
+    fn new(i: u64, wire: &'a Wire, frame: &'a Frame) -> Self {
+        Decoded {
+            i,
+            wire,
+            raw: &frame.raw,
+            rgb: &frame.rgb,
+        }
+    }
+}
+
+/// The buffers of [`SampledRows::estimate`], reused from frame to frame.
+struct SampledRows {
+    row: Vec<f32>,
+    scratch: Vec<f32>,
+}
+
+impl SampledRows {
+    fn new(info: &VideoInfo) -> Self {
+        SampledRows {
+            row: vec![0f32; info.width * 3],
+            scratch: Vec::new(),
+        }
+    }
+
+    /// Frame `f`'s own estimate from the decoder's bytes, only the rows the sparse grid
+    /// samples converted: what [`hdrtm_core::estimate`] gives for the whole converted frame.
+    fn estimate(
+        &mut self,
+        path: &Path,
+        info: &VideoInfo,
+        m: &VideoMapping,
+        f: Decoded,
+    ) -> Result<Estimate> {
+        let Decoded { i, wire, raw, .. } = f;
         let fail = |e: hdrtm_core::CoreError| video_error(path, format!("frame {i}: {e}"));
         let mut sampler = hdrtm_core::Sampler::new(info.width, info.height, &m.params, VIDEO_SCALE)
             .map_err(fail)?;
         for y in 0..info.height {
             if sampler.wants_row(y) {
-                wire.row(&frame.raw, y, &mut row, &mut scratch);
-                sampler.push_row(y, &row, 3).map_err(fail)?;
+                wire.row(raw, y, &mut self.row, &mut self.scratch);
+                sampler.push_row(y, &self.row, 3).map_err(fail)?;
             }
         }
-        out.push(sampler.finish());
-        progress(i + 1);
-        Ok(())
-    })?;
-    Ok(out)
+        Ok(sampler.finish())
+    }
 }
 
 /// Pass 2: decodes `path` again and maps frame `i` with `estimates[i]` into `kind` samples,
@@ -1282,7 +1353,7 @@ pub fn map_video(
     progress: &dyn Fn(u64),
 ) -> Result<u64> {
     let n = with_sink(sink, &mut |send| {
-        for_each_frame(path, info, m, true, &mut |i, _, frame| {
+        for_each_frame(path, info, m, !fuses(m), &mut |i, wire, frame| {
             let est = estimates.get(i as usize).ok_or_else(|| {
                 video_error(
                     path,
@@ -1292,7 +1363,10 @@ pub fn map_video(
                     ),
                 )
             })?;
-            send(i, map_frame(path, info, m, i, &frame.rgb, est, kind)?)?;
+            send(
+                i,
+                map_decoded(path, info, m, Decoded::new(i, wire, frame), est, kind)?,
+            )?;
             progress(i + 1);
             Ok(())
         })
@@ -1341,6 +1415,62 @@ fn with_sink<R: Send>(
     })
 }
 
+/// Whether frames are mapped straight from the decoder's bytes ([`map_decoded`]): the
+/// default operator's, which maps a row at a time.
+fn fuses(m: &VideoMapping) -> bool {
+    m.operator == Operator::Barladian2005
+}
+
+/// Rows converted and mapped together by one task of [`map_decoded`].
+const FUSED_ROWS: usize = 4;
+
+/// A decoded frame mapped with `est` into `kind` samples. With the default operator
+/// ([`fuses`]) from its bytes (`f.rgb` is then empty), each few rows converted and mapped at
+/// once on every core, so that no frame of linear `f32` RGB (24 MB at 1920 × 1080) is written
+/// out and read back: the bytes of [`map_frame`] on the converted frame (tested). Else from
+/// its converted RGB.
+fn map_decoded(
+    path: &Path,
+    info: &VideoInfo,
+    m: &VideoMapping,
+    f: Decoded,
+    est: &Estimate,
+    kind: SampleKind,
+) -> Result<Mapped> {
+    if !fuses(m) {
+        return map_frame(path, info, m, f.i, f.rgb, est, kind);
+    }
+    use rayon::prelude::*;
+    let Decoded { i, wire, raw, .. } = f;
+    let fail = |e: hdrtm_core::CoreError| video_error(path, format!("frame {i}: {e}"));
+    let mapper = Mapper::new(est, &m.params).map_err(fail)?;
+    let row_len = info.width * 3;
+    let mut data = Mapped::zeroed(kind, row_len * info.height);
+    macro_rules! go {
+        ($v:expr, $variant:ident) => {
+            $v.par_chunks_mut(row_len * FUSED_ROWS)
+                .enumerate()
+                .try_for_each_init(
+                    || (vec![0f32; row_len], Vec::new()),
+                    |(rgb, scratch), (k, rows)| {
+                        for (j, dst) in rows.chunks_exact_mut(row_len).enumerate() {
+                            wire.row(raw, k * FUSED_ROWS + j, rgb, scratch);
+                            mapper.map_row(rgb, 3, OutputBuf::$variant(dst), 3)?;
+                        }
+                        Ok(())
+                    },
+                )
+        };
+    }
+    match &mut data {
+        Mapped::U8(v) => go!(v, U8),
+        Mapped::U16(v) => go!(v, U16),
+        Mapped::F32(v) => go!(v, F32),
+    }
+    .map_err(fail)?;
+    Ok(data)
+}
+
 /// Frame `i` (`rgb`, linear cd/m²) mapped with `est` into `kind` samples.
 fn map_frame(
     path: &Path,
@@ -1381,34 +1511,46 @@ pub fn map_video_causal(
         .causal(&m.params)
         .ok_or_else(|| Error::usage(path, "one pass needs a causal filter"))?;
     let (mut own, mut filtered) = (Vec::new(), Vec::new());
+    let mut rows = SampledRows::new(info);
     with_sink(sink, &mut |send| {
-        let mut first: Option<Vec<f32>> = None;
-        for_each_frame(path, info, m, true, &mut |i, _, frame| {
-            let rgb = &frame.rgb;
-            let view = ImageView::new(rgb, info.width, info.height, 3)
-                .map_err(|e| Error::core(path, e))?;
-            let e = hdrtm_core::estimate(&view, &m.params, VIDEO_SCALE)
-                .map_err(|e| video_error(path, format!("frame {i}: {e}")))?;
-            own.push(e);
+        let mut first: Option<(Wire, Frame)> = None;
+        for_each_frame(path, info, m, !fuses(m), &mut |i, wire, frame| {
+            own.push(rows.estimate(path, info, m, Decoded::new(i, wire, frame))?);
             if i == 0 {
-                first = Some(rgb.clone());
+                first = Some((wire.clone(), frame.clone()));
                 return Ok(());
             }
-            if let Some(rgb0) = first.take() {
+            if let Some((_, frame0)) = first.take() {
                 let f0 = causal.push(&own[0]);
-                send(0, map_frame(path, info, m, 0, &rgb0, &f0, kind)?)?;
+                send(
+                    0,
+                    map_decoded(path, info, m, Decoded::new(0, wire, &frame0), &f0, kind)?,
+                )?;
                 filtered.push(f0);
                 progress(1);
             }
             let f = causal.push(&own[i as usize]);
-            send(i, map_frame(path, info, m, i, rgb, &f, kind)?)?;
+            send(
+                i,
+                map_decoded(path, info, m, Decoded::new(i, wire, frame), &f, kind)?,
+            )?;
             filtered.push(f);
             progress(i + 1);
             Ok(())
         })?;
-        if let Some(rgb0) = first.take() {
+        if let Some((wire, frame0)) = first.take() {
             // One frame: its own estimate.
-            send(0, map_frame(path, info, m, 0, &rgb0, &own[0], kind)?)?;
+            send(
+                0,
+                map_decoded(
+                    path,
+                    info,
+                    m,
+                    Decoded::new(0, &wire, &frame0),
+                    &own[0],
+                    kind,
+                )?,
+            )?;
             filtered.push(own[0].clone());
             progress(1);
         }
@@ -1429,6 +1571,7 @@ pub fn tonemap_video(
     crf: Option<u32>,
     audio: bool,
 ) -> Result<Vec<Estimate>> {
+    let _encoders = look_up_encoders();
     let info = probe(input)?;
     info.transfer(input)?;
     let mut filter = *filter;
@@ -1503,6 +1646,89 @@ mod tests {
             .to_string()
             .contains("no colour transfer"));
         assert_eq!(info.fps(), 25.0);
+    }
+
+    /// 16-bit little-endian samples, full range of `bits` bits plus codes outside the
+    /// legal range (a decoder hands those over too), from a xorshift generator.
+    fn noise_bytes(n: usize, bits: u32, seed: u32) -> Vec<u8> {
+        let mut state = seed;
+        (0..n)
+            .flat_map(|_| {
+                state ^= state << 13;
+                state ^= state >> 17;
+                state ^= state << 5;
+                ((state >> 8) as u16 % (1 << bits)).to_le_bytes()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn frames_mapped_from_the_decoders_bytes_equal_the_converted_frames_mapping() {
+        let path = Path::new("clip.mkv");
+        let m = VideoMapping::new(Params::default());
+        // Heights that leave the last task of `map_decoded` short, 4:2:0 and 4:4:4 at 10
+        // and 12 bits, and zscale's float wire with hostile values.
+        for (w, h, fmt) in [
+            (64, 37, "yuv420p10le"),
+            (50, 9, "yuv444p12le"),
+            (33, 6, "yuv422p10le"),
+        ] {
+            let info = VideoInfo::for_test(w, h, fmt);
+            let wire = Wire::Yuv(info.converted_here().unwrap());
+            let bits = if fmt.contains("12") { 12 } else { 10 };
+            let raw = noise_bytes(wire.frame_bytes() / 2, bits, 7 + w as u32);
+            check_fused(path, &info, &m, &wire, &raw);
+        }
+        let (w, h) = (41, 11);
+        let info = VideoInfo::for_test(w, h, "gbrpf32le");
+        let wire = Wire::Float {
+            width: w,
+            height: h,
+            scale: 10_000.0,
+        };
+        let mut state = 3u32;
+        let hostile = [f32::NAN, f32::INFINITY, -1.0, 0.0, 1e-30, 2.0];
+        let raw: Vec<u8> = (0..w * h * 3)
+            .flat_map(|k| {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                let v = if k % 17 == 0 {
+                    hostile[(state >> 28) as usize % hostile.len()]
+                } else {
+                    (state >> 8) as f32 / (1u32 << 24) as f32
+                };
+                v.to_le_bytes()
+            })
+            .collect();
+        check_fused(path, &info, &m, &wire, &raw);
+    }
+
+    /// [`map_decoded`] and [`SampledRows::estimate`] on `raw` against [`map_frame`] and
+    /// [`hdrtm_core::estimate`] on the whole converted frame, for every output type.
+    fn check_fused(path: &Path, info: &VideoInfo, m: &VideoMapping, wire: &Wire, raw: &[u8]) {
+        let (w, h) = (info.width, info.height);
+        let mut rgb = vec![0f32; w * h * 3];
+        wire.frame(raw, &mut rgb);
+        let view = ImageView::new(&rgb, w, h, 3).unwrap();
+        let est = hdrtm_core::estimate(&view, &m.params, VIDEO_SCALE).unwrap();
+        let f = Decoded {
+            i: 0,
+            wire,
+            raw,
+            rgb: &[],
+        };
+        let sampled = SampledRows::new(info).estimate(path, info, m, f).unwrap();
+        assert_eq!(format!("{sampled:?}"), format!("{est:?}"), "{w}×{h}");
+        for kind in [SampleKind::U8, SampleKind::U16, SampleKind::F32] {
+            let want = map_frame(path, info, m, 0, &rgb, &est, kind).unwrap();
+            let got = map_decoded(path, info, m, f, &est, kind).unwrap();
+            let same = match (&got, &want) {
+                (Mapped::F32(a), Mapped::F32(b)) => {
+                    a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()) && a.len() == b.len()
+                }
+                _ => got == want,
+            };
+            assert!(same, "{w}×{h} {}, {kind:?}", info.pix_fmt);
+        }
     }
 
     /// Whether ffmpeg and ffprobe run; without them a test skips (counted by the test

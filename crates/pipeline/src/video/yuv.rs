@@ -16,8 +16,8 @@
 //! twice: within 10⁻⁶ of the formula above 0.1 cd/m² and 2·10⁻⁴ down to 10⁻³ cd/m². zimg's own
 //! is within 5·10⁻⁴, and one step of a 10-bit code is 1.1 % in luminance above 90 cd/m², 3 % at
 //! 0.3 cd/m². Its 16 KiB fit the first-level cache: a table four times finer and as exact
-//! without the root ran 1.4× slower. The indices and weights are found in a loop of their
-//! own, which vectorises, and the lookups done in a second one ([`Yuv::eotf_row`]).
+//! without the root ran 1.4× slower. It is read by AVX2 gathers where the CPU has them
+//! ([`Yuv::eotf_row`]).
 
 use super::{untagged, VideoInfo};
 use hdrtm_io::color::{to_primaries, Adaptation, REC2020, REC709};
@@ -222,26 +222,13 @@ impl Yuv {
         q2 * q2
     }
 
-    /// [`Yuv::eotf`] of every value in `c`, in two loops: the indices and the weights
-    /// (which the compiler vectorises), then the lookups and the rest; one loop doing both
-    /// does not vectorise at all and took 1.9× as long. `index` holds the indices (as
-    /// `f32` bits, so that the row's scratch holds them). The same arithmetic in the same
-    /// order as [`Yuv::eotf`], so the same bits (tested).
+    /// [`Yuv::eotf`] of every value in `c`: [`hdrtm_core::lerp_pow4`] over the table's
+    /// (value, step) pairs, the lookups done by AVX2 gathers where the CPU has them (the
+    /// compiler leaves a table lookup scalar; they were half of the conversion's time). The
+    /// same arithmetic in the same order as [`Yuv::eotf`], so the same bits (tested).
     #[inline(always)]
-    fn eotf_row(&self, c: &mut [f32], index: &mut [f32]) {
-        const MAGIC: f32 = 12_582_912.0;
-        for (e, i) in c.iter_mut().zip(index.iter_mut()) {
-            let t = e.clamp(0.0, 1.0) * LUT_N as f32;
-            let k = ((t - 0.5 + MAGIC).to_bits() - MAGIC.to_bits()).min(LUT_N as u32 - 1);
-            *i = f32::from_bits(k);
-            *e = t - k as i32 as f32;
-        }
-        for (e, i) in c.iter_mut().zip(index.iter()) {
-            let [a, d] = self.eotf_steps[i.to_bits() as usize];
-            let q = a + d * *e;
-            let q2 = q * q;
-            *e = q2 * q2;
-        }
+    fn eotf_row(&self, c: &mut [f32]) {
+        hdrtm_core::lerp_pow4(&self.eotf_steps[..], c);
     }
 
     /// Row `y` of the frame in `raw` into `out` (`width × 3`, interleaved RGB); `scratch`
@@ -253,13 +240,12 @@ impl Yuv {
         let luma = &raw[2 * w * y..2 * w * (y + 1)];
         let chroma = 2 * cw * self.chroma_height;
         let (cb_plane, cr_plane) = raw[2 * w * self.height..].split_at(chroma);
-        scratch.resize(6 * w + 2 * cw, 0.0);
+        scratch.resize(5 * w + 2 * cw, 0.0);
         let (r, rest) = scratch.split_at_mut(w);
         let (g, rest) = rest.split_at_mut(w);
         let (b, rest) = rest.split_at_mut(w);
         let (u, rest) = rest.split_at_mut(w);
         let (v, rest) = rest.split_at_mut(w);
-        let (index, rest) = rest.split_at_mut(w);
         let (cu, cv) = rest.split_at_mut(cw);
         // Chroma down the column, then across the row.
         let t = self.rows[y];
@@ -273,17 +259,23 @@ impl Yuv {
         if self.cosited_pairs {
             // The common case (4:2:0 or 4:2:2 sited left): even columns take the chroma
             // sample, odd ones the mean of it and the next (the last repeats it).
+            // The pairs with a next sample in one loop over slices of equal length, which
+            // the compiler vectorises (with the last pair in it, it did not).
+            let whole = (w / 2).min(cw - 1);
             for (c, out) in [(&*cu, &mut *u), (&*cv, &mut *v)] {
-                for ((pair, &p), &q) in out
-                    .chunks_exact_mut(2)
-                    .zip(c.iter())
-                    .zip(c.iter().skip(1).chain(c.last()))
+                let (head, tail) = out.split_at_mut(2 * whole);
+                for ((pair, &p), &q) in head.chunks_exact_mut(2).zip(&c[..whole]).zip(&c[1..=whole])
                 {
                     pair[0] = p;
                     pair[1] = 0.5 * (p + q);
                 }
+                let p = c[cw - 1];
+                for pair in tail.chunks_exact_mut(2) {
+                    pair[0] = p;
+                    pair[1] = 0.5 * (p + p);
+                }
                 if w % 2 == 1 {
-                    out[w - 1] = c[cw - 1];
+                    out[w - 1] = p;
                 }
             }
         } else {
@@ -308,7 +300,7 @@ impl Yuv {
             *b = yp + self.b_cb * u;
         }
         for c in [&mut *r, &mut *g, &mut *b] {
-            self.eotf_row(c, index);
+            self.eotf_row(c);
         }
         let m = &self.to709;
         for (((px, &r), &g), &b) in out
@@ -453,8 +445,7 @@ mod tests {
         ]);
         for len in [values.len(), 1, 3, 7, 9, 17] {
             let mut row = values[..len].to_vec();
-            let mut index = vec![0.0; len];
-            yuv.eotf_row(&mut row, &mut index);
+            yuv.eotf_row(&mut row);
             for (got, &e) in row.iter().zip(&values[..len]) {
                 let want = yuv.eotf(e);
                 assert_eq!(got.to_bits(), want.to_bits(), "{e}: {got} vs {want}");
@@ -475,6 +466,39 @@ mod tests {
             })
             .collect();
         (yuv, raw, super::super::Wire::Yuv(Yuv::new(&info).unwrap()))
+    }
+
+    #[test]
+    fn the_cosited_short_cut_follows_the_general_taps() {
+        // Odd and even widths, the last column and the last pair included: the short cut's
+        // mean of two chroma samples against the taps' interpolation at weight ½ (the same
+        // value up to a rounding), on noise, where a wrong sample is far off.
+        for w in [1, 2, 3, 4, 5, 8, 9, 33] {
+            let info = VideoInfo::for_test(w, 3, "yuv420p10le");
+            let short = Yuv::new(&info).unwrap();
+            assert!(short.cosited_pairs);
+            let mut general = short.clone();
+            general.cosited_pairs = false;
+            let mut state = w as u32;
+            let raw: Vec<u8> = (0..short.frame_bytes() / 2)
+                .flat_map(|_| {
+                    state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                    (64 + (state >> 16) % 877).to_le_bytes()
+                })
+                .collect();
+            let (mut a, mut b) = (vec![0f32; w * 3], vec![0f32; w * 3]);
+            let (mut sa, mut sb) = (Vec::new(), Vec::new());
+            for y in 0..3 {
+                short.row(&raw, y, &mut a, &mut sa);
+                general.row(&raw, y, &mut b, &mut sb);
+                for (k, (p, q)) in a.iter().zip(&b).enumerate() {
+                    assert!(
+                        (p - q).abs() <= 1e-5 * q.abs().max(1e-3),
+                        "width {w}, row {y}, value {k}: {p} vs {q}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
