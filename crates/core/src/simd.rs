@@ -407,8 +407,10 @@ const ROUND_MAGIC: f32 = 12_582_912.0;
 /// `[value at its start, step to the next]`, linear between the points, and raises the
 /// result to the fourth power: a table of a function's fourth root (smoother, so finer for
 /// the same size) read back as the function. The value is clamped to [0, 1] first (NaN stays
-/// NaN); the interval is `t − ½` rounded, `t = value·len` (`floor(t)`, or `t − 1` with a
-/// weight of 1 when `t` is whole: either interpolates the same), at most the last.
+/// NaN, and reads the last interval); with `t = value·len`, the interval is `t − ½` rounded
+/// to the nearest, ties to even, at most the last: `floor(t)` when `t` is not whole; when it
+/// is, `t` itself if even and `t − 1` with a weight of 1 if odd, which interpolates the same
+/// where the table is continuous (each start plus its step is the next start).
 ///
 /// The lookups are AVX2 gathers where the CPU has them: by hand because the compiler leaves
 /// a table lookup scalar, and it was half of the HDR10 conversion's time. The same arithmetic
@@ -432,22 +434,33 @@ pub fn lerp_pow4(pairs: &[[f32; 2]], values: &mut [f32]) {
     lerp_pow4_scalar(pairs, values);
 }
 
-/// [`lerp_pow4`] one value at a time: its definition.
+/// Values of [`lerp_pow4_scalar`]'s runs: their indices and weights fit on the stack.
+const LERP_RUN: usize = 64;
+
+/// [`lerp_pow4`] without SIMD: its definition. Each run's indices and weights are found in
+/// one loop, which the compiler vectorises, and the table read in another: the loop doing
+/// both stays scalar and takes about 1.5 times as long (`yuv_row_speed` with
+/// `HDRTM_NO_SIMD` set: 29–31 against 23–26 ms a frame).
 #[inline(always)]
 fn lerp_pow4_scalar(pairs: &[[f32; 2]], values: &mut [f32]) {
     let n = pairs.len() as f32;
     let last = pairs.len() as u32 - 1;
-    for e in values {
-        let t = e.clamp(0.0, 1.0) * n;
-        let k = (t - 0.5 + ROUND_MAGIC)
-            .to_bits()
-            .wrapping_sub(ROUND_MAGIC.to_bits())
-            .min(last);
-        let w = t - k as i32 as f32;
-        let [a, d] = pairs[k as usize];
-        let q = a + d * w;
-        let q2 = q * q;
-        *e = q2 * q2;
+    for run in values.chunks_mut(LERP_RUN) {
+        let (mut ks, mut ws) = ([0u32; LERP_RUN], [0f32; LERP_RUN]);
+        for ((e, k), w) in run.iter().zip(&mut ks).zip(&mut ws) {
+            let t = e.clamp(0.0, 1.0) * n;
+            *k = (t - 0.5 + ROUND_MAGIC)
+                .to_bits()
+                .wrapping_sub(ROUND_MAGIC.to_bits())
+                .min(last);
+            *w = t - *k as i32 as f32;
+        }
+        for ((e, &k), &w) in run.iter_mut().zip(&ks).zip(&ws) {
+            let [a, d] = pairs[k as usize];
+            let q = a + d * w;
+            let q2 = q * q;
+            *e = q2 * q2;
+        }
     }
 }
 
@@ -526,13 +539,24 @@ mod lerp_tests {
             ]);
             let mut want = values.clone();
             lerp_pow4_scalar(&pairs, &mut want);
+            let check = |got: &[f32], how: &str| {
+                for ((v, g), w) in values.iter().zip(got).zip(&want) {
+                    assert!(
+                        g.to_bits() == w.to_bits() || (g.is_nan() && w.is_nan()),
+                        "{how}, table of {len}, {v:e}: {g:e} vs {w:e}"
+                    );
+                }
+            };
             let mut got = values.clone();
             lerp_pow4(&pairs, &mut got);
-            for ((v, g), w) in values.iter().zip(&got).zip(&want) {
-                assert!(
-                    g.to_bits() == w.to_bits() || (g.is_nan() && w.is_nan()),
-                    "table of {len}, {v:e}: {g:e} vs {w:e}"
-                );
+            check(&got, "dispatched");
+            // The vector path itself wherever the CPU has it, `HDRTM_NO_SIMD` or not.
+            #[cfg(target_arch = "x86_64")]
+            if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+                let mut got = values.clone();
+                // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+                unsafe { lerp_pow4_avx2(&pairs, &mut got) };
+                check(&got, "AVX2");
             }
             // The definition at worked points: the ends of the table, and half way
             // along the first interval.

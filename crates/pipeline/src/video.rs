@@ -858,8 +858,10 @@ fn encoders(about: &Path) -> Result<String> {
 
 /// The encoder list asked for on another thread, so that ffmpeg's start-up (about a tenth of a
 /// second) overlaps the probe and the first pass instead of coming between the passes. Joined
-/// when dropped: no ffmpeg outlives the run. A failure is not kept: [`Encoder::create`] asks
-/// again and reports it for its output.
+/// when dropped: no ffmpeg outlives the run, and an early error (a failed probe) is reported
+/// once `ffmpeg -encoders` has exited. A failure is not kept: [`Encoder::create`] asks again
+/// and reports it for its output.
+#[must_use = "dropped at once, it waits for the look-up"]
 pub struct EncoderLookUp(Option<JoinHandle<()>>);
 
 impl Drop for EncoderLookUp {
@@ -871,10 +873,12 @@ impl Drop for EncoderLookUp {
 }
 
 /// Starts the look-up of the installed ffmpeg's encoders (see [`EncoderLookUp`]).
+/// Where no thread can be started, nothing is: [`Encoder::create`] asks in its turn.
 pub fn look_up_encoders() -> EncoderLookUp {
-    EncoderLookUp(Some(std::thread::spawn(|| {
+    let ask = || {
         let _ = encoders(Path::new("ffmpeg"));
-    })))
+    };
+    EncoderLookUp(std::thread::Builder::new().spawn(ask).ok())
 }
 
 /// Pipes mapped frames (rawvideo RGB) to an ffmpeg that encodes them into a temporary file,
@@ -1666,12 +1670,15 @@ mod tests {
     fn frames_mapped_from_the_decoders_bytes_equal_the_converted_frames_mapping() {
         let path = Path::new("clip.mkv");
         let m = VideoMapping::new(Params::default());
-        // Heights that leave the last task of `map_decoded` short, 4:2:0 and 4:4:4 at 10
-        // and 12 bits, and zscale's float wire with hostile values.
+        // Heights that leave the last task of `map_decoded` short, 4:2:0, 4:2:2 and 4:4:4
+        // at 10 and 12 bits, and zscale's float wire with hostile values.
         for (w, h, fmt) in [
             (64, 37, "yuv420p10le"),
+            (30, 10, "yuv420p12le"),
             (50, 9, "yuv444p12le"),
+            (21, 5, "yuv444p10le"),
             (33, 6, "yuv422p10le"),
+            (18, 7, "yuv422p12le"),
         ] {
             let info = VideoInfo::for_test(w, h, fmt);
             let wire = Wire::Yuv(info.converted_here().unwrap());

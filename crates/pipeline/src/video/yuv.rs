@@ -206,8 +206,9 @@ impl Yuv {
 
     /// The EOTF by the table, linear between its points. The index is found by adding
     /// 1.5·2²³ (where f32's step is 1, so the sum is rounded to an integer held in the low
-    /// bits) to `t − ½`: `floor(t)`, or `t − 1` with a weight of 1 when `t` is whole, either of
-    /// which interpolates the same; a saturating float-to-integer cast costs twice as much.
+    /// bits) to `t − ½`: `floor(t)`, or when `t` is whole (ties to even) `t` if even and `t − 1`
+    /// with a weight of 1 if odd, which interpolate the same on this continuous table; a
+    /// saturating float-to-integer cast costs twice as much.
     /// The specification of [`Yuv::eotf_row`], which gives its bits.
     #[cfg_attr(not(test), allow(dead_code))]
     #[inline]
@@ -430,8 +431,9 @@ mod tests {
     fn the_row_eotf_gives_the_scalar_eotfs_bits() {
         let info = VideoInfo::for_test(8, 2, "yuv420p10le");
         let yuv = Yuv::new(&info).unwrap();
-        // Every code step of 12 bits and between them, the ends, out of range, NaN; lengths
-        // that leave every tail a vector width can leave.
+        // Every code step of 12 bits and between them, the ends, out of range, NaN; every
+        // length up to 17 (each tail the 8-wide vector path can leave), lengths about the
+        // scalar fallback's runs of 64, and the whole.
         let mut values: Vec<f32> = (0..=8192).map(|k| k as f32 / 8192.0).collect();
         values.extend([
             -1.0,
@@ -443,7 +445,7 @@ mod tests {
             f32::NAN,
             1e-30,
         ]);
-        for len in [values.len(), 1, 3, 7, 9, 17] {
+        for len in (0..=17).chain([63, 64, 65, 129, values.len()]) {
             let mut row = values[..len].to_vec();
             yuv.eotf_row(&mut row);
             for (got, &e) in row.iter().zip(&values[..len]) {
@@ -483,7 +485,7 @@ mod tests {
             let raw: Vec<u8> = (0..short.frame_bytes() / 2)
                 .flat_map(|_| {
                     state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-                    (64 + (state >> 16) % 877).to_le_bytes()
+                    ((64 + (state >> 16) % 877) as u16).to_le_bytes()
                 })
                 .collect();
             let (mut a, mut b) = (vec![0f32; w * 3], vec![0f32; w * 3]);
