@@ -1321,8 +1321,9 @@ impl SampledRows {
         }
     }
 
-    /// Frame `f`'s own estimate from the decoder's bytes, only the rows the sparse grid
-    /// samples converted: what [`hdrtm_core::estimate`] gives for the whole converted frame.
+    /// Frame `f`'s own estimate from the rows the sparse grid samples: taken from its
+    /// converted RGB where the whole frame was converted, else converted from the decoder's
+    /// bytes alone. What [`hdrtm_core::estimate`] gives for the whole converted frame.
     fn estimate(
         &mut self,
         path: &Path,
@@ -1330,14 +1331,20 @@ impl SampledRows {
         m: &VideoMapping,
         f: Decoded,
     ) -> Result<Estimate> {
-        let Decoded { i, wire, raw, .. } = f;
+        let Decoded { i, wire, raw, rgb } = f;
         let fail = |e: hdrtm_core::CoreError| video_error(path, format!("frame {i}: {e}"));
         let mut sampler = hdrtm_core::Sampler::new(info.width, info.height, &m.params, VIDEO_SCALE)
             .map_err(fail)?;
+        let row_len = info.width * 3;
         for y in 0..info.height {
             if sampler.wants_row(y) {
-                wire.row(raw, y, &mut self.row, &mut self.scratch);
-                sampler.push_row(y, &self.row, 3).map_err(fail)?;
+                let row = if rgb.is_empty() {
+                    wire.row(raw, y, &mut self.row, &mut self.scratch);
+                    &self.row[..]
+                } else {
+                    &rgb[y * row_len..(y + 1) * row_len]
+                };
+                sampler.push_row(y, row, 3).map_err(fail)?;
             }
         }
         Ok(sampler.finish())
@@ -1725,6 +1732,14 @@ mod tests {
         };
         let sampled = SampledRows::new(info).estimate(path, info, m, f).unwrap();
         assert_eq!(format!("{sampled:?}"), format!("{est:?}"), "{w}×{h}");
+        // From the converted frame's rows, as the other operators' one-pass path has them.
+        let converted = Decoded { rgb: &rgb, ..f };
+        let from_rgb = SampledRows::new(info).estimate(path, info, m, converted);
+        assert_eq!(
+            format!("{:?}", from_rgb.unwrap()),
+            format!("{est:?}"),
+            "{w}×{h}"
+        );
         for kind in [SampleKind::U8, SampleKind::U16, SampleKind::F32] {
             let want = map_frame(path, info, m, 0, &rgb, &est, kind).unwrap();
             let got = map_decoded(path, info, m, f, &est, kind).unwrap();

@@ -259,7 +259,7 @@ impl Yuv {
         }
         if self.cosited_pairs {
             // The common case (4:2:0 or 4:2:2 sited left): even columns take the chroma
-            // sample, odd ones the mean of it and the next (the last repeats it).
+            // sample, odd ones the mean of it and the next.
             // The pairs with a next sample in one loop over slices of equal length, which
             // the compiler vectorises (with the last pair in it, it did not).
             let whole = (w / 2).min(cw - 1);
@@ -270,14 +270,8 @@ impl Yuv {
                     pair[0] = p;
                     pair[1] = 0.5 * (p + q);
                 }
-                let p = c[cw - 1];
-                for pair in tail.chunks_exact_mut(2) {
-                    pair[0] = p;
-                    pair[1] = 0.5 * (p + p);
-                }
-                if w % 2 == 1 {
-                    out[w - 1] = p;
-                }
+                // The rest (the last pair, and an odd width's last column) repeats the last.
+                tail.fill(c[cw - 1]);
             }
         } else {
             for ((c, u), v) in self.cols.iter().zip(u.iter_mut()).zip(v.iter_mut()) {
