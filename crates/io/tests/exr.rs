@@ -287,6 +287,115 @@ fn announced_rows_read_the_same_as_a_full_read() {
     assert!(refused >= 10, "only {refused} files refused a skipped row");
 }
 
+/// Writes a `w × h` RGB half image with the exr crate in `compression` and `blocks`.
+fn write_rgb_half(
+    path: &Path,
+    w: usize,
+    h: usize,
+    compression: exr::prelude::Compression,
+    blocks: exr::prelude::Blocks,
+) {
+    use exr::prelude::*;
+    let encoding = Encoding {
+        compression,
+        blocks,
+        line_order: LineOrder::Increasing,
+    };
+    let channels = SpecificChannels::rgb(|p: Vec2<usize>| {
+        let v = (p.x() * 7 + p.y() * 13) as f32 * 0.01;
+        (
+            f16::from_f32(v),
+            f16::from_f32(v * 0.5),
+            f16::from_f32(1.0 + v),
+        )
+    });
+    Image::from_encoded_channels((w, h), encoding, channels)
+        .write()
+        .to_file(path)
+        .unwrap();
+}
+
+/// The offset table of a single-part file with `chunks` chunks: it ends where the first
+/// chunk begins, so the first entry `o` is found at `o − 8 · chunks`.
+fn offset_table(bytes: &[u8], chunks: usize) -> Vec<usize> {
+    let at = |p: usize| u64::from_le_bytes(bytes[p..p + 8].try_into().unwrap()) as usize;
+    let start = (0..bytes.len() - 8 * chunks)
+        .find(|&p| at(p) == p + 8 * chunks)
+        .expect("an offset table");
+    (0..chunks).map(|i| at(start + 8 * i)).collect()
+}
+
+/// Pass 1 does not read chunks that hold no announced row: with one chunk per line
+/// (`ZIP1`) or tiles shorter than the sampler's step, a chunk whose coordinates are broken
+/// is not noticed while only the announced rows are read and skipped, and those rows are
+/// the full read's of the intact file; a full read of the broken file fails, naming it; a
+/// broken chunk that holds an announced row fails pass 1 as well.
+#[test]
+fn chunks_without_announced_rows_are_not_read() {
+    use exr::prelude::{Blocks, Compression};
+    let (w, h) = (37, 40);
+    let wanted = |y: usize| y % 10 == 5;
+    let tmp = tempfile::tempdir().unwrap();
+    // (compression, blocks, chunks, a chunk without announced rows, one with).
+    let cases = [
+        (Compression::ZIP1, Blocks::ScanLines, h, 7, 15),
+        (Compression::RLE, Blocks::ScanLines, h, 30, 25),
+        // 8 × 8 tiles: tile rows 16..24 and 24..32 hold rows 25 only in the second.
+        (
+            Compression::ZIP16,
+            Blocks::Tiles(exr::math::Vec2(8, 8)),
+            5 * 5,
+            2 * 5 + 3,
+            3 * 5 + 1,
+        ),
+    ];
+    for (compression, blocks, chunks, unwanted, hit) in cases {
+        let name = format!("{compression:?}");
+        let clean = tmp.path().join(format!("{name}.exr"));
+        write_rgb_half(&clean, w, h, compression, blocks);
+        let (info, full) = read(&clean);
+        let row = info.row_len();
+        let bytes = std::fs::read(&clean).unwrap();
+        let offsets = offset_table(&bytes, chunks);
+        // A chunk's y coordinate (tiles: its tile x) moved to another block's.
+        let broken_at = |index: usize, to: &str| {
+            let mut b = bytes.clone();
+            let field = offsets[index];
+            b[field..field + 4].copy_from_slice(&1000i32.to_le_bytes());
+            let path = tmp.path().join(format!("{name}-{to}.exr"));
+            std::fs::write(&path, b).unwrap();
+            path
+        };
+        let skipped = broken_at(unwanted, "skipped");
+        let pass_1 = |path: &Path| -> hdrtm_io::Result<()> {
+            let mut reader = hdrtm_io::open(path, &OpenOptions::default())?;
+            reader.announce_rows(std::sync::Arc::new(wanted));
+            let mut buf = vec![0f32; row];
+            for y in 0..h {
+                if wanted(y) {
+                    reader.read_row(&mut buf)?;
+                    let same = buf
+                        .iter()
+                        .zip(&full[y * row..(y + 1) * row])
+                        .all(|(a, b)| a.to_bits() == b.to_bits());
+                    assert!(same, "{name}: row {y} differs from the full read");
+                } else {
+                    reader.skip_row()?;
+                }
+            }
+            Ok(())
+        };
+        pass_1(&clean).unwrap();
+        pass_1(&skipped).unwrap_or_else(|e| panic!("{name}: pass 1 read a skipped chunk: {e}"));
+        let e = read_image(&skipped, &OpenOptions::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("skipped.exr"), "{name}: {e}");
+        let e = pass_1(&broken_at(hit, "hit")).unwrap_err().to_string();
+        assert!(e.contains("hit.exr"), "{name}: {e}");
+    }
+}
+
 /// Writes `pixels` (RGBA, `w × h`) with the exr crate in increasing line order.
 fn write_increasing(path: &Path, w: usize, h: usize, pixels: &[[f32; 4]]) {
     use exr::prelude::*;

@@ -425,7 +425,7 @@ impl<R: Read + Seek + Send> ExrReader<R> {
         };
         let header = &self.meta.headers[self.part];
         let src = &mut self.src;
-        let wanted = &self.wanted;
+        let (wanted, height) = (&self.wanted, self.info.height);
         let pool = std::sync::Mutex::new(std::mem::take(&mut self.pool));
         let tiles = std::sync::Mutex::new(Vec::new());
         // The first error by chunk index, so that the message does not depend on timing.
@@ -440,6 +440,16 @@ impl<R: Read + Seek + Send> ExrReader<R> {
             let mut rows = band.chunks_mut(block_height * row);
             for k in k0..k0 + n {
                 let band_rows = rows.next().expect("the band holds every chunk row");
+                // A chunk row with no announced line is neither read nor decoded: with
+                // one-line chunks (ZIPS, RLE, uncompressed) pass 1 reads a tenth of the file.
+                // Its rows in the band keep stale values, which `fast_row` never serves.
+                let lines = k * block_height..((k + 1) * block_height).min(height);
+                if wanted
+                    .as_ref()
+                    .is_some_and(|w| !lines.clone().any(|y| w(y)))
+                {
+                    continue;
+                }
                 // Scanline chunks decode straight into their rows; tiles into their own.
                 let mut band_rows = Some(band_rows).filter(|_| blocks_across == 1);
                 for tx in 0..blocks_across {
