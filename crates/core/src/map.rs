@@ -27,6 +27,35 @@ pub enum OutputBuf<'a> {
     F32(&'a mut [f32]),
 }
 
+impl OutputBuf<'_> {
+    /// Samples held.
+    pub fn len(&self) -> usize {
+        match self {
+            OutputBuf::U8(v) => v.len(),
+            OutputBuf::U16(v) => v.len(),
+            OutputBuf::F32(v) => v.len(),
+        }
+    }
+
+    /// Whether no samples are held.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The samples in `range`, borrowed as a destination of their own (a row of several).
+    ///
+    /// # Panics
+    ///
+    /// If `range` is out of bounds.
+    pub fn slice_mut(&mut self, range: std::ops::Range<usize>) -> OutputBuf<'_> {
+        match self {
+            OutputBuf::U8(v) => OutputBuf::U8(&mut v[range]),
+            OutputBuf::U16(v) => OutputBuf::U16(&mut v[range]),
+            OutputBuf::F32(v) => OutputBuf::F32(&mut v[range]),
+        }
+    }
+}
+
 /// Counts of pixels the mapping had to repair, by kind.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct RowStats {
@@ -628,6 +657,26 @@ impl Mapped {
             Mapped::F32(v) => OutputBuf::F32(&mut v[range]),
         }
     }
+
+    /// The first `len` samples in pieces of `chunk` (the last one shorter where `chunk` does
+    /// not divide `len`), each a destination to map or encode into on rayon's threads: one
+    /// parallel loop over rows for every sample type.
+    ///
+    /// # Panics
+    ///
+    /// If `len` is more than [`Mapped::len`] or `chunk` is 0.
+    pub fn par_chunks_mut(
+        &mut self,
+        len: usize,
+        chunk: usize,
+    ) -> impl IndexedParallelIterator<Item = OutputBuf<'_>> {
+        use rayon::iter::Either::{Left, Right};
+        match self {
+            Mapped::U8(v) => Left(v[..len].par_chunks_mut(chunk).map(OutputBuf::U8)),
+            Mapped::U16(v) => Right(Left(v[..len].par_chunks_mut(chunk).map(OutputBuf::U16))),
+            Mapped::F32(v) => Right(Right(v[..len].par_chunks_mut(chunk).map(OutputBuf::F32))),
+        }
+    }
 }
 
 /// Estimates and maps an image held in memory in one call: returns the estimate, the
@@ -671,6 +720,50 @@ pub fn tonemap(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `par_chunks_mut` hands out the first `len` samples in order, `chunk` at a time (the
+    /// last one short), each of the buffer's type, and `slice_mut` the samples it names.
+    #[test]
+    fn parallel_chunks_cover_the_prefix_in_order() {
+        for kind in [SampleKind::U8, SampleKind::U16, SampleKind::F32] {
+            let mut m = Mapped::zeroed(kind, 23);
+            let lens: Vec<(usize, usize, SampleKind)> = m
+                .par_chunks_mut(17, 5)
+                .enumerate()
+                .map(|(k, mut d)| {
+                    let n = d.len();
+                    // Sample j of chunk k set to 1 + 5k + j, through a one-sample slice.
+                    for j in 0..n {
+                        let v = 1 + 5 * k + j;
+                        match d.slice_mut(j..j + 1) {
+                            OutputBuf::U8(s) => s[0] = v as u8,
+                            OutputBuf::U16(s) => s[0] = v as u16,
+                            OutputBuf::F32(s) => s[0] = v as f32,
+                        }
+                    }
+                    let kind = match d {
+                        OutputBuf::U8(_) => SampleKind::U8,
+                        OutputBuf::U16(_) => SampleKind::U16,
+                        OutputBuf::F32(_) => SampleKind::F32,
+                    };
+                    (k, n, kind)
+                })
+                .collect();
+            assert_eq!(
+                lens,
+                vec![(0, 5, kind), (1, 5, kind), (2, 5, kind), (3, 2, kind)]
+            );
+            let values: Vec<f64> = match &m {
+                Mapped::U8(v) => v.iter().map(|&x| f64::from(x)).collect(),
+                Mapped::U16(v) => v.iter().map(|&x| f64::from(x)).collect(),
+                Mapped::F32(v) => v.iter().map(|&x| f64::from(x)).collect(),
+            };
+            let expected: Vec<f64> = (0..23)
+                .map(|i| if i < 17 { i as f64 + 1.0 } else { 0.0 })
+                .collect();
+            assert_eq!(values, expected, "{kind:?}");
+        }
+    }
 
     #[test]
     fn unclipped_keeps_float_values_above_white_and_nothing_else_changes() {

@@ -4,7 +4,7 @@
 use crate::{Error, Job, Progress, Report, Result};
 use half::f16;
 use half::slice::HalfFloatSliceExt;
-use hdrtm_core::{ImageView, Mapped, Mapper, OutputBuf, RowStats, Sampler};
+use hdrtm_core::{ImageView, Mapped, Mapper, RowStats, Sampler};
 use hdrtm_io::{ImageInfo, Row, RowReader, RowWriter};
 use rayon::prelude::*;
 use std::sync::mpsc;
@@ -56,30 +56,20 @@ fn map_block<T: InputRows>(
     let row_in = width * sc;
     let row_out = width / n * dc;
     let src = &src[..rows * row_in];
-    macro_rules! go {
-        ($v:expr, $variant:ident) => {
-            $v[..rows / n * row_out]
-                .par_chunks_mut(row_out)
-                .zip(src.par_chunks(row_in * n))
-                .map_init(Vec::new, |scratch, (d, s)| {
-                    let s = T::as_f32(s, scratch);
-                    if n == 1 {
-                        mapper.map_row(s, sc, OutputBuf::$variant(d), dc)
-                    } else {
-                        mapper.map_row_supersampled(s, sc, n, OutputBuf::$variant(d), dc)
-                    }
-                })
-                .try_reduce(RowStats::default, |mut a, b| {
-                    a += b;
-                    Ok(a)
-                })?
-        };
-    }
-    Ok(match out {
-        Mapped::U8(v) => go!(v, U8),
-        Mapped::U16(v) => go!(v, U16),
-        Mapped::F32(v) => go!(v, F32),
-    })
+    out.par_chunks_mut(rows / n * row_out, row_out)
+        .zip(src.par_chunks(row_in * n))
+        .map_init(Vec::new, |scratch, (d, s)| {
+            let s = T::as_f32(s, scratch);
+            if n == 1 {
+                mapper.map_row(s, sc, d, dc)
+            } else {
+                mapper.map_row_supersampled(s, sc, n, d, dc)
+            }
+        })
+        .try_reduce(RowStats::default, |mut a, b| {
+            a += b;
+            Ok(a)
+        })
 }
 
 pub(crate) fn write_block(

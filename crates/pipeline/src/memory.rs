@@ -150,36 +150,27 @@ fn map_default(
     }
     let row_out = image.width() / n * dc;
     let rows = image.height() / n;
-    macro_rules! go {
-        ($v:expr, $variant:ident) => {
-            $v.par_chunks_mut(row_out)
-                .enumerate()
-                .map(|(y, d)| {
-                    let copy: Vec<f32>;
-                    let src = match image.packed_rows(y * n, (y + 1) * n) {
-                        Some(rows) => rows,
-                        None => {
-                            copy = (y * n..(y + 1) * n)
-                                .flat_map(|r| image.row(r))
-                                .copied()
-                                .collect();
-                            &copy
-                        }
-                    };
-                    mapper.map_row_supersampled(src, sc, n, OutputBuf::$variant(d), dc)
-                })
-                .try_reduce(RowStats::default, |mut a, b| {
-                    a += b;
-                    Ok(a)
-                })
-        };
-    }
     debug_assert_eq!(data.len(), rows * row_out);
-    match data {
-        Mapped::U8(v) => go!(v, U8),
-        Mapped::U16(v) => go!(v, U16),
-        Mapped::F32(v) => go!(v, F32),
-    }
+    data.par_chunks_mut(rows * row_out, row_out)
+        .enumerate()
+        .map(|(y, d)| {
+            let copy: Vec<f32>;
+            let src = match image.packed_rows(y * n, (y + 1) * n) {
+                Some(rows) => rows,
+                None => {
+                    copy = (y * n..(y + 1) * n)
+                        .flat_map(|r| image.row(r))
+                        .copied()
+                        .collect();
+                    &copy
+                }
+            };
+            mapper.map_row_supersampled(src, sc, n, d, dc)
+        })
+        .try_reduce(RowStats::default, |mut a, b| {
+            a += b;
+            Ok(a)
+        })
 }
 
 /// Another operator's linear display RGB (`w × h × 3`) into `data`: alpha (clamped) added
@@ -216,19 +207,10 @@ fn encode_other(linear: &[f32], image: &ImageView<'_>, n: usize, dc: usize, data
         }
         encode_pixels(&avg, dc, &mut dst);
     };
-    macro_rules! go {
-        ($v:expr, $variant:ident) => {
-            $v.par_chunks_mut(row_out)
-                .enumerate()
-                .for_each(|(y, d)| one_row(y, OutputBuf::$variant(d)))
-        };
-    }
     debug_assert!(out_rows * n <= image.height());
-    match data {
-        Mapped::U8(v) => go!(v, U8),
-        Mapped::U16(v) => go!(v, U16),
-        Mapped::F32(v) => go!(v, F32),
-    }
+    data.par_chunks_mut(out_rows * row_out, row_out)
+        .enumerate()
+        .for_each(|(y, d)| one_row(y, d));
 }
 
 /// Encodes linear display pixels of `dc` values: colour by [`srgb::encode_row`], a fourth

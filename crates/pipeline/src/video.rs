@@ -18,7 +18,7 @@
 use crate::{Error, Result};
 use hdrtm_core::operators::Operator;
 use hdrtm_core::temporal::TemporalFilter;
-use hdrtm_core::{Estimate, ImageView, Mapped, Mapper, OutputBuf, Params, SampleKind};
+use hdrtm_core::{Estimate, ImageView, Mapped, Mapper, Params, SampleKind};
 use std::io::{BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, ChildStdout, Command, ExitStatus, Stdio};
@@ -1457,28 +1457,20 @@ fn map_decoded(
     let mapper = Mapper::new(est, &m.params).map_err(fail)?;
     let row_len = info.width * 3;
     let mut data = Mapped::zeroed(kind, row_len * info.height);
-    macro_rules! go {
-        ($v:expr, $variant:ident) => {
-            $v.par_chunks_mut(row_len * FUSED_ROWS)
-                .enumerate()
-                .try_for_each_init(
-                    || (vec![0f32; row_len], Vec::new()),
-                    |(rgb, scratch), (k, rows)| {
-                        for (j, dst) in rows.chunks_exact_mut(row_len).enumerate() {
-                            wire.row(raw, k * FUSED_ROWS + j, rgb, scratch);
-                            mapper.map_row(rgb, 3, OutputBuf::$variant(dst), 3)?;
-                        }
-                        Ok(())
-                    },
-                )
-        };
-    }
-    match &mut data {
-        Mapped::U8(v) => go!(v, U8),
-        Mapped::U16(v) => go!(v, U16),
-        Mapped::F32(v) => go!(v, F32),
-    }
-    .map_err(fail)?;
+    data.par_chunks_mut(row_len * info.height, row_len * FUSED_ROWS)
+        .enumerate()
+        .try_for_each_init(
+            || (vec![0f32; row_len], Vec::new()),
+            |(rgb, scratch), (k, mut rows)| {
+                for j in 0..rows.len() / row_len {
+                    wire.row(raw, k * FUSED_ROWS + j, rgb, scratch);
+                    let dst = rows.slice_mut(j * row_len..(j + 1) * row_len);
+                    mapper.map_row(rgb, 3, dst, 3)?;
+                }
+                Ok(())
+            },
+        )
+        .map_err(fail)?;
     Ok(data)
 }
 
