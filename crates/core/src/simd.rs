@@ -399,10 +399,6 @@ fn simd_work_avx2<W: SimdWork>(work: W) -> W::Output {
     work.run()
 }
 
-/// `1.5·2²³`: added to a float in [0, 2²²], the sum is rounded to a whole number held in the
-/// low bits of its representation.
-const ROUND_MAGIC: f32 = 12_582_912.0;
-
 /// Looks every value of `values` up in a table of `pairs.len()` intervals over [0, 1], each
 /// `[value at its start, step to the next]`, linear between the points, and raises the
 /// result to the fourth power: a table of a function's fourth root (smoother, so finer for
@@ -449,10 +445,8 @@ fn lerp_pow4_scalar(pairs: &[[f32; 2]], values: &mut [f32]) {
         let (mut ks, mut ws) = ([0u32; LERP_RUN], [0f32; LERP_RUN]);
         for ((e, k), w) in run.iter().zip(&mut ks).zip(&mut ws) {
             let t = e.clamp(0.0, 1.0) * n;
-            *k = (t - 0.5 + ROUND_MAGIC)
-                .to_bits()
-                .wrapping_sub(ROUND_MAGIC.to_bits())
-                .min(last);
+            // `t − ½` is at least −½, which rounds to 0 (ties to even).
+            *k = (crate::fastmath::round_to_i32(t - 0.5) as u32).min(last);
             *w = t - *k as i32 as f32;
         }
         for ((e, &k), &w) in run.iter_mut().zip(&ks).zip(&ws) {
@@ -471,8 +465,13 @@ fn lerp_pow4_avx2(pairs: &[[f32; 2]], values: &mut [f32]) {
     let n = _mm256_set1_ps(pairs.len() as f32);
     let last = _mm256_set1_epi32(pairs.len() as i32 - 1);
     let (zero, one) = (_mm256_setzero_ps(), _mm256_set1_ps(1.0));
-    let (half, magic) = (_mm256_set1_ps(0.5), _mm256_set1_ps(ROUND_MAGIC));
-    let magic_bits = _mm256_set1_epi32(ROUND_MAGIC.to_bits() as i32);
+    // `fastmath::round_to_i32` in vectors.
+    let magic = crate::fastmath::MAGIC;
+    let (half, magic, magic_bits) = (
+        _mm256_set1_ps(0.5),
+        _mm256_set1_ps(magic),
+        _mm256_set1_epi32(magic.to_bits() as i32),
+    );
     let base = pairs.as_ptr().cast::<f32>();
     let mut chunks = values.chunks_exact_mut(8);
     for c in &mut chunks {

@@ -443,11 +443,8 @@ impl<R: Read + Seek + Send> ExrReader<R> {
                 // A chunk row with no announced line is neither read nor decoded: with
                 // one-line chunks (ZIPS, RLE, uncompressed) pass 1 reads a tenth of the file.
                 // Its rows in the band keep stale values, which `fast_row` never serves.
-                let lines = k * block_height..((k + 1) * block_height).min(height);
-                if wanted
-                    .as_ref()
-                    .is_some_and(|w| !lines.clone().any(|y| w(y)))
-                {
+                let mut lines = k * block_height..((k + 1) * block_height).min(height);
+                if wanted.as_ref().is_some_and(|w| !lines.any(|y| w(y))) {
                     continue;
                 }
                 // Scanline chunks decode straight into their rows; tiles into their own.
