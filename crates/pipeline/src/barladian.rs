@@ -4,6 +4,7 @@
 use crate::{Error, Job, Progress, Report, Result};
 use half::f16;
 use half::slice::HalfFloatSliceExt;
+use half::vec::HalfBitsVecExt;
 use hdrtm_core::{ImageView, Mapped, Mapper, RowStats, Sampler};
 use hdrtm_io::{ImageInfo, Row, RowReader, RowWriter};
 use rayon::prelude::*;
@@ -178,7 +179,9 @@ pub(crate) fn run(
         // Nothing to estimate: pass 1 is not needed.
     } else if held_half {
         job.open.limits.check_alloc(&job.input, info.half_bytes())?;
-        half = vec![f16::ZERO; row_len * height];
+        // Fresh zero pages (not `vec![f16::ZERO; n]`, which writes every value on this
+        // thread), faulting in 2 MiB at a time where the system allows it.
+        half = hdrtm_core::memory::zeroed_held(row_len * height).reinterpret_into();
         // Decoded straight into the held picture (no `f32` rows in between), then the
         // sampled rows, a tenth or less, converted for the estimate.
         reader.read_rest_half(&mut half, &mut |rows| at(rows as u64))?;
@@ -219,6 +222,7 @@ pub(crate) fn run(
                 .saturating_mul(4),
         )?;
         image = vec![0f32; row_len * height];
+        hdrtm_core::memory::advise_huge_pages(&mut image);
         for (y, row) in image.chunks_exact_mut(row_len).enumerate() {
             reader.read_row(row)?;
             if sampler.wants_row(y) {

@@ -83,6 +83,7 @@ pub fn read_image(path: &Path, options: &OpenOptions) -> hdrtm_io::Result<(Image
         .limits
         .check_alloc(&info.path, (len as u64).saturating_mul(4))?;
     let mut data = vec![0.0f32; len];
+    hdrtm_core::memory::advise_huge_pages(&mut data);
     if info.row_len() > 0 {
         for row in data.chunks_exact_mut(info.row_len()) {
             reader.read_row(row)?;

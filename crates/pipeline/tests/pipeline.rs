@@ -118,6 +118,8 @@ fn a_costly_half_exr_is_decoded_once_and_maps_to_the_same_bytes_as_streaming() {
         Compression::PXR24,
         Compression::B44,
         Compression::ZIP16,
+        Compression::ZIP1,
+        Compression::RLE,
     ] {
         let src = exr_scene(dir.path(), w, h, compression);
         let (once, twice) = (dir.path().join("once.png"), dir.path().join("twice.png"));
@@ -125,8 +127,11 @@ fn a_costly_half_exr_is_decoded_once_and_maps_to_the_same_bytes_as_streaming() {
         let mut j = job(&src, &twice);
         j.stream = Some(true);
         let streamed = hdrtm_pipeline::run(j).unwrap();
-        // ZIP's fast path and B44's decoder are cheap: they stream and decode twice.
-        let costly = matches!(compression, Compression::PIZ | Compression::PXR24);
+        // B44's decoder and RLE are cheap: they stream and decode twice.
+        let costly = matches!(
+            compression,
+            Compression::PIZ | Compression::PXR24 | Compression::ZIP16 | Compression::ZIP1
+        );
         assert_eq!(auto.held_half, costly, "{compression:?}");
         assert_eq!(auto.streamed, !costly, "{compression:?}");
         assert!(!streamed.held_half && streamed.streamed && streamed.passes == 2);

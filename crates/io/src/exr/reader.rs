@@ -298,18 +298,16 @@ impl<R: Read + Seek> ExrReader<R> {
             .slots
             .iter()
             .all(|&c| header.channels.list[c].sample_type == SampleType::F16);
-        // B44 decodes about as fast as ZIP since it has a decoder of its own (`b44`): decoding
-        // it twice costs no more time than holding it (measured on `bench/matrix.py`'s
-        // photograph), and half the memory.
+        // B44 has a decoder of its own (`b44`): decoding it twice costs about as much time as
+        // holding it (within 4 % on `bench/matrix.py`'s photograph, held in huge pages), at
+        // less than half the memory. ZIP and ZIPS are held: inflating every chunk twice cost
+        // 21 % and 9 % more time there once the held picture faults in 2 MiB pages
+        // (`hdrtm_core::memory::zeroed_held`); before that, holding them did not pay.
+        // Uncompressed and RLE chunks cost little more to read than to copy.
         // (Subsampled B44 has no fast path, so it is never decoded once either way.)
         let costly = !matches!(
             header.compression,
-            Compression::Uncompressed
-                | Compression::RLE
-                | Compression::ZIP1
-                | Compression::ZIP16
-                | Compression::B44
-                | Compression::B44A
+            Compression::Uncompressed | Compression::RLE | Compression::B44 | Compression::B44A
         );
         let info = ImageInfo {
             path: path.to_path_buf(),
