@@ -153,7 +153,7 @@ pub(crate) fn run(
             && job
                 .stream
                 .map_or(info.prefers_streaming(), |s| s && info.streaming);
-    // Costly decoders (OpenEXR PIZ, PXR24, DWA, ...) decode once: pass 1 reads every row and
+    // Costly decoders (OpenEXR ZIP, PIZ, PXR24, DWA, ...) decode once: pass 1 reads every row and
     // holds the image as f16, exact for their half data, when it fits the budget. Not when
     // streaming is asked for: memory then stays independent of the image size.
     let held_half = streamed
