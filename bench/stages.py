@@ -3,7 +3,8 @@
 
 Runs `hdrtm FILE -o OUT.png` under `perf record` (Linux perf, sampling every thread at
 4999 Hz) for every file given (default: `bench/work/photo_*` and `bench/work/synth_*.hdr`, as
-`bench/compare --matrix` leaves them) and sorts the samples of hdrtm's own threads into the
+`bench/compare --matrix` leaves them) and sorts the samples of hdrtm's own threads (every
+thread whose name starts with "hdrtm": the main one, rayon's, the PNG writer's) into the
 stages of a run by symbol and library:
 
 - decode: the readers (RGBE scanlines, OpenEXR chunks and their codecs, PFM), libdeflate's
@@ -92,12 +93,10 @@ def profile(hdrtm: str, path: Path, out: Path) -> tuple[Counter[str], int]:
                 "--stdio",
                 "--no-children",
                 "-n",
-                "--comm",
-                "hdrtm",
                 "--sort",
-                "dso,sym",
+                "comm,dso,sym",
                 "-F",
-                "sample,dso,sym",
+                "sample,comm,dso,sym",
             ],
             check=True,
             capture_output=True,
@@ -108,11 +107,15 @@ def profile(hdrtm: str, path: Path, out: Path) -> tuple[Counter[str], int]:
     for line in rep.splitlines():
         if not line.strip() or line.lstrip().startswith("#"):
             continue
-        parts = line.split(None, 2)
-        if len(parts) < 3 or not parts[0].isdigit():
+        parts = line.split(None, 3)
+        if len(parts) < 4 or not parts[0].isdigit():
+            continue
+        # hdrtm's threads: the main one and rayon's (the binary's name), the PNG writer's
+        # ("hdrtm-png") and the signal watcher's; not perf's own.
+        if not parts[1].startswith("hdrtm"):
             continue
         n = int(parts[0])
-        shares[stage_of(parts[1], parts[2])] += n
+        shares[stage_of(parts[2], parts[3])] += n
         total += n
     return shares, total
 

@@ -173,6 +173,8 @@ pub fn read_image(path: &Path, options: &OpenOptions) -> Result<(ImageInfo, Vec<
         .limits
         .check_alloc(path, (len as u64).saturating_mul(4))?;
     let mut data = vec![0.0f32; len];
+    // Fresh zero pages, faulting in 2 MiB at a time where the system allows it.
+    hdrtm_core::memory::advise_huge_pages(&mut data);
     if info.row_len() > 0 {
         for row in data.chunks_exact_mut(info.row_len()) {
             reader.read_row(row)?;

@@ -29,6 +29,7 @@
 
 use half::f16;
 use half::slice::HalfFloatSliceExt;
+use half::vec::HalfBitsVecExt;
 use hdrtm_core::{ImageView, Mapped, Mapper, Sampler};
 use hdrtm_io::{OpenOptions, OutputOptions, Row};
 use hdrtm_pipeline::{input, Job};
@@ -107,17 +108,20 @@ fn measure(path: &Path, runs: usize, dir: &Path) -> Result<Measured, String> {
     let pass1 = if held {
         let half_row = info.row_len();
         time(runs, || {
-            let mut half = vec![f16::ZERO; half_row * height];
+            // As `hdrtm_pipeline`'s pass 1: fresh pages advised huge, the chunks decoded
+            // straight into the held picture, then the sampled rows converted.
+            let mut half: Vec<f16> =
+                hdrtm_core::memory::zeroed_held(half_row * height).reinterpret_into();
             let mut reader = input::open(path, &open).expect("open");
             let mut sampler =
                 Sampler::new(width, height, &report.params, info.luminance_scale).expect("grid");
+            reader.read_rest_half(&mut half, &mut |_| {}).expect("read");
             let mut row = vec![0f32; half_row];
-            for (y, dst) in half.chunks_exact_mut(half_row).enumerate() {
-                reader.read_row(&mut row).expect("read");
+            for (y, src) in half.chunks_exact(half_row.max(1)).enumerate() {
                 if sampler.wants_row(y) {
+                    src.convert_to_f32_slice(&mut row);
                     sampler.push_row(y, &row, sc).expect("sample");
                 }
-                dst.convert_from_f32_slice(&row);
             }
             black_box((&half, sampler.finish()));
         })
