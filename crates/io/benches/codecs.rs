@@ -6,7 +6,8 @@
 //! `piz_3600x2060` compares the PIZ decompressors alone, the `exr` crate's and
 //! `hdrtm_io::exr::piz`, on every chunk of the scene stored as half PIZ by the crate
 //! (scanlines, and 64 × 64 tiles), one thread; `b44_3600x2060` the B44 ones
-//! (`hdrtm_io::exr::b44`) on the same scene stored as half B44.
+//! (`hdrtm_io::exr::b44`) on the same scene stored as half B44, and `dwaa_3600x2060` the DWA
+//! ones (`hdrtm_io::exr::dwa`) on it stored as half DWAA (the crate's default level).
 //!
 //! `cargo bench -p hdrtm-io --bench codecs`. Throughput is in pixels.
 
@@ -167,9 +168,14 @@ type Decompress = fn(
 
 fn bench_piz(c: &mut Criterion) {
     use exr::compression::Compression;
-    let codecs: [(&str, Compression, Decompress); 2] = [
+    let codecs: [(&str, Compression, Decompress); 3] = [
         ("piz", Compression::PIZ, hdrtm_io::exr::piz::decompress),
         ("b44", Compression::B44, hdrtm_io::exr::b44::decompress),
+        (
+            "dwaa",
+            Compression::DWAA(None),
+            hdrtm_io::exr::dwa::decompress,
+        ),
     ];
     for (codec, compression, ours) in codecs {
         let mut g = c.benchmark_group(format!("{codec}_3600x2060"));

@@ -9,8 +9,9 @@
 //!
 //! Parts without subsampled channels (nearly all files) take the fast path of `fast`:
 //! chunks are read into recycled buffers and decompressed in parallel while the next ones are
-//! read, each straight into its final interleaved rows (ZIP by libdeflate, PIZ by `piz`); rows announced
-//! as skipped ([`RowReader::announce_rows`], the sampler's pass 1) are not converted.
+//! read, each straight into its final interleaved rows (ZIP by libdeflate, PIZ by `piz`, B44
+//! by `b44`, DWAA and DWAB by `dwa`); rows announced as skipped
+//! ([`RowReader::announce_rows`], the sampler's pass 1) are not converted.
 //! Subsampled channels (luminance/chroma files store RY and BY at ½×½) are decompressed
 //! in `subsampled` rather than by the crate's image API, which refuses them.
 //!
@@ -21,6 +22,7 @@
 mod chunk;
 use crate::color;
 pub mod b44;
+pub mod dwa;
 mod fast;
 pub mod piz;
 mod reader;

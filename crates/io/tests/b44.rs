@@ -21,17 +21,9 @@ fn assert_same_as_the_crate(file: &[u8], what: &str) -> usize {
 
 #[test]
 fn every_b44_chunk_of_the_corpus_decodes_as_the_crate_decodes_it() {
-    let Some(files) = chunks::corpus_exr_files() else {
+    let Some(count) = chunks::corpus_same_as_the_crate(&B44S, b44::decompress) else {
         return;
     };
-    let mut count = 0;
-    for (name, bytes) in files {
-        let n = assert_same_as_the_crate(&bytes, &name);
-        if n > 0 {
-            eprintln!("{name}: {n} B44 chunks identical");
-            count += 1;
-        }
-    }
     // openexr-images/ScanLines/Cannon.exr at least (the corpus's other B44 files have
     // subsampled chroma, which the crate decodes).
     assert!(count >= 1, "only {count} B44 files in the corpus");
@@ -179,20 +171,7 @@ fn byte_flips_never_panic_and_a_success_has_the_block_size() {
 #[test]
 fn a_larger_block_than_the_data_is_an_error_and_subsampling_is_left_to_the_crate() {
     let (meta, c) = real_chunk();
-    let header = &meta.headers[0];
-    let mut bounds = c.bounds;
-    bounds.size = Vec2(bounds.size.x() + 4, bounds.size.y());
-    assert!(b44::decompress(header, &c.compressed, bounds).is_err());
-    assert!(b44::decompress(header, &[], c.bounds).is_err());
-    // A raw chunk (as long as the pixels) comes back as it is.
-    let raw: Vec<u8> = (0..c.bounds.size.area() * header.channels.bytes_per_pixel)
-        .map(|i| i as u8)
-        .collect();
-    assert_eq!(b44::decompress(header, &raw, c.bounds).unwrap(), raw);
-    let mut subsampled = header.clone();
-    subsampled.channels.list[0].sampling = Vec2(2, 2);
-    assert!(!b44::handles(&subsampled));
-    assert!(b44::handles(header));
+    chunks::assert_edges(&meta.headers[0], &c, b44::decompress, b44::handles, 4);
 }
 
 /// OpenEXR's table for pLinear channels, on every half value: 32 chunks of 2048 flat blocks

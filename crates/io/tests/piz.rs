@@ -21,22 +21,11 @@ fn assert_same_as_the_crate(file: &[u8], what: &str) -> usize {
 
 #[test]
 fn every_piz_chunk_of_the_corpus_decodes_as_the_crate_decodes_it() {
-    let Some(files) = chunks::corpus_exr_files() else {
+    let Some(count) = chunks::corpus_same_as_the_crate(&[Compression::PIZ], piz::decompress) else {
         return;
     };
-    let mut count = 0;
-    let mut chunks = 0;
-    for (name, bytes) in files {
-        let n = assert_same_as_the_crate(&bytes, &name);
-        if n > 0 {
-            eprintln!("{name}: {n} PIZ chunks identical");
-            count += 1;
-            chunks += n;
-        }
-    }
     // comp_piz.exr and the PIZ images of openexr-images at least.
     assert!(count >= 2, "only {count} PIZ files in the corpus");
-    assert!(chunks > 0);
 }
 
 #[derive(Clone, Copy, Debug)]

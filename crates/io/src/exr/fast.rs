@@ -6,8 +6,8 @@
 //! ZIP and ZIPS chunks (the most common compression) are inflated by libdeflate, about 1.5×
 //! faster than the `exr` crate's inflater here, and the OpenEXR predictor and byte
 //! interleaving are undone in one pass ([`unpredict`]); PIZ chunks go through `piz`, written
-//! for speed, and B44/B44A chunks through `b44`; every other compression goes through the
-//! crate's own decompressor. All give the same bytes (tested on the corpus and on every
+//! for speed, B44/B44A chunks through `b44` and DWAA/DWAB chunks through `dwa`; every other
+//! compression (RLE, PXR24) goes through the crate's own decompressor. All give the same bytes (tested on the corpus and on every
 //! compression the writers of the test-suite produce).
 
 use exr::compression::Compression;
@@ -93,8 +93,31 @@ impl Sample for f16 {
 }
 
 /// Interleaves `C` stored half channels (`None`: zeros) into pixels of `C` values, bit for
-/// bit.
+/// bit. Little-endian lines with every channel present (all but a file missing R, G or B)
+/// take runs of [`RUN`] pixels: each channel's samples into a local array, then the
+/// interleave from those arrays, with no bounds checks left in either loop.
 fn copy_half<const C: usize>(channels: [Option<&[u8]>; C], little_endian: bool, dst: &mut [f16]) {
+    let width = dst.len() / C;
+    if (little_endian || cfg!(target_endian = "little")) && channels.iter().all(Option::is_some) {
+        let lines: [&[u8]; C] =
+            std::array::from_fn(|k| channels[k].map_or(&[][..], |c| &c[..2 * width]));
+        let mut lanes = [[0u16; RUN]; C];
+        for (run, out) in dst.chunks_mut(RUN * C).enumerate() {
+            let n = (out.len() / C).min(RUN);
+            for (lane, line) in lanes.iter_mut().zip(&lines) {
+                let bytes = &line[2 * RUN * run..][..2 * n];
+                for (l, b) in lane[..n].iter_mut().zip(bytes.chunks_exact(2)) {
+                    *l = u16::from_le_bytes([b[0], b[1]]);
+                }
+            }
+            for (i, px) in out.chunks_exact_mut(C).take(n).enumerate() {
+                for (v, lane) in px.iter_mut().zip(&lanes) {
+                    *v = f16::from_bits(lane[i]);
+                }
+            }
+        }
+        return;
+    }
     for (x, px) in dst.chunks_exact_mut(C).enumerate() {
         for (v, c) in px.iter_mut().zip(&channels) {
             *v = c.map_or(f16::ZERO, |c| {
@@ -103,6 +126,9 @@ fn copy_half<const C: usize>(channels: [Option<&[u8]>; C], little_endian: bool, 
         }
     }
 }
+
+/// Pixels [`copy_half`] interleaves at a time.
+const RUN: usize = 64;
 
 impl Layout {
     /// A layout from the header channel index feeding each output position (`None` where
@@ -316,6 +342,9 @@ fn decompress<T>(
             super::piz::with_decompressed(header, compressed, bounds, |bytes| f(bytes, true))
         }
         Compression::PIZ => f(compressed, true),
+        Compression::DWAA(_) | Compression::DWAB(_) => {
+            super::dwa::with_decompressed(header, compressed, bounds, |bytes| f(bytes, true))
+        }
         // The fast path has no subsampled channels: every B44 chunk of it is `b44`'s.
         Compression::B44 | Compression::B44A => {
             super::b44::with_decompressed(header, compressed, bounds, |bytes| f(bytes, true))
@@ -492,6 +521,53 @@ fn unpredict_from(d: &[u8], start: usize, end: usize, mut a: u8, mut b: u8, out:
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every width from 1 to 200 (runs of 64 and the partial run at the end), 3 and 4
+    /// channels, each channel present or missing, both byte orders: each pixel's values are
+    /// the stored bits of its channels, 0 for a missing one.
+    #[test]
+    fn copy_half_interleaves_the_stored_bits_of_every_channel() {
+        let mut x = 0x9e37_79b9u32;
+        let mut bytes = |n: usize| -> Vec<u8> {
+            (0..n)
+                .map(|_| {
+                    x ^= x << 13;
+                    x ^= x >> 17;
+                    x ^= x << 5;
+                    x as u8
+                })
+                .collect()
+        };
+        for width in 1..=200 {
+            let lines: Vec<Vec<u8>> = (0..4).map(|_| bytes(2 * width)).collect();
+            for missing in [None, Some(1)] {
+                for little_endian in [true, false] {
+                    let present = |k: usize| (missing != Some(k)).then(|| &lines[k][..]);
+                    let bits = |k: usize, i: usize| {
+                        present(k)
+                            .map_or(0, |l| super::super::half_bits(&l[2 * i..], little_endian))
+                    };
+                    let mut three = vec![f16::ZERO; 3 * width];
+                    copy_half(
+                        [present(0), present(1), present(2)],
+                        little_endian,
+                        &mut three,
+                    );
+                    let mut four = vec![f16::ZERO; 4 * width];
+                    let all = [present(0), present(1), present(2), present(3)];
+                    copy_half(all, little_endian, &mut four);
+                    for i in 0..width {
+                        for k in 0..4 {
+                            assert_eq!(four[4 * i + k].to_bits(), bits(k, i), "{width} {k}");
+                            if k < 3 {
+                                assert_eq!(three[3 * i + k].to_bits(), bits(k, i), "{width} {k}");
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
 
     /// OpenEXR's own two steps (ImfZip.cpp): the predictor in place, then the reorder.
     fn reference(d: &[u8]) -> Vec<u8> {

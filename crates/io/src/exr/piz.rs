@@ -224,7 +224,7 @@ const LONG: u32 = 0x80;
 
 /// The Huffman decoder's tables, kept between chunks.
 #[derive(Default)]
-struct Huffman {
+pub(super) struct Huffman {
     /// The symbols with a code and their code lengths, in ascending order (a chunk's range
     /// `min..=max` is mostly zeros: wavelet differences wrap around 2¹⁶, so it spans nearly
     /// every symbol, and a pass over it cost more than decoding a small tile).
@@ -247,7 +247,7 @@ struct Canonical {
 
 impl Huffman {
     /// Decodes the Huffman section `input` into exactly `out.len()` symbols.
-    fn decode(&mut self, mut input: &[u8], out: &mut [u16]) -> Result<()> {
+    pub(super) fn decode(&mut self, mut input: &[u8], out: &mut [u16]) -> Result<()> {
         let min = read_u32(&mut input)? as usize;
         let max = read_u32(&mut input)? as usize;
         let _table_size = read_u32(&mut input)?;

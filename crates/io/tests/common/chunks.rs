@@ -26,7 +26,9 @@ pub fn codec_chunks(file: &[u8], codecs: &[Compression]) -> (MetaData, Vec<Codec
     for chunk in reader.all_chunks(false).expect("exr chunks") {
         let chunk = chunk.expect("exr chunk");
         let header = &meta.headers[chunk.layer_index];
-        if !codecs.contains(&header.compression)
+        // By kind: DWAA and DWAB carry a compression level.
+        let kind = std::mem::discriminant(&header.compression);
+        if !codecs.iter().any(|c| std::mem::discriminant(c) == kind)
             || header
                 .channels
                 .list
@@ -85,6 +87,24 @@ pub fn assert_same_as_the_crate(
         );
     }
     chunks.len()
+}
+
+/// Decodes every chunk compressed with `codecs` of every corpus file both ways (see
+/// [`assert_same_as_the_crate`]) and returns how many files had such chunks; `None` without
+/// the corpus (a skip, or a panic under `CI`).
+pub fn corpus_same_as_the_crate(
+    codecs: &[Compression],
+    ours: impl Fn(&Header, &[u8], IntegerBounds) -> exr::error::Result<Vec<u8>> + Copy,
+) -> Option<usize> {
+    let mut count = 0;
+    for (name, bytes) in corpus_exr_files()? {
+        let n = assert_same_as_the_crate(&bytes, codecs, &name, ours);
+        if n > 0 {
+            eprintln!("{name}: {n} {:?} chunks identical", codecs[0]);
+            count += 1;
+        }
+    }
+    Some(count)
 }
 
 /// The corpus's OpenEXR files that the crate parses, sorted, with their names relative to
@@ -198,4 +218,29 @@ pub fn flip_bits(header: &Header, c: &CodecChunk, ours: Decompress, seed: u32) -
         }
     }
     (errors, changed)
+}
+
+/// Asserts a decompressor's edges on the chunk `c`: a block `wider` pixels wider than the
+/// data is an error, and so is an empty chunk; a raw chunk (as long as its pixels: OpenEXR
+/// stores one so when compressing does not pay) comes back as it is; `handles` refuses a
+/// subsampled channel (left to the crate) and accepts `header`.
+pub fn assert_edges(
+    header: &Header,
+    c: &CodecChunk,
+    ours: Decompress,
+    handles: fn(&Header) -> bool,
+    wider: usize,
+) {
+    let mut bounds = c.bounds;
+    bounds.size = Vec2(bounds.size.x() + wider, bounds.size.y());
+    assert!(ours(header, &c.compressed, bounds).is_err());
+    assert!(ours(header, &[], c.bounds).is_err());
+    let raw: Vec<u8> = (0..c.bounds.size.area() * header.channels.bytes_per_pixel)
+        .map(|i| i as u8)
+        .collect();
+    assert_eq!(ours(header, &raw, c.bounds).unwrap(), raw);
+    let mut subsampled = header.clone();
+    subsampled.channels.list[0].sampling = Vec2(2, 2);
+    assert!(!handles(&subsampled));
+    assert!(handles(header));
 }
