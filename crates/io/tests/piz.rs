@@ -97,6 +97,10 @@ fn random_images_the_crate_writes_decode_as_the_crate_decodes_them() {
     for _ in 0..600 {
         let (file, what) = random_image(&mut rng);
         chunks += assert_same_as_the_crate(&file, &what);
+        // The Huffman table DWA uses, whose entries decode two codes where they fit: runs
+        // next to short codes, long codes, tables of one symbol.
+        let paired = piz::decompress_paired;
+        chunks::assert_same_as_the_crate(&file, &[Compression::PIZ], &what, paired);
     }
     // Chunks that do not compress (most noisy ones) are stored raw and not compared.
     assert!(chunks > 150, "{chunks} chunks compared");

@@ -42,6 +42,19 @@ pub fn decompress(header: &Header, compressed: &[u8], bounds: IntegerBounds) -> 
     with_decompressed(header, compressed, bounds, |bytes| Ok(bytes.to_vec()))
 }
 
+/// [`decompress`] with the Huffman stage through the paired table that DWA uses
+/// (`Huffman::decode_paired`), so that the tests of PIZ test that table too.
+#[doc(hidden)]
+pub fn decompress_paired(
+    header: &Header,
+    compressed: &[u8],
+    bounds: IntegerBounds,
+) -> Result<Vec<u8>> {
+    let mut s = Scratch::default();
+    decode(header, compressed, bounds, &mut s, true)?;
+    Ok(s.out)
+}
+
 /// [`decompress`] into a buffer kept per thread, passed to `f`.
 pub(super) fn with_decompressed<T>(
     header: &Header,
@@ -53,7 +66,7 @@ pub(super) fn with_decompressed<T>(
         static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
     }
     SCRATCH.with_borrow_mut(|s| {
-        decode(header, compressed, bounds, s)?;
+        decode(header, compressed, bounds, s, false)?;
         f(&s.out)
     })
 }
@@ -86,6 +99,7 @@ fn decode(
     compressed: &[u8],
     bounds: IntegerBounds,
     s: &mut Scratch,
+    paired: bool,
 ) -> Result<()> {
     let (width, height) = (bounds.size.x(), bounds.size.y());
     let mut planes = Vec::with_capacity(header.channels.list.len());
@@ -129,7 +143,11 @@ fn decode(
     // 2. The Huffman-coded indices.
     s.data.clear();
     s.data.resize(total, 0);
-    s.huffman.decode(input, &mut s.data)?;
+    if paired {
+        s.huffman.decode_paired(input, &mut s.data)?;
+    } else {
+        s.huffman.decode(input, &mut s.data)?;
+    }
 
     // 3. The wavelet, per channel and 16-bit plane.
     for p in &planes {
@@ -222,6 +240,46 @@ const MAX_CODE: usize = 56;
 /// A table entry: `symbol << 8 | length`, `LONG` for a prefix of longer codes, 0 for none.
 const LONG: u32 = 0x80;
 
+/// An entry of a decoding table: one code (`u32`, as above), or up to two (`u64`, the
+/// paired table: the low byte as above for all the bits the entry consumes, then the first
+/// code's length, how many symbols it decodes, and the symbols from bit 24 and bit 44).
+trait Entry: Copy {
+    /// Whether an entry may decode two symbols.
+    const PAIRS: bool;
+    /// The low byte: the bits consumed (`0x7f`), or `LONG`.
+    fn low(self) -> u32;
+    /// The first symbol and its code's length.
+    fn first(self) -> (u32, u64);
+    /// The second symbol (meaningless for one) and how many there are.
+    fn second(self) -> (u16, usize);
+}
+
+impl Entry for u32 {
+    const PAIRS: bool = false;
+    fn low(self) -> u32 {
+        self & 0xff
+    }
+    fn first(self) -> (u32, u64) {
+        (self >> 8, u64::from(self & 0x7f))
+    }
+    fn second(self) -> (u16, usize) {
+        (0, 1)
+    }
+}
+
+impl Entry for u64 {
+    const PAIRS: bool = true;
+    fn low(self) -> u32 {
+        self as u32 & 0xff
+    }
+    fn first(self) -> (u32, u64) {
+        ((self >> 24) as u32 & 0xf_ffff, (self >> 8) & 0xff)
+    }
+    fn second(self) -> (u16, usize) {
+        ((self >> 44) as u16, (self >> 16) as usize & 0xff)
+    }
+}
+
 /// The Huffman decoder's tables, kept between chunks.
 #[derive(Default)]
 pub(super) struct Huffman {
@@ -233,6 +291,8 @@ pub(super) struct Huffman {
     count: Vec<u64>,
     /// Direct lookup on the next `bits` bits.
     table: Vec<u32>,
+    /// The same with two codes an entry where they fit, for [`Huffman::decode_paired`].
+    paired: Vec<u64>,
     /// Symbols of codes longer than the table, by length then symbol (canonical order).
     long: Vec<u32>,
 }
@@ -247,7 +307,20 @@ struct Canonical {
 
 impl Huffman {
     /// Decodes the Huffman section `input` into exactly `out.len()` symbols.
-    pub(super) fn decode(&mut self, mut input: &[u8], out: &mut [u16]) -> Result<()> {
+    pub(super) fn decode(&mut self, input: &[u8], out: &mut [u16]) -> Result<()> {
+        self.decode_with(input, out, false)
+    }
+
+    /// [`Huffman::decode`] through a table whose entries decode two codes where they fit in
+    /// its bits. It pays for DWA's AC values (the matrix photograph as DWAA, file to PNG on
+    /// one thread, median of 11, interleaved: 348 → 326 ms of CPU) but not for PIZ's wavelet
+    /// coefficients, whose codes rarely fit two to a lookup: with it, the doubled table
+    /// (32 KiB, the whole first-level cache) made the half PIZ photograph 299 → 316 ms.
+    pub(super) fn decode_paired(&mut self, input: &[u8], out: &mut [u16]) -> Result<()> {
+        self.decode_with(input, out, true)
+    }
+
+    fn decode_with(&mut self, mut input: &[u8], out: &mut [u16], paired: bool) -> Result<()> {
         let min = read_u32(&mut input)? as usize;
         let max = read_u32(&mut input)? as usize;
         let _table_size = read_u32(&mut input)?;
@@ -266,7 +339,34 @@ impl Huffman {
         }
         let canonical = self.build()?;
         let data = &input[..bit_count.div_ceil(8) as usize];
-        self.decode_bits(data, bit_count, &canonical, max as u32, out)
+        let run = max as u32;
+        if paired {
+            self.pair(run);
+            self.decode_bits(&self.paired, data, bit_count, &canonical, run, out)
+        } else {
+            self.decode_bits(&self.table, data, bit_count, &canonical, run, out)
+        }
+    }
+
+    /// Builds `paired` from `table`: where the bits after a short code hold a second whole
+    /// one (neither being the run symbol `run`, whose count follows it), one entry decodes
+    /// both.
+    fn pair(&mut self, run: u32) {
+        let mask = (1usize << TABLE_BITS) - 1;
+        let table = &self.table;
+        self.paired.clear();
+        self.paired.extend(table.iter().enumerate().map(|(i, &e)| {
+            let (s1, l1) = e.first();
+            let one = u64::from(e & 0xff) | l1 << 8 | 1 << 16 | u64::from(s1) << 24;
+            if l1 == 0 || s1 == run || l1 >= u64::from(TABLE_BITS) {
+                return one;
+            }
+            let (s2, l2) = table[(i << l1) & mask].first();
+            if l2 == 0 || l1 + l2 > u64::from(TABLE_BITS) || s2 == run {
+                return one;
+            }
+            (l1 + l2) | l1 << 8 | 2 << 16 | u64::from(s1) << 24 | u64::from(s2) << 44
+        }));
     }
 
     /// Reads the packed code lengths of symbols `min..=max` from the start of `input`
@@ -377,8 +477,9 @@ impl Huffman {
 
     /// Decodes `bit_count` bits of `data` into exactly `out.len()` symbols; `run` is the
     /// run-length symbol (its 8-bit count repeats the previous symbol).
-    fn decode_bits(
+    fn decode_bits<E: Entry>(
         &self,
+        table: &[E],
         data: &[u8],
         bit_count: u64,
         canonical: &Canonical,
@@ -398,19 +499,29 @@ impl Huffman {
             // are neither the run symbol nor long, with no refill and no bound checked per
             // code (the refill holds them all, `left` and `out` have room for them). The
             // first code that is not one falls through to the general step below, unread.
-            if u64::from(reader.count) >= burst_bits && left >= burst_bits && n + BURST <= out.len()
+            if u64::from(reader.count) >= burst_bits
+                && left >= burst_bits
+                && n + 2 * BURST <= out.len()
             {
                 let mut k = 0;
                 while k < BURST {
-                    let entry = self.table[reader.peek(bits) as usize];
-                    let (symbol, length) = (entry >> 8, entry & 0x7f);
+                    let entry = table[reader.peek(bits) as usize];
+                    let length = entry.low() & 0x7f;
+                    let (symbol, _) = entry.first();
                     if length == 0 || symbol == run {
                         break;
                     }
                     reader.consume(length);
                     left -= u64::from(length);
                     out[n] = symbol as u16;
-                    n += 1;
+                    if E::PAIRS {
+                        // Both slots are written; a single code's second is overwritten next.
+                        let (second, count) = entry.second();
+                        out[n + 1] = second;
+                        n += count;
+                    } else {
+                        n += 1;
+                    }
                     k += 1;
                 }
                 if k == BURST {
@@ -421,10 +532,10 @@ impl Huffman {
                 // fewer than 32 bits now.
                 reader.refill_if_below(32);
             }
-            let entry = self.table[reader.peek(bits) as usize];
-            let (symbol, length) = if entry & 0x7f != 0 {
-                (entry >> 8, u64::from(entry & 0x7f))
-            } else if entry == LONG {
+            let entry = table[reader.peek(bits) as usize];
+            let (symbol, length) = if entry.low() & 0x7f != 0 {
+                entry.first()
+            } else if entry.low() == LONG {
                 reader.refill_if_below(MAX_CODE as u32);
                 self.long_code(&reader, canonical, left)?
             } else {
