@@ -354,8 +354,8 @@ fn decode(
     let list = &header.channels.list;
     let line = w * header.channels.bytes_per_pixel;
     let expected = line * h;
-    s.out.clear();
     if expected == 0 {
+        s.out.clear();
         return Ok(());
     }
 
@@ -401,7 +401,7 @@ fn decode(
     } else {
         s.unknown.clear();
     }
-    s.ac.clear();
+    // Not zeroed again: the decoders below write every value or fail.
     s.ac.resize(c.ac_count, 0);
     if c.ac_count > 0 {
         if c.ac_deflated {
@@ -434,6 +434,7 @@ fn decode(
         starts.push(at);
         at += w * ch.sample_type.bytes_per_sample();
     }
+    // Not zeroed again either: every channel below writes all its bytes or fails.
     s.out.resize(expected, 0);
     let out = &mut s.out[..];
 
