@@ -410,7 +410,9 @@ fn decode(
                 *v = u16::from_le_bytes([b[0], b[1]]);
             }
         } else {
-            s.huffman.decode_paired(ac_section, &mut s.ac)?;
+            s.huffman
+                .decode_paired(ac_section, &mut s.ac)
+                .map_err(|e| super::piz::in_section(e, "dwa ac"))?;
         }
     }
     if c.dc_count > 0 {

@@ -143,11 +143,12 @@ fn decode(
     // 2. The Huffman-coded indices.
     s.data.clear();
     s.data.resize(total, 0);
-    if paired {
-        s.huffman.decode_paired(input, &mut s.data)?;
+    let decoded = if paired {
+        s.huffman.decode_paired(input, &mut s.data)
     } else {
-        s.huffman.decode(input, &mut s.data)?;
-    }
+        s.huffman.decode(input, &mut s.data)
+    };
+    decoded.map_err(|e| in_section(e, "piz"))?;
 
     // 3. The wavelet, per channel and 16-bit plane.
     for p in &planes {
@@ -224,6 +225,14 @@ fn read_u16(input: &mut &[u8]) -> Result<u16> {
 fn read_u32(input: &mut &[u8]) -> Result<u32> {
     let b = take(input, 4)?;
     Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+}
+
+/// `e`, a Huffman decoder's error, with the name of the data it was decoding in front.
+pub(super) fn in_section(e: Error, what: &str) -> Error {
+    match e {
+        Error::Invalid(m) => Error::Invalid(format!("{what} {m}").into()),
+        e => e,
+    }
 }
 
 /// Symbols of the Huffman code: the 2¹⁶ values and the run-length symbol.
@@ -327,15 +336,15 @@ impl Huffman {
         let bit_count = u64::from(read_u32(&mut input)?);
         let _reserved = read_u32(&mut input)?;
         if min >= SYMBOLS || max >= SYMBOLS || min > max {
-            return Err(invalid("piz huffman table range"));
+            return Err(invalid("huffman table range"));
         }
         if bit_count.div_ceil(8) > input.len() as u64 {
-            return Err(invalid("piz huffman data truncated"));
+            return Err(invalid("huffman data truncated"));
         }
         let consumed = self.read_lengths(input, min, max)?;
         input = &input[consumed..];
         if bit_count > 8 * input.len() as u64 {
-            return Err(invalid("piz huffman bit count beyond the data"));
+            return Err(invalid("huffman bit count beyond the data"));
         }
         let canonical = self.build()?;
         let data = &input[..bit_count.div_ceil(8) as usize];
@@ -382,7 +391,7 @@ impl Huffman {
             while count < width {
                 let &b = input
                     .get(pos)
-                    .ok_or_else(|| invalid("piz huffman table truncated"))?;
+                    .ok_or_else(|| invalid("huffman table truncated"))?;
                 bits = (bits << 8) | u64::from(b);
                 count += 8;
                 pos += 1;
@@ -405,7 +414,7 @@ impl Huffman {
                 }
             };
             if i + zeros > n {
-                return Err(invalid("piz huffman table too long"));
+                return Err(invalid("huffman table too long"));
             }
             i += zeros;
         }
@@ -418,7 +427,7 @@ impl Huffman {
         let mut count = [0u64; 59];
         count.copy_from_slice(&self.count);
         if count[MAX_CODE + 1..].iter().any(|&c| c != 0) {
-            return Err(invalid("piz huffman code too long"));
+            return Err(invalid("huffman code too long"));
         }
         let mut first = [0u64; MAX_CODE + 1];
         let mut code = 0u64;
@@ -445,7 +454,7 @@ impl Huffman {
         // Every code of a length must fit in it (a corrupt table can oversubscribe).
         for (l, (&f, &n)) in first.iter().zip(&count).enumerate().skip(1) {
             if f + n > 1 << l {
-                return Err(invalid("piz huffman table entry"));
+                return Err(invalid("huffman table entry"));
             }
         }
 
@@ -539,34 +548,34 @@ impl Huffman {
                 reader.refill_if_below(MAX_CODE as u32);
                 self.long_code(&reader, canonical, left)?
             } else {
-                return Err(invalid("piz huffman code"));
+                return Err(invalid("huffman code"));
             };
             if length > left {
-                return Err(invalid("piz huffman code beyond the bit count"));
+                return Err(invalid("huffman code beyond the bit count"));
             }
             reader.consume(length as u32);
             left -= length;
             if symbol == run {
                 if left < 8 {
-                    return Err(invalid("piz huffman run beyond the bit count"));
+                    return Err(invalid("huffman run beyond the bit count"));
                 }
                 reader.refill_if_below(8);
                 let repeat = reader.peek(8) as usize;
                 reader.consume(8);
                 left -= 8;
                 if n == 0 {
-                    return Err(invalid("piz huffman run at the start"));
+                    return Err(invalid("huffman run at the start"));
                 }
                 let end = n + repeat;
                 if end > out.len() {
-                    return Err(invalid("piz huffman data too long"));
+                    return Err(invalid("huffman data too long"));
                 }
                 let previous = out[n - 1];
                 out[n..end].fill(previous);
                 n = end;
             } else {
                 if n >= out.len() {
-                    return Err(invalid("piz huffman data too long"));
+                    return Err(invalid("huffman data too long"));
                 }
                 // `symbol < run <= 65536` here.
                 out[n] = symbol as u16;
@@ -574,7 +583,7 @@ impl Huffman {
             }
         }
         if n != out.len() {
-            return Err(invalid("piz huffman data too short"));
+            return Err(invalid("huffman data too short"));
         }
         Ok(())
     }
@@ -597,7 +606,7 @@ impl Huffman {
                 return Ok((self.long[canonical.offset[l] + k as usize], l as u64));
             }
         }
-        Err(invalid("piz huffman code"))
+        Err(invalid("huffman code"))
     }
 }
 
