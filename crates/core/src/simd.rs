@@ -72,11 +72,11 @@ const BLOCK: usize = 8;
 /// pixels at a time; the last `width % 64` pixels go through [`Mapper::map_chunks`].
 ///
 /// The compiled form of `map_chunks` spends much of its time outside the arithmetic: the
-/// interleaved RGB loads and the validity counts become scalar code, and the 8-bit sRGB table
-/// is read one byte at a time. Here the loads are three (RGB) or four (RGBA) vector loads and a
-/// fixed shuffle, the counts stay in vector lanes, the curve runs in its own loop over the
-/// block, and the 8-bit table is read with 32-bit gathers from its padded copy (16-bit and
-/// float samples are encoded in vectors and interleaved by scalar stores). Every arithmetic
+/// interleaved RGB loads and the validity counts become scalar code. Here the loads are three
+/// (RGB) or four (RGBA) vector loads and a fixed shuffle, the counts stay in vector lanes, and
+/// the curve runs in its own loop over the block. The 8-bit sRGB table is still read one byte
+/// at a time, from indices found in vectors: gathers were slower (see the 8-bit arm). 16-bit
+/// and float samples are encoded in vectors and interleaved by scalar stores. Every arithmetic
 /// step is the one `map_chunk` performs, in the same order and without fused multiply-adds,
 /// so the samples are those of the portable kernel, bit for bit (tested against it).
 #[cfg(target_arch = "x86_64")]
@@ -97,8 +97,6 @@ fn map_avx2<const SC: usize, const DC: usize>(
     let inf = ps(f32::INFINITY);
     let magic = ps(crate::fastmath::MAGIC);
     let magic_bits = _mm256_set1_epi32(crate::fastmath::MAGIC.to_bits() as i32);
-    let lut = m.lut.as_ptr().cast::<i32>();
-    let low_byte = _mm256_set1_epi32(0xff);
     // Float outputs clip at the mapper's ceiling, 8 and 16 bits at display white.
     let hi = match out {
         OutputBuf::F32(_) => ps(m.ceiling),
@@ -217,45 +215,26 @@ fn map_avx2<const SC: usize, const DC: usize>(
                         let t = _mm256_add_ps(_mm256_mul_ps(v, ps((LUT_SIZE - 1) as f32)), magic);
                         _mm256_sub_epi32(_mm256_castps_si256(t), magic_bits)
                     };
-                    // SAFETY: every index is in 0..LUT_SIZE and the table has LUT_PAD bytes after its
-                    // last entry, so each 4-byte read stays inside it.
-                    let gather = |c: __m256| unsafe {
-                        _mm256_and_si256(_mm256_i32gather_epi32::<1>(lut, index(c)), low_byte)
-                    };
-                    let rgb = _mm256_or_si256(
-                        _mm256_or_si256(gather(r), _mm256_slli_epi32::<8>(gather(g))),
-                        _mm256_slli_epi32::<16>(gather(b)),
-                    );
-                    let px = if DC == 4 {
-                        _mm256_or_si256(rgb, _mm256_slli_epi32::<24>(alpha_levels(a, 255.0)))
+                    // The table read one byte at a time: on this kind of CPU (AMD Zen 3) the
+                    // three 32-bit gathers it replaced cost more than 24 scalar loads
+                    // (`bandwidth` example, one thread, median of 9 interleaved: 35.4 → 31.3 ms).
+                    // Every index is at most LUT_SIZE − 1 (the value is clamped to [0, 1]), so
+                    // the mask changes none and lets the compiler drop the bounds checks.
+                    let ix = [index(r), index(g), index(b)].map(|v| lanes_u32(v));
+                    let al = if DC == 4 {
+                        lanes_u32(alpha_levels(a, 255.0))
                     } else {
-                        rgb
+                        [0; 8]
                     };
-                    let px = if SC == 4 {
-                        _mm256_permutevar8x32_epi32(px, _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7))
-                    } else {
-                        px
-                    };
-                    // SAFETY: as for the loads, pixels i..i + 8 of `d`: 8 · DC bytes from i · DC.
-                    let dp = unsafe { d.as_mut_ptr().add(i * DC) };
-                    if DC == 4 {
-                        unsafe { _mm256_storeu_si256(dp.cast(), px) };
-                    } else {
-                        // Drop every fourth byte in each lane, then close the gap between the lanes.
-                        let shuf = _mm256_setr_epi8(
-                            0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1, //
-                            0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1,
-                        );
-                        let packed = _mm256_permutevar8x32_epi32(
-                            _mm256_shuffle_epi8(px, shuf),
-                            _mm256_setr_epi32(0, 1, 2, 4, 5, 6, 7, 7),
-                        );
-                        unsafe {
-                            _mm_storeu_si128(dp.cast(), _mm256_castsi256_si128(packed));
-                            _mm_storel_epi64(
-                                dp.add(16).cast(),
-                                _mm256_extracti128_si256::<1>(packed),
-                            );
+                    let look = |k: u32| m.lut[k as usize & (LUT_SIZE - 1)];
+                    let px = &mut d[i * DC..(i + 8) * DC];
+                    for (p, px) in px.chunks_exact_mut(DC).enumerate() {
+                        let l = lane[p];
+                        px[0] = look(ix[0][l]);
+                        px[1] = look(ix[1][l]);
+                        px[2] = look(ix[2][l]);
+                        if DC == 4 {
+                            px[3] = al[l] as u8;
                         }
                     }
                 }

@@ -69,10 +69,8 @@ pub fn encode_row(linear: &[f32], out: crate::OutputBuf<'_>) {
 
 /// Entries of the 8-bit lookup table, indexed by `round(v · (LUT_SIZE − 1))`.
 pub(crate) const LUT_SIZE: usize = 1 << 14;
-/// Zero bytes after the table, so that a 32-bit gather at the last entry stays inside it.
-pub(crate) const LUT_PAD: usize = 3;
-/// The 8-bit table and its padding.
-pub(crate) type Lut8 = [u8; LUT_SIZE + LUT_PAD];
+/// The 8-bit table.
+pub(crate) type Lut8 = [u8; LUT_SIZE];
 
 /// The 8-bit table: entry `i` is the exact encode of `i / (LUT_SIZE − 1)`, indexed by
 /// `round(v · (LUT_SIZE − 1))`. The steepest slope
@@ -82,8 +80,8 @@ pub(crate) type Lut8 = [u8; LUT_SIZE + LUT_PAD];
 pub(crate) fn lut_u8() -> &'static Lut8 {
     static LUT: OnceLock<Box<Lut8>> = OnceLock::new();
     LUT.get_or_init(|| {
-        let mut t = Box::new([0u8; LUT_SIZE + LUT_PAD]);
-        for (i, e) in t.iter_mut().take(LUT_SIZE).enumerate() {
+        let mut t = Box::new([0u8; LUT_SIZE]);
+        for (i, e) in t.iter_mut().enumerate() {
             *e = encode_u8(i as f64 / (LUT_SIZE - 1) as f64);
         }
         t
