@@ -546,13 +546,6 @@ struct Group<'a> {
     dc_at: usize,
 }
 
-/// The zig-zag position of each coefficient, in row-major order (JPEG's order).
-const ZIGZAG: [usize; 64] = [
-    0, 1, 5, 6, 14, 15, 27, 28, 2, 4, 7, 13, 16, 26, 29, 42, 3, 8, 12, 17, 25, 30, 41, 43, 9, 11,
-    18, 24, 31, 40, 44, 53, 10, 19, 23, 32, 39, 45, 52, 54, 20, 22, 33, 38, 46, 51, 55, 60, 21, 34,
-    37, 47, 50, 56, 59, 61, 35, 36, 48, 49, 57, 58, 62, 63,
-];
-
 impl Group<'_> {
     /// Decodes one group of lossy channels (a colour triplet, or one channel) into `out`:
     /// per block, each component's coefficients, its inverse DCT (a DC-only block is one
@@ -655,16 +648,13 @@ impl Group<'_> {
     }
 }
 
-/// The row-major place of each zig-zag position: the inverse of [`ZIGZAG`].
-const UNZIG: [usize; 64] = {
-    let mut u = [0; 64];
-    let mut i = 0;
-    while i < 64 {
-        u[ZIGZAG[i]] = i;
-        i += 1;
-    }
-    u
-};
+/// The row-major place of each zig-zag position (JPEG's order, as OpenEXR stores the AC
+/// coefficients): position `i` of the stream is coefficient `UNZIG[i]` of the 8 × 8 block.
+const UNZIG: [usize; 64] = [
+    0, 1, 8, 16, 9, 2, 3, 10, 17, 24, 32, 25, 18, 11, 4, 5, 12, 19, 26, 33, 40, 48, 41, 34, 27, 20,
+    13, 6, 7, 14, 21, 28, 35, 42, 49, 56, 57, 50, 43, 36, 29, 22, 15, 23, 30, 37, 44, 51, 58, 59,
+    52, 45, 38, 31, 39, 46, 53, 60, 61, 54, 47, 55, 62, 63,
+];
 
 /// OpenEXR's scalar inverse DCT (`dctInverse8x8_scalar`, as the crate ports it): the same
 /// one-dimensional transform on the rows, then on the columns. Here both passes run on eight

@@ -7,8 +7,8 @@
 //! faster than the `exr` crate's inflater here, and the OpenEXR predictor and byte
 //! interleaving are undone in one pass ([`unpredict`]); PIZ chunks go through `piz`, written
 //! for speed, B44/B44A chunks through `b44` and DWAA/DWAB chunks through `dwa`; every other
-//! compression (RLE, PXR24) goes through the crate's own decompressor. All give the same bytes (tested on the corpus and on every
-//! compression the writers of the test-suite produce).
+//! compression (RLE, PXR24) goes through the crate's own decompressor. All give the same bytes
+//! (tested on the corpus and on every compression the writers of the test-suite produce).
 
 use exr::compression::Compression;
 use exr::meta::attribute::{IntegerBounds, SampleType};
@@ -98,9 +98,16 @@ impl Sample for f16 {
 /// interleave from those arrays, with no bounds checks left in either loop.
 fn copy_half<const C: usize>(channels: [Option<&[u8]>; C], little_endian: bool, dst: &mut [f16]) {
     let width = dst.len() / C;
-    if (little_endian || cfg!(target_endian = "little")) && channels.iter().all(Option::is_some) {
-        let lines: [&[u8]; C] =
-            std::array::from_fn(|k| channels[k].map_or(&[][..], |c| &c[..2 * width]));
+    // Each channel's line, when every channel is stored.
+    let stored = || {
+        let mut lines = [&[][..]; C];
+        for (line, c) in lines.iter_mut().zip(&channels) {
+            *line = &(*c)?[..2 * width];
+        }
+        Some(lines)
+    };
+    let native = little_endian || cfg!(target_endian = "little");
+    if let Some(lines) = stored().filter(|_| native) {
         let mut lanes = [[0u16; RUN]; C];
         for (run, out) in dst.chunks_mut(RUN * C).enumerate() {
             let n = (out.len() / C).min(RUN);
