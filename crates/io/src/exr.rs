@@ -138,6 +138,17 @@ fn invalid(message: &'static str) -> exr::error::Error {
     exr::error::Error::Invalid(message.into())
 }
 
+/// The first `n` bytes of `input`, which moves past them; `what` is the error's message when
+/// fewer are left.
+fn take<'a>(input: &mut &'a [u8], n: usize, what: &'static str) -> exr::error::Result<&'a [u8]> {
+    if input.len() < n {
+        return Err(invalid(what));
+    }
+    let (head, rest) = input.split_at(n);
+    *input = rest;
+    Ok(head)
+}
+
 /// The bits of the stored half sample at the start of `bytes`.
 #[inline(always)]
 fn half_bits(bytes: &[u8], little_endian: bool) -> u16 {

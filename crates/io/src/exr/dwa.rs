@@ -36,6 +36,7 @@
 //! chunk, and sections or counters that do not fit the chunk, are errors.
 
 use super::piz::Huffman;
+use super::take;
 use exr::error::{Error, Result};
 use exr::meta::attribute::{IntegerBounds, SampleType};
 use exr::meta::header::Header;
@@ -271,15 +272,6 @@ fn classify(header: &Header, rules: &[Rule]) -> (Vec<Scheme>, Vec<[usize; 3]>) {
     (schemes, triplets)
 }
 
-fn take<'a>(input: &mut &'a [u8], n: usize, what: &'static str) -> Result<&'a [u8]> {
-    if n > input.len() {
-        return Err(invalid(what));
-    }
-    let (head, rest) = input.split_at(n);
-    *input = rest;
-    Ok(head)
-}
-
 /// Inflates the zlib stream `compressed` into exactly `size` bytes of `out`.
 fn inflate(
     inflater: &mut libdeflater::Decompressor,
@@ -287,14 +279,13 @@ fn inflate(
     size: usize,
     out: &mut Vec<u8>,
 ) -> Result<()> {
-    out.resize(size, 0);
-    let n = inflater
-        .zlib_decompress(compressed, out)
-        .map_err(|_| invalid("dwa zlib data"))?;
-    if n != size {
-        return Err(invalid("dwa zlib data size"));
-    }
-    Ok(())
+    super::fast::inflate_exact(
+        inflater,
+        compressed,
+        size,
+        out,
+        ["dwa zlib data", "dwa zlib data size"],
+    )
 }
 
 /// The chunk's counters, in stored order.

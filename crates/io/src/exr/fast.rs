@@ -383,14 +383,14 @@ pub(super) fn inflate_zip<T>(
             std::cell::RefCell::new((libdeflater::Decompressor::new(), Vec::new(), Vec::new()));
     }
     INFLATER.with_borrow_mut(|(decompressor, inflated, out)| {
-        inflated.resize(expected, 0);
+        inflate_exact(
+            decompressor,
+            compressed,
+            expected,
+            inflated,
+            ["zip data", "zip data size"],
+        )?;
         out.resize(expected, 0);
-        let n = decompressor
-            .zlib_decompress(compressed, inflated)
-            .map_err(|_| super::invalid("zip data"))?;
-        if n != expected {
-            return Err(super::invalid("zip data size"));
-        }
         let count = expected / lines.bytes.max(1);
         if lines.bytes.is_multiple_of(2) && (0..count).any(|j| !(lines.wanted)(j)) {
             unpredict_lines(
@@ -404,6 +404,25 @@ pub(super) fn inflate_zip<T>(
         }
         f(out)
     })
+}
+
+/// Inflates the zlib stream `compressed` into exactly `size` bytes of `out` (resized to
+/// them): `errors` are the messages for a corrupt stream and for one of another size.
+pub(super) fn inflate_exact(
+    inflater: &mut libdeflater::Decompressor,
+    compressed: &[u8],
+    size: usize,
+    out: &mut Vec<u8>,
+    errors: [&'static str; 2],
+) -> exr::error::Result<()> {
+    out.resize(size, 0);
+    let n = inflater
+        .zlib_decompress(compressed, out)
+        .map_err(|_| super::invalid(errors[0]))?;
+    if n != size {
+        return Err(super::invalid(errors[1]));
+    }
+    Ok(())
 }
 
 /// Undoes OpenEXR's ZIP preprocessing in one pass: the stored bytes are running

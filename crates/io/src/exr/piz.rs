@@ -209,12 +209,7 @@ fn build_lut(min: usize, bitmap: &[u8], s: &mut Scratch) -> u16 {
 }
 
 fn take<'a>(input: &mut &'a [u8], n: usize) -> Result<&'a [u8]> {
-    if input.len() < n {
-        return Err(invalid("piz chunk truncated"));
-    }
-    let (head, rest) = input.split_at(n);
-    *input = rest;
-    Ok(head)
+    super::take(input, n, "piz chunk truncated")
 }
 
 fn read_u16(input: &mut &[u8]) -> Result<u16> {
