@@ -346,7 +346,10 @@ fn decompress<T>(
         }
         Compression::ZIP1 | Compression::ZIP16 => f(compressed, true),
         Compression::PIZ if compressed.len() != expected => {
-            super::piz::with_decompressed(header, compressed, bounds, |bytes| f(bytes, true))
+            let wanted = Some(lines.wanted);
+            super::piz::with_decompressed(header, compressed, bounds, wanted, |bytes| {
+                f(bytes, true)
+            })
         }
         Compression::PIZ => f(compressed, true),
         Compression::DWAA(_) | Compression::DWAB(_) => {

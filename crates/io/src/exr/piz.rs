@@ -39,7 +39,7 @@ fn invalid(message: &'static str) -> Error {
 /// after channel. `compressed` must not be a raw chunk (one as long as the uncompressed
 /// data), which OpenEXR stores when compressing does not pay.
 pub fn decompress(header: &Header, compressed: &[u8], bounds: IntegerBounds) -> Result<Vec<u8>> {
-    with_decompressed(header, compressed, bounds, |bytes| Ok(bytes.to_vec()))
+    with_decompressed(header, compressed, bounds, None, |bytes| Ok(bytes.to_vec()))
 }
 
 /// [`decompress`] with the Huffman stage through the paired table that DWA uses
@@ -51,22 +51,38 @@ pub fn decompress_paired(
     bounds: IntegerBounds,
 ) -> Result<Vec<u8>> {
     let mut s = Scratch::default();
-    decode(header, compressed, bounds, &mut s, true)?;
+    decode(header, compressed, bounds, &mut s, true, None)?;
     Ok(s.out)
 }
 
-/// [`decompress`] into a buffer kept per thread, passed to `f`.
+/// [`decompress`] with only the lines `j` of the block for which `wanted(j)` decoded: the
+/// bytes of the others are left as they are.
+#[doc(hidden)]
+pub fn decompress_lines(
+    header: &Header,
+    compressed: &[u8],
+    bounds: IntegerBounds,
+    wanted: &(dyn Fn(usize) -> bool + Sync),
+) -> Result<Vec<u8>> {
+    let mut s = Scratch::default();
+    decode(header, compressed, bounds, &mut s, false, Some(wanted))?;
+    Ok(s.out)
+}
+
+/// [`decompress`] into a buffer kept per thread, passed to `f`; with `wanted`, only the
+/// lines `j` for which `wanted(j)` (as [`decompress_lines`]).
 pub(super) fn with_decompressed<T>(
     header: &Header,
     compressed: &[u8],
     bounds: IntegerBounds,
+    wanted: Option<&(dyn Fn(usize) -> bool + Sync)>,
     f: impl FnOnce(&[u8]) -> Result<T>,
 ) -> Result<T> {
     thread_local! {
         static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
     }
     SCRATCH.with_borrow_mut(|s| {
-        decode(header, compressed, bounds, s, false)?;
+        decode(header, compressed, bounds, s, false, wanted)?;
         f(&s.out)
     })
 }
@@ -100,6 +116,7 @@ fn decode(
     bounds: IntegerBounds,
     s: &mut Scratch,
     paired: bool,
+    wanted: Option<&(dyn Fn(usize) -> bool + Sync)>,
 ) -> Result<()> {
     let (width, height) = (bounds.size.x(), bounds.size.y());
     let mut planes = Vec::with_capacity(header.channels.list.len());
@@ -150,7 +167,8 @@ fn decode(
     };
     decoded.map_err(|e| in_section(e, "piz"))?;
 
-    // 3. The wavelet, per channel and 16-bit plane.
+    // 3. The wavelet, per channel and 16-bit plane (of the wanted lines).
+    let need = Need::new(height, wanted);
     for p in &planes {
         let n = width * height * p.per_sample;
         let channel = &mut s.data[p.start..p.start + n];
@@ -160,15 +178,20 @@ fn decode(
                 (width, height),
                 (p.per_sample, width * p.per_sample),
                 max_value,
+                &need,
             );
         }
     }
 
-    // 4. Back to values, and to lines of channels.
+    // 4. Back to values, and to lines of channels (the wanted ones).
     s.out.resize(total * 2, 0);
     let lut = &s.lut[..1 << 16];
     let mut at = 0;
     for y in 0..height {
+        if !need.any(y..y + 1) {
+            at += 2 * total / height;
+            continue;
+        }
         for p in &planes {
             let line = width * p.per_sample;
             let start = p.start + y * line;
@@ -241,7 +264,8 @@ const TABLE_BITS: u32 = 12;
 /// bits, but a Huffman code that long needs some 10¹¹ values in one chunk (its weights grow
 /// like Fibonacci numbers), and the 64-bit buffer holds 56 bits after a refill.
 const MAX_CODE: usize = 56;
-/// A table entry: `symbol << 8 | length`, `LONG` for a prefix of longer codes, 0 for none.
+/// A table entry: `symbol << 8 | length`, `length << 8 | LONG` for a prefix of longer codes
+/// (the shortest of them), 0 for none.
 const LONG: u32 = 0x80;
 
 /// An entry of a decoding table: one code (`u32`, as above), or up to two (`u64`, the
@@ -470,9 +494,11 @@ impl Huffman {
             } else {
                 self.long[placed[l]] = symbol;
                 placed[l] += 1;
+                // The prefix's entry: `LONG` and the shortest length of its codes, where
+                // the canonical search starts.
                 let slot = &mut self.table[(code >> (l - bits as usize)) as usize];
-                if *slot == 0 {
-                    *slot = LONG;
+                if *slot == 0 || *slot >> 8 > l as u32 {
+                    *slot = LONG | (l as u32) << 8;
                 }
             }
         }
@@ -541,7 +567,7 @@ impl Huffman {
                 entry.first()
             } else if entry.low() == LONG {
                 reader.refill_if_below(MAX_CODE as u32);
-                self.long_code(&reader, canonical, left)?
+                self.long_code(&reader, canonical, left, entry.first().0 as usize)?
             } else {
                 return Err(invalid("huffman code"));
             };
@@ -583,15 +609,17 @@ impl Huffman {
         Ok(())
     }
 
-    /// The symbol and length of the code longer than the table at the reader's position.
+    /// The symbol and length of the code longer than the table at the reader's position,
+    /// none of whose codes is shorter than `shortest`.
     fn long_code(
         &self,
         reader: &BitReader<'_>,
         canonical: &Canonical,
         left: u64,
+        shortest: usize,
     ) -> Result<(u32, u64)> {
         let most = (reader.count as usize).min(MAX_CODE);
-        for l in (TABLE_BITS as usize + 1)..=most {
+        for l in shortest.max(TABLE_BITS as usize + 1)..=most {
             let v = reader.peek(l as u32);
             let k = v.wrapping_sub(canonical.first[l]);
             if k < canonical.count[l] {
@@ -662,72 +690,170 @@ impl<'a> BitReader<'a> {
     }
 }
 
+/// The lines of a chunk that a caller wants, as a running count: `count[y]` wanted lines
+/// before line `y` (`None`: every line).
+struct Need(Option<Vec<u32>>);
+
+impl Need {
+    fn new(height: usize, wanted: Option<&(dyn Fn(usize) -> bool + Sync)>) -> Self {
+        Need(wanted.filter(|w| !(0..height).all(w)).map(|w| {
+            let mut count = Vec::with_capacity(height + 1);
+            let mut n = 0;
+            count.push(0);
+            for y in 0..height {
+                n += u32::from(w(y));
+                count.push(n);
+            }
+            count
+        }))
+    }
+
+    /// Whether a line of `lines` is wanted.
+    fn any(&self, lines: std::ops::Range<usize>) -> bool {
+        self.0
+            .as_ref()
+            .is_none_or(|c| c[lines.end] > c[lines.start])
+    }
+}
+
 /// Undoes the 2D Haar wavelet in place on the `count = (x, y)` samples of `buffer` at
-/// strides `step = (x, y)`; `max_value` (the largest index) chooses the 14-bit variant.
-fn wavelet_decode(buffer: &mut [u16], count: (usize, usize), step: (usize, usize), max_value: u16) {
+/// strides `step = (x, y)`; `max_value` (the largest index) chooses the 14-bit variant. Only
+/// the groups that the lines `need` depend on are undone.
+fn wavelet_decode(
+    buffer: &mut [u16],
+    count: (usize, usize),
+    step: (usize, usize),
+    max_value: u16,
+    need: &Need,
+) {
     if max_value < 1 << 14 {
-        wavelet::<true>(buffer, count, step);
+        wavelet::<true>(buffer, count, step, need);
     } else {
-        wavelet::<false>(buffer, count, step);
+        wavelet::<false>(buffer, count, step, need);
     }
 }
 
 /// OpenEXR's `wav2Decode`: levels from the coarsest (`p` the largest power of two ≤ the
 /// shorter side) down to 1; at each, every 2×2 group at distance `p` is undone along y
-/// then x, with a 1D step for a last odd column and row.
+/// then x, with a 1D step for a last odd column and row. A group's four samples depend only
+/// on the coarser groups that hold them, so a line `y` needs, at each level, only the pair
+/// of lines starting at `y` rounded down to a multiple of `2p`: the others are skipped.
 fn wavelet<const W14: bool>(
     buffer: &mut [u16],
     (nx, ny): (usize, usize),
     (ox, oy): (usize, usize),
+    need: &Need,
 ) {
     let n = nx.min(ny);
     if n == 0 {
         return;
     }
-    let dec = if W14 { decode14 } else { decode16 };
+    let dec = dec::<W14>;
     let mut p2 = 1usize << n.ilog2();
     let mut p = p2 >> 1;
     while p >= 1 {
-        let (ox1, oy1, ox2, oy2) = (ox * p, oy * p, ox * p2, oy * p2);
-        let end_y = oy * (ny - p2);
-        let mut py = 0;
-        while py <= end_y {
-            let mut px = py;
-            let end_x = px + ox * (nx - p2);
-            while px <= end_x {
-                let (right, top) = (px + ox1, px + oy1);
-                let top_right = top + ox1;
-                let (a, t) = dec(buffer[px], buffer[top]);
-                let (r, tr) = dec(buffer[right], buffer[top_right]);
-                let (a, r) = dec(a, r);
-                let (t, tr) = dec(t, tr);
-                buffer[px] = a;
-                buffer[right] = r;
-                buffer[top] = t;
-                buffer[top_right] = tr;
-                px += ox2;
+        let mut by = 0;
+        while by + p2 <= ny {
+            if need.any(by..by + p2) {
+                let (low, high) = buffer.split_at_mut((by + p) * oy);
+                let rows = [&mut low[by * oy..], high];
+                match (ox, p) {
+                    // Contiguous samples at the finest levels (3/4 and 3/16 of the work):
+                    // loops the compiler vectorises.
+                    (1, 1) => finest::<W14>(rows, nx),
+                    (1, 2) => pairs::<W14, 2>(rows, nx),
+                    _ => pairs_strided::<W14>(rows, nx, ox, p),
+                }
             }
-            if nx & p != 0 {
-                let top = px + oy1;
-                let (a, t) = dec(buffer[px], buffer[top]);
-                buffer[px] = a;
-                buffer[top] = t;
-            }
-            py += oy2;
+            by += p2;
         }
-        if ny & p != 0 {
-            let mut px = py;
-            let end_x = px + ox * (nx - p2);
-            while px <= end_x {
-                let right = px + ox1;
-                let (a, r) = dec(buffer[px], buffer[right]);
-                buffer[px] = a;
-                buffer[right] = r;
-                px += ox2;
+        if ny & p != 0 && need.any(by..ny) {
+            let row = &mut buffer[by * oy..];
+            let mut px = 0;
+            while px <= ox * (nx - p2) {
+                let right = px + ox * p;
+                let (a, r) = dec(row[px], row[right]);
+                row[px] = a;
+                row[right] = r;
+                px += ox * p2;
             }
         }
         p2 = p;
         p >>= 1;
+    }
+}
+
+/// The finest level's groups along a pair of lines of contiguous samples: every column along
+/// y (a last odd column has no partner along x), then every pair along x. Each group's steps
+/// keep their order; the groups are independent.
+#[inline(always)]
+fn finest<const W14: bool>([r0, r1]: [&mut [u16]; 2], nx: usize) {
+    let dec = dec::<W14>;
+    let (r0, r1) = (&mut r0[..nx], &mut r1[..nx]);
+    for (a, b) in r0.iter_mut().zip(r1.iter_mut()) {
+        (*a, *b) = dec(*a, *b);
+    }
+    for row in [r0, r1] {
+        for g in row[..nx & !1].chunks_exact_mut(2) {
+            (g[0], g[1]) = dec(g[0], g[1]);
+        }
+    }
+}
+
+/// One level's groups along a pair of lines of contiguous samples (`ox` = 1) at distance
+/// `P`, and the 1D step for a last odd column.
+#[inline(always)]
+fn pairs<const W14: bool, const P: usize>([r0, r1]: [&mut [u16]; 2], nx: usize) {
+    let dec = dec::<W14>;
+    let (r0, r1) = (&mut r0[..nx], &mut r1[..nx]);
+    for (g0, g1) in r0.chunks_exact_mut(2 * P).zip(r1.chunks_exact_mut(2 * P)) {
+        let (a, t) = dec(g0[0], g1[0]);
+        let (r, tr) = dec(g0[P], g1[P]);
+        let (a, r) = dec(a, r);
+        let (t, tr) = dec(t, tr);
+        g0[0] = a;
+        g0[P] = r;
+        g1[0] = t;
+        g1[P] = tr;
+    }
+    if nx & P != 0 {
+        let x = nx / (2 * P) * 2 * P;
+        let (a, t) = dec(r0[x], r1[x]);
+        r0[x] = a;
+        r1[x] = t;
+    }
+}
+
+/// [`pairs`] for any sample stride `ox` and distance `p`.
+fn pairs_strided<const W14: bool>([r0, r1]: [&mut [u16]; 2], nx: usize, ox: usize, p: usize) {
+    let dec = dec::<W14>;
+    let (q, q2) = (ox * p, 2 * ox * p);
+    let mut px = 0;
+    for _ in 0..nx / (2 * p) {
+        let (a, t) = dec(r0[px], r1[px]);
+        let (r, tr) = dec(r0[px + q], r1[px + q]);
+        let (a, r) = dec(a, r);
+        let (t, tr) = dec(t, tr);
+        r0[px] = a;
+        r0[px + q] = r;
+        r1[px] = t;
+        r1[px + q] = tr;
+        px += q2;
+    }
+    if nx & p != 0 {
+        let (a, t) = dec(r0[px], r1[px]);
+        r0[px] = a;
+        r1[px] = t;
+    }
+}
+
+/// [`decode14`] or [`decode16`].
+#[inline(always)]
+fn dec<const W14: bool>(a: u16, b: u16) -> (u16, u16) {
+    if W14 {
+        decode14(a, b)
+    } else {
+        decode16(a, b)
     }
 }
 
@@ -795,6 +921,38 @@ mod tests {
         assert_eq!((used, h.codes.as_slice()), (3, &[(3, 1), (4, 1)][..]));
         // A run past the last symbol is an error.
         assert!(h.read_lengths(&[0xf0, 0x10], 0, 1).is_err());
+    }
+
+    #[test]
+    fn a_code_longer_than_the_table_by_hand() {
+        // Symbols 0..=12 with lengths 1..=13 and symbol 13 with 13: a complete code. Canonical:
+        // the two 13-bit codes are 0 (symbol 12) and 1 (symbol 13), every shorter length
+        // has the one code 1 (symbol 11 is 0000 0000 0001).
+        let lengths = [1u64, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 13];
+        let packed = lengths
+            .iter()
+            .fold(0u128, |acc, &l| acc << 6 | u128::from(l))
+            << 4;
+        let bytes = &packed.to_be_bytes()[5..];
+        let mut h = Huffman::default();
+        assert_eq!(h.read_lengths(bytes, 0, 13).unwrap(), 11);
+        let c = h.build().unwrap();
+        // The all-zero prefix holds only 13-bit codes: `LONG`, searched from length 13.
+        assert_eq!(h.table[0], LONG | 13 << 8);
+        assert_eq!(h.table[1], (11 << 8) | 12);
+        assert_eq!(h.table[1 << (TABLE_BITS - 1)], 1);
+        // 0000000000001 (13), 1 (0), 0000000000000 (12): 27 bits.
+        let mut out = [0u16; 3];
+        h.decode_bits(
+            &h.table,
+            &[0x00, 0x0c, 0x00, 0x00],
+            27,
+            &c,
+            1 << 16,
+            &mut out,
+        )
+        .unwrap();
+        assert_eq!(out, [13, 0, 12]);
     }
 
     #[test]
