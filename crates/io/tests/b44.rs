@@ -19,6 +19,11 @@ fn assert_same_as_the_crate(file: &[u8], what: &str) -> usize {
     chunks::assert_same_as_the_crate(file, &B44S, what, b44::decompress)
 }
 
+/// [`chunks::assert_wanted_lines_as_the_crate`] for B44 and B44A.
+fn wanted_lines_as_the_crate(file: &[u8], what: &str, rng: &mut Rng) -> usize {
+    chunks::assert_wanted_lines_as_the_crate(file, &B44S, what, rng, b44::decompress_lines)
+}
+
 #[test]
 fn every_b44_chunk_of_the_corpus_decodes_as_the_crate_decodes_it() {
     let Some(count) = chunks::corpus_same_as_the_crate(&B44S, b44::decompress) else {
@@ -27,6 +32,10 @@ fn every_b44_chunk_of_the_corpus_decodes_as_the_crate_decodes_it() {
     // openexr-images/ScanLines/Cannon.exr at least (the corpus's other B44 files have
     // subsampled chroma, which the crate decodes).
     assert!(count >= 1, "only {count} B44 files in the corpus");
+    let mut rng = Rng(0x85eb_ca6b);
+    for (name, bytes) in chunks::corpus_exr_files().expect("the corpus, found above") {
+        wanted_lines_as_the_crate(&bytes, &name, &mut rng);
+    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -105,6 +114,8 @@ fn random_images_the_crate_writes_decode_as_the_crate_decodes_them() {
     for _ in 0..600 {
         let (file, what) = random_image(&mut rng);
         compared += assert_same_as_the_crate(&file, &what);
+        // Pass 1's decoding: the blocks of four lines with no wanted line skipped.
+        wanted_lines_as_the_crate(&file, &what, &mut rng);
         flat += flat_chunks(&file);
     }
     assert!(compared > 300, "{compared} chunks compared");

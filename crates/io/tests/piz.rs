@@ -10,7 +10,6 @@
 mod common;
 
 use common::chunks::{self, CodecChunk, Rng};
-use exr::block::UncompressedBlock;
 use exr::meta::MetaData;
 use exr::prelude::*;
 use hdrtm_io::exr::piz;
@@ -18,6 +17,12 @@ use hdrtm_io::exr::piz;
 /// Decodes every PIZ chunk of `file` both ways and asserts the same bytes; returns how many.
 fn assert_same_as_the_crate(file: &[u8], what: &str) -> usize {
     chunks::assert_same_as_the_crate(file, &[Compression::PIZ], what, piz::decompress)
+}
+
+/// [`chunks::assert_wanted_lines_as_the_crate`] for PIZ.
+fn wanted_lines_as_the_crate(file: &[u8], what: &str, rng: &mut Rng) -> usize {
+    let codecs = [Compression::PIZ];
+    chunks::assert_wanted_lines_as_the_crate(file, &codecs, what, rng, piz::decompress_lines)
 }
 
 #[test]
@@ -98,7 +103,7 @@ fn random_images_the_crate_writes_decode_as_the_crate_decodes_them() {
     for _ in 0..600 {
         let (file, what) = random_image(&mut rng);
         chunks += assert_same_as_the_crate(&file, &what);
-        assert_wanted_lines_as_the_crate(&file, &what, &mut rng);
+        wanted_lines_as_the_crate(&file, &what, &mut rng);
         // The Huffman table DWA uses, whose entries decode two codes where they fit: runs
         // next to short codes, long codes, tables of one symbol.
         let paired = piz::decompress_paired;
@@ -106,46 +111,6 @@ fn random_images_the_crate_writes_decode_as_the_crate_decodes_them() {
     }
     // Chunks that do not compress (most noisy ones) are stored raw and not compared.
     assert!(chunks > 150, "{chunks} chunks compared");
-}
-
-/// Decodes every PIZ chunk of `file` with only some lines wanted (`piz::decompress_lines`):
-/// every 10th line from each start (the estimate's sampling grid), one line (the first, the
-/// last, any) and random sets; each wanted line must be the crate's. Returns how many
-/// chunks were compared.
-fn assert_wanted_lines_as_the_crate(file: &[u8], what: &str, rng: &mut Rng) -> usize {
-    let (meta, list) = chunks::codec_chunks(file, &[Compression::PIZ]);
-    for c in &list {
-        let header = &meta.headers[c.layer];
-        let reference = UncompressedBlock::decompress_chunk(c.chunk.clone(), &meta, false)
-            .unwrap_or_else(|e| panic!("{what}: the crate fails: {e}"))
-            .data;
-        let h = c.bounds.size.y();
-        let line = reference.len() / h;
-        let mut sets: Vec<Vec<bool>> = (0..10.min(h))
-            .map(|start| (0..h).map(|j| j % 10 == start).collect())
-            .collect();
-        for one in [0, h - 1, rng.below(h as u32) as usize] {
-            sets.push((0..h).map(|j| j == one).collect());
-        }
-        for _ in 0..4 {
-            let odds = 1 + rng.below(4);
-            sets.push((0..h).map(|_| rng.below(odds + 1) == 0).collect());
-        }
-        for set in sets {
-            let mine = piz::decompress_lines(header, &c.compressed, c.bounds, &|j| set[j])
-                .unwrap_or_else(|e| panic!("{what}: ours fails on {:?}: {e}", c.bounds));
-            assert_eq!(mine.len(), reference.len(), "{what}");
-            for j in (0..h).filter(|&j| set[j]) {
-                let range = j * line..(j + 1) * line;
-                assert!(
-                    mine[range.clone()] == reference[range],
-                    "{what}: block {:?}, line {j} of the wanted {set:?} differs",
-                    c.bounds
-                );
-            }
-        }
-    }
-    list.len()
 }
 
 /// The random images of the test above are checked with some lines wanted there; here the
@@ -163,13 +128,10 @@ fn only_the_wanted_lines_decode_as_the_crate_decodes_them() {
         })
         .collect();
     let file = chunks::write_exr(Vec2(w, h), Compression::PIZ, Blocks::ScanLines, list);
-    assert_eq!(
-        assert_wanted_lines_as_the_crate(&file, "1920 × 96", &mut rng),
-        3
-    );
+    assert_eq!(wanted_lines_as_the_crate(&file, "1920 × 96", &mut rng), 3);
     if let Some(files) = chunks::corpus_exr_files() {
         for (name, bytes) in files {
-            assert_wanted_lines_as_the_crate(&bytes, &name, &mut rng);
+            wanted_lines_as_the_crate(&bytes, &name, &mut rng);
         }
     }
 }

@@ -72,21 +72,39 @@ fn log_table() -> &'static [u16] {
 /// channel after channel. A chunk as long as the uncompressed data is raw (OpenEXR stores
 /// one so when compressing does not pay) and is returned as it is.
 pub fn decompress(header: &Header, compressed: &[u8], bounds: IntegerBounds) -> Result<Vec<u8>> {
-    with_decompressed(header, compressed, bounds, |bytes| Ok(bytes.to_vec()))
+    with_decompressed(header, compressed, bounds, &|_| true, |bytes| {
+        Ok(bytes.to_vec())
+    })
 }
 
-/// [`decompress`] into a buffer kept per thread, passed to `f`.
+/// [`decompress`] with only the lines `j` of the block for which `wanted(j)` unpacked (the
+/// blocks of four lines none of which is wanted are skipped, their sizes still checked): the
+/// bytes of the others are left as they are.
+#[doc(hidden)]
+pub fn decompress_lines(
+    header: &Header,
+    compressed: &[u8],
+    bounds: IntegerBounds,
+    wanted: &(dyn Fn(usize) -> bool + Sync),
+) -> Result<Vec<u8>> {
+    with_decompressed(header, compressed, bounds, wanted, |bytes| {
+        Ok(bytes.to_vec())
+    })
+}
+
+/// [`decompress_lines`] into a buffer kept per thread, passed to `f`.
 pub(super) fn with_decompressed<T>(
     header: &Header,
     compressed: &[u8],
     bounds: IntegerBounds,
+    wanted: &(dyn Fn(usize) -> bool + Sync),
     f: impl FnOnce(&[u8]) -> Result<T>,
 ) -> Result<T> {
     thread_local! {
         static OUT: RefCell<Vec<u8>> = const { RefCell::new(Vec::new()) };
     }
     OUT.with_borrow_mut(|out| {
-        decode(header, compressed, bounds, out)?;
+        decode(header, compressed, bounds, wanted, out)?;
         f(out)
     })
 }
@@ -95,6 +113,7 @@ fn decode(
     header: &Header,
     compressed: &[u8],
     bounds: IntegerBounds,
+    wanted: &(dyn Fn(usize) -> bool + Sync),
     out: &mut Vec<u8>,
 ) -> Result<()> {
     if !handles(header) {
@@ -111,6 +130,7 @@ fn decode(
         return Err(invalid("b44 chunk of no pixels"));
     }
     out.resize(line * h, 0);
+    let wanted: Vec<bool> = (0..h).map(wanted).collect();
     let mut pos = 0;
     // Where the current channel starts within a line.
     let mut offset = 0;
@@ -122,13 +142,20 @@ fn decode(
                 .get(pos..pos + run * h)
                 .ok_or_else(|| invalid("b44 data"))?;
             pos += run * h;
-            for (dst, src) in out.chunks_exact_mut(line).zip(raw.chunks_exact(run)) {
+            let lines = out.chunks_exact_mut(line).zip(raw.chunks_exact(run));
+            for (_, (dst, src)) in lines.enumerate().filter(|&(j, _)| wanted[j]) {
                 dst[offset..offset + run].copy_from_slice(src);
             }
         } else {
             let log = channel.quantize_linearly.then(log_table);
             for by in (0..h).step_by(4) {
                 let rows = (h - by).min(4);
+                if !wanted[by..by + rows].contains(&true) {
+                    for _ in (0..w).step_by(4) {
+                        pos += skip(compressed.get(pos..).unwrap_or(&[]))?;
+                    }
+                    continue;
+                }
                 for bx in (0..w).step_by(4) {
                     let (mut block, used) = unpack(compressed.get(pos..).unwrap_or(&[]))?;
                     pos += used;
@@ -136,7 +163,7 @@ fn decode(
                         block = block.map(|v| table[usize::from(v)]);
                     }
                     let cols = (w - bx).min(4);
-                    for r in 0..rows {
+                    for r in (0..rows).filter(|&r| wanted[by + r]) {
                         let start = (by + r) * line + offset + bx * 2;
                         let dst = &mut out[start..start + cols * 2];
                         for (d, v) in dst.chunks_exact_mut(2).zip(&block[r * 4..]) {
@@ -185,6 +212,20 @@ fn unpack(b: &[u8]) -> Result<([u16; 16], usize)> {
         }
     }
     Ok((s.map(from_ordered), 14))
+}
+
+/// The bytes of the block at the start of `b` (3 flat, 14 otherwise), as [`unpack`] would
+/// take them, with its errors.
+#[inline]
+fn skip(b: &[u8]) -> Result<usize> {
+    let used = match b.get(2) {
+        Some(&shift) if shift >= 13 << 2 => 3,
+        _ => 14,
+    };
+    if b.len() < used {
+        return Err(invalid("b44 data"));
+    }
+    Ok(used)
 }
 
 /// The half whose ordered form (sign bit set for positive values, complemented for negative

@@ -357,7 +357,10 @@ fn decompress<T>(
         }
         // The fast path has no subsampled channels: every B44 chunk of it is `b44`'s.
         Compression::B44 | Compression::B44A => {
-            super::b44::with_decompressed(header, compressed, bounds, |bytes| f(bytes, true))
+            let wanted = lines.wanted;
+            super::b44::with_decompressed(header, compressed, bounds, wanted, |bytes| {
+                f(bytes, true)
+            })
         }
         _ => f(
             &header.compression.decompress_image_section_from_le(

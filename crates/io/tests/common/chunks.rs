@@ -89,6 +89,53 @@ pub fn assert_same_as_the_crate(
     chunks.len()
 }
 
+/// Decodes every chunk of `file` compressed with `codecs` with only some lines wanted (`ours`,
+/// a codec's `decompress_lines`):
+/// every 10th line from each start (the estimate's sampling grid), one line (the first, the
+/// last, any) and random sets; each wanted line must be the crate's. Returns how many
+/// chunks were compared.
+pub fn assert_wanted_lines_as_the_crate(
+    file: &[u8],
+    codecs: &[Compression],
+    what: &str,
+    rng: &mut Rng,
+    ours: DecompressLines,
+) -> usize {
+    let (meta, list) = codec_chunks(file, codecs);
+    for c in &list {
+        let header = &meta.headers[c.layer];
+        let reference = UncompressedBlock::decompress_chunk(c.chunk.clone(), &meta, false)
+            .unwrap_or_else(|e| panic!("{what}: the crate fails: {e}"))
+            .data;
+        let h = c.bounds.size.y();
+        let line = reference.len() / h;
+        let mut sets: Vec<Vec<bool>> = (0..10.min(h))
+            .map(|start| (0..h).map(|j| j % 10 == start).collect())
+            .collect();
+        for one in [0, h - 1, rng.below(h as u32) as usize] {
+            sets.push((0..h).map(|j| j == one).collect());
+        }
+        for _ in 0..4 {
+            let odds = 1 + rng.below(4);
+            sets.push((0..h).map(|_| rng.below(odds + 1) == 0).collect());
+        }
+        for set in sets {
+            let mine = ours(header, &c.compressed, c.bounds, &|j| set[j])
+                .unwrap_or_else(|e| panic!("{what}: ours fails on {:?}: {e}", c.bounds));
+            assert_eq!(mine.len(), reference.len(), "{what}");
+            for j in (0..h).filter(|&j| set[j]) {
+                let range = j * line..(j + 1) * line;
+                assert!(
+                    mine[range.clone()] == reference[range],
+                    "{what}: block {:?}, line {j} of the wanted {set:?} differs",
+                    c.bounds
+                );
+            }
+        }
+    }
+    list.len()
+}
+
 /// Decodes every chunk compressed with `codecs` of every corpus file both ways (see
 /// [`assert_same_as_the_crate`]) and returns how many files had such chunks; `None` without
 /// the corpus (a skip, or a panic under `CI`).
@@ -179,6 +226,14 @@ pub fn write_exr(
 
 /// A decompressor under test: the uncompressed little-endian bytes of a chunk.
 pub type Decompress = fn(&Header, &[u8], IntegerBounds) -> exr::error::Result<Vec<u8>>;
+
+/// A codec's `decompress_lines`: [`Decompress`] with the lines wanted.
+pub type DecompressLines = fn(
+    &Header,
+    &[u8],
+    IntegerBounds,
+    &(dyn Fn(usize) -> bool + Sync),
+) -> exr::error::Result<Vec<u8>>;
 
 /// Asserts that `c` decodes whole and that every shorter prefix of it is an error.
 pub fn assert_every_truncation_is_an_error(header: &Header, c: &CodecChunk, ours: Decompress) {
