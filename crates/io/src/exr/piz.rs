@@ -523,6 +523,8 @@ impl Huffman {
         // Codes of the table fit `BURST` at a time in one refill of 56 bits or more.
         const BURST: usize = (56 / TABLE_BITS) as usize;
         let burst_bits = BURST as u64 * u64::from(bits);
+        // The output slots a burst may write: two a code with the paired table.
+        let burst_out = if E::PAIRS { 2 * BURST } else { BURST };
         while left > 0 {
             reader.refill_if_below(56);
             // The common case, far from every end: `BURST` codes of the table in a row that
@@ -531,7 +533,7 @@ impl Huffman {
             // first code that is not one falls through to the general step below, unread.
             if u64::from(reader.count) >= burst_bits
                 && left >= burst_bits
-                && n + 2 * BURST <= out.len()
+                && n + burst_out <= out.len()
             {
                 let mut k = 0;
                 while k < BURST {
