@@ -32,6 +32,11 @@ fn every_piz_chunk_of_the_corpus_decodes_as_the_crate_decodes_it() {
     };
     // comp_piz.exr and the PIZ images of openexr-images at least.
     assert!(count >= 2, "only {count} PIZ files in the corpus");
+    // And with some lines wanted (pass 1's decoding).
+    let mut rng = Rng(0x1b87_3593);
+    for (name, bytes) in chunks::corpus_exr_files().expect("the corpus, found above") {
+        wanted_lines_as_the_crate(&bytes, &name, &mut rng);
+    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -113,8 +118,8 @@ fn random_images_the_crate_writes_decode_as_the_crate_decodes_them() {
     assert!(chunks > 150, "{chunks} chunks compared");
 }
 
-/// The random images of the test above are checked with some lines wanted there; here the
-/// sequence frames' layout (lines of 1920 halves, 32 to a chunk) and the corpus.
+/// The random images of the test above and the corpus (the first test) are checked with some
+/// lines wanted there; here the sequence frames' layout (lines of 1920 halves, 32 to a chunk).
 #[test]
 fn only_the_wanted_lines_decode_as_the_crate_decodes_them() {
     let mut rng = Rng(0x1b87_3593);
@@ -129,11 +134,6 @@ fn only_the_wanted_lines_decode_as_the_crate_decodes_them() {
         .collect();
     let file = chunks::write_exr(Vec2(w, h), Compression::PIZ, Blocks::ScanLines, list);
     assert_eq!(wanted_lines_as_the_crate(&file, "1920 × 96", &mut rng), 3);
-    if let Some(files) = chunks::corpus_exr_files() {
-        for (name, bytes) in files {
-            wanted_lines_as_the_crate(&bytes, &name, &mut rng);
-        }
-    }
 }
 
 /// One 300 × 64 tile of a ramp through 19 200 distinct half values: dense indices past 2¹⁴,
