@@ -27,6 +27,7 @@
 //!
 //! Not handled, for `subsampled` to take: subsampled channels.
 
+use super::fast::Need;
 use exr::error::{Error, Result};
 use exr::meta::attribute::{IntegerBounds, SampleType};
 use exr::meta::header::Header;
@@ -72,9 +73,7 @@ fn log_table() -> &'static [u16] {
 /// channel after channel. A chunk as long as the uncompressed data is raw (OpenEXR stores
 /// one so when compressing does not pay) and is returned as it is.
 pub fn decompress(header: &Header, compressed: &[u8], bounds: IntegerBounds) -> Result<Vec<u8>> {
-    with_decompressed(header, compressed, bounds, &|_| true, |bytes| {
-        Ok(bytes.to_vec())
-    })
+    decompress_lines(header, compressed, bounds, &|_| true)
 }
 
 /// [`decompress`] with only the lines `j` of the block for which `wanted(j)` unpacked (the
@@ -130,7 +129,7 @@ fn decode(
         return Err(invalid("b44 chunk of no pixels"));
     }
     out.resize(line * h, 0);
-    let wanted: Vec<bool> = (0..h).map(wanted).collect();
+    let need = Need::new(h, wanted);
     let mut pos = 0;
     // Where the current channel starts within a line.
     let mut offset = 0;
@@ -143,14 +142,14 @@ fn decode(
                 .ok_or_else(|| invalid("b44 data"))?;
             pos += run * h;
             let lines = out.chunks_exact_mut(line).zip(raw.chunks_exact(run));
-            for (_, (dst, src)) in lines.enumerate().filter(|&(j, _)| wanted[j]) {
+            for (_, (dst, src)) in lines.enumerate().filter(|&(j, _)| need.any(j..j + 1)) {
                 dst[offset..offset + run].copy_from_slice(src);
             }
         } else {
             let log = channel.quantize_linearly.then(log_table);
             for by in (0..h).step_by(4) {
                 let rows = (h - by).min(4);
-                if !wanted[by..by + rows].contains(&true) {
+                if !need.any(by..by + rows) {
                     for _ in (0..w).step_by(4) {
                         pos += skip(compressed.get(pos..).unwrap_or(&[]))?;
                     }
@@ -163,7 +162,7 @@ fn decode(
                         block = block.map(|v| table[usize::from(v)]);
                     }
                     let cols = (w - bx).min(4);
-                    for r in (0..rows).filter(|&r| wanted[by + r]) {
+                    for r in (0..rows).filter(|&r| need.any(by + r..by + r + 1)) {
                         let start = (by + r) * line + offset + bx * 2;
                         let dst = &mut out[start..start + cols * 2];
                         for (d, v) in dst.chunks_exact_mut(2).zip(&block[r * 4..]) {

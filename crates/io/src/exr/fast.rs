@@ -322,8 +322,6 @@ fn to_f32(
         .convert_to_f32_slice(&mut out[..bits.len()]);
 }
 
-/// Calls `f` with the uncompressed bytes of a block and whether they are little-endian
-/// (`true`) or native-endian (`false`: the crate's decompressor converts).
 /// The lines of a block a caller wants (the others may be left undecoded), and the bytes a
 /// line takes.
 pub(super) struct Lines<'a> {
@@ -331,6 +329,34 @@ pub(super) struct Lines<'a> {
     pub(super) wanted: &'a (dyn Fn(usize) -> bool + Sync),
 }
 
+/// [`Lines::wanted`] of a block of `height` lines as a running count: `count[y]` wanted lines
+/// before line `y` (`None`: every line), for the codecs that skip work per group of lines.
+pub(super) struct Need(Option<Vec<u32>>);
+
+impl Need {
+    pub(super) fn new(height: usize, wanted: &(dyn Fn(usize) -> bool + Sync)) -> Self {
+        Need((!(0..height).all(wanted)).then(|| {
+            let mut count = Vec::with_capacity(height + 1);
+            let mut n = 0;
+            count.push(0);
+            for y in 0..height {
+                n += u32::from(wanted(y));
+                count.push(n);
+            }
+            count
+        }))
+    }
+
+    /// Whether a line of `lines` is wanted.
+    pub(super) fn any(&self, lines: std::ops::Range<usize>) -> bool {
+        self.0
+            .as_ref()
+            .is_none_or(|c| c[lines.end] > c[lines.start])
+    }
+}
+
+/// Calls `f` with the uncompressed bytes of a block and whether they are little-endian
+/// (`true`) or native-endian (`false`: the crate's decompressor converts).
 fn decompress<T>(
     header: &Header,
     compressed: &mut Vec<u8>,
@@ -346,7 +372,7 @@ fn decompress<T>(
         }
         Compression::ZIP1 | Compression::ZIP16 => f(compressed, true),
         Compression::PIZ if compressed.len() != expected => {
-            let wanted = Some(lines.wanted);
+            let wanted = lines.wanted;
             super::piz::with_decompressed(header, compressed, bounds, wanted, |bytes| {
                 f(bytes, true)
             })

@@ -25,6 +25,7 @@
 //! output is per line, channel after channel, as the crate returns it. Subsampled channels
 //! are not handled (the fast path never has them).
 
+use super::fast::Need;
 use exr::error::{Error, Result};
 use exr::meta::attribute::IntegerBounds;
 use exr::meta::header::Header;
@@ -39,7 +40,7 @@ fn invalid(message: &'static str) -> Error {
 /// after channel. `compressed` must not be a raw chunk (one as long as the uncompressed
 /// data), which OpenEXR stores when compressing does not pay.
 pub fn decompress(header: &Header, compressed: &[u8], bounds: IntegerBounds) -> Result<Vec<u8>> {
-    with_decompressed(header, compressed, bounds, None, |bytes| Ok(bytes.to_vec()))
+    decompress_lines(header, compressed, bounds, &|_| true)
 }
 
 /// [`decompress`] with the Huffman stage through the paired table that DWA uses
@@ -51,7 +52,7 @@ pub fn decompress_paired(
     bounds: IntegerBounds,
 ) -> Result<Vec<u8>> {
     let mut s = Scratch::default();
-    decode(header, compressed, bounds, &mut s, true, None)?;
+    decode(header, compressed, bounds, &mut s, true, &|_| true)?;
     Ok(s.out)
 }
 
@@ -64,18 +65,17 @@ pub fn decompress_lines(
     bounds: IntegerBounds,
     wanted: &(dyn Fn(usize) -> bool + Sync),
 ) -> Result<Vec<u8>> {
-    let mut s = Scratch::default();
-    decode(header, compressed, bounds, &mut s, false, Some(wanted))?;
-    Ok(s.out)
+    with_decompressed(header, compressed, bounds, wanted, |bytes| {
+        Ok(bytes.to_vec())
+    })
 }
 
-/// [`decompress`] into a buffer kept per thread, passed to `f`; with `wanted`, only the
-/// lines `j` for which `wanted(j)` (as [`decompress_lines`]).
+/// [`decompress_lines`] into a buffer kept per thread, passed to `f`.
 pub(super) fn with_decompressed<T>(
     header: &Header,
     compressed: &[u8],
     bounds: IntegerBounds,
-    wanted: Option<&(dyn Fn(usize) -> bool + Sync)>,
+    wanted: &(dyn Fn(usize) -> bool + Sync),
     f: impl FnOnce(&[u8]) -> Result<T>,
 ) -> Result<T> {
     thread_local! {
@@ -116,7 +116,7 @@ fn decode(
     bounds: IntegerBounds,
     s: &mut Scratch,
     paired: bool,
-    wanted: Option<&(dyn Fn(usize) -> bool + Sync)>,
+    wanted: &(dyn Fn(usize) -> bool + Sync),
 ) -> Result<()> {
     let (width, height) = (bounds.size.x(), bounds.size.y());
     let mut planes = Vec::with_capacity(header.channels.list.len());
@@ -692,32 +692,6 @@ impl<'a> BitReader<'a> {
     }
 }
 
-/// The lines of a chunk that a caller wants, as a running count: `count[y]` wanted lines
-/// before line `y` (`None`: every line).
-struct Need(Option<Vec<u32>>);
-
-impl Need {
-    fn new(height: usize, wanted: Option<&(dyn Fn(usize) -> bool + Sync)>) -> Self {
-        Need(wanted.filter(|w| !(0..height).all(w)).map(|w| {
-            let mut count = Vec::with_capacity(height + 1);
-            let mut n = 0;
-            count.push(0);
-            for y in 0..height {
-                n += u32::from(w(y));
-                count.push(n);
-            }
-            count
-        }))
-    }
-
-    /// Whether a line of `lines` is wanted.
-    fn any(&self, lines: std::ops::Range<usize>) -> bool {
-        self.0
-            .as_ref()
-            .is_none_or(|c| c[lines.end] > c[lines.start])
-    }
-}
-
 /// Undoes the 2D Haar wavelet in place on the `count = (x, y)` samples of `buffer` at
 /// strides `step = (x, y)`; `max_value` (the largest index) chooses the 14-bit variant. Only
 /// the groups that the lines `need` depend on are undone.
@@ -809,14 +783,7 @@ fn pairs<const W14: bool, const P: usize>([r0, r1]: [&mut [u16]; 2], nx: usize) 
     let dec = dec::<W14>;
     let (r0, r1) = (&mut r0[..nx], &mut r1[..nx]);
     for (g0, g1) in r0.chunks_exact_mut(2 * P).zip(r1.chunks_exact_mut(2 * P)) {
-        let (a, t) = dec(g0[0], g1[0]);
-        let (r, tr) = dec(g0[P], g1[P]);
-        let (a, r) = dec(a, r);
-        let (t, tr) = dec(t, tr);
-        g0[0] = a;
-        g0[P] = r;
-        g1[0] = t;
-        g1[P] = tr;
+        group::<W14>([g0, g1], 0, P);
     }
     if nx & P != 0 {
         let x = nx / (2 * P) * 2 * P;
@@ -832,14 +799,7 @@ fn pairs_strided<const W14: bool>([r0, r1]: [&mut [u16]; 2], nx: usize, ox: usiz
     let (q, q2) = (ox * p, 2 * ox * p);
     let mut px = 0;
     for _ in 0..nx / (2 * p) {
-        let (a, t) = dec(r0[px], r1[px]);
-        let (r, tr) = dec(r0[px + q], r1[px + q]);
-        let (a, r) = dec(a, r);
-        let (t, tr) = dec(t, tr);
-        r0[px] = a;
-        r0[px + q] = r;
-        r1[px] = t;
-        r1[px + q] = tr;
+        group::<W14>([&mut *r0, &mut *r1], px, q);
         px += q2;
     }
     if nx & p != 0 {
@@ -847,6 +807,16 @@ fn pairs_strided<const W14: bool>([r0, r1]: [&mut [u16]; 2], nx: usize, ox: usiz
         r0[px] = a;
         r1[px] = t;
     }
+}
+
+/// One 2×2 group: samples `x` and `x + q` of both lines, undone along y then x.
+#[inline(always)]
+fn group<const W14: bool>([r0, r1]: [&mut [u16]; 2], x: usize, q: usize) {
+    let dec = dec::<W14>;
+    let (a, t) = dec(r0[x], r1[x]);
+    let (r, tr) = dec(r0[x + q], r1[x + q]);
+    (r0[x], r0[x + q]) = dec(a, r);
+    (r1[x], r1[x + q]) = dec(t, tr);
 }
 
 /// [`decode14`] or [`decode16`].
