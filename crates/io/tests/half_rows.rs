@@ -220,3 +220,85 @@ fn a_wrong_buffer_or_a_truncated_file_is_an_error() {
         );
     }
 }
+
+/// `f` on a thread of its own, which must end within a minute: a reader that waited for its
+/// own jobs would hang the suite instead of failing it.
+fn within_a_minute<T: Send + 'static>(what: &str, f: impl FnOnce() -> T + Send + 'static) -> T {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(f());
+    });
+    rx.recv_timeout(std::time::Duration::from_secs(60))
+        .unwrap_or_else(|_| panic!("{what}: no answer within a minute"))
+}
+
+#[test]
+fn the_first_bad_chunk_is_the_error_whatever_the_threads_and_a_pool_thread_reads_alone() {
+    // 640 lines of 16-line ZIP chunks: 40 chunks, ten times the reader's window.
+    let (w, h) = (120, 640);
+    let mut list = SmallVec::<[AnyChannel<FlatSamples>; 4]>::new();
+    for (c, name) in ["B", "G", "R"].into_iter().enumerate() {
+        let v = (0..w * h)
+            .map(|i| half::f16::from_f32(((i * (c + 3)) % 1013) as f32 * 0.01))
+            .collect();
+        list.push(AnyChannel::new(name, FlatSamples::F16(v)));
+    }
+    let good = chunks::write_exr(Vec2(w, h), Compression::ZIP16, Blocks::ScanLines, list);
+    let rows = Arc::new(by_rows(&good));
+    let (_, coded) = chunks::codec_chunks(&good, &[Compression::ZIP16]);
+    assert_eq!(coded.len(), 40);
+    // Chunk `k`'s compressed bytes: overwritten with 0xff (no zlib stream starts so: it
+    // fails at once), or with the last byte of their Adler-32 flipped (it fails once all is
+    // inflated).
+    let spoil = |bytes: &mut Vec<u8>, k: usize, at_once: bool| {
+        let data = &coded[k].compressed;
+        let at = bytes
+            .windows(data.len())
+            .position(|win| win == &data[..])
+            .expect("the chunk's bytes are in the file");
+        if at_once {
+            bytes[at..at + data.len()].fill(0xff);
+        } else {
+            bytes[at + data.len() - 1] ^= 1;
+        }
+    };
+    let (mut first, mut both) = (good.clone(), good.clone());
+    spoil(&mut first, 6, true);
+    // Two bad chunks in flight together, the later one failing later, and one after them.
+    spoil(&mut both, 6, true);
+    spoil(&mut both, 7, false);
+    spoil(&mut both, 33, true);
+    let rest = |bytes: Arc<Vec<u8>>| {
+        move || {
+            let mut reader = open(&bytes);
+            let mut out = vec![half::f16::ZERO; reader.info().row_len() * reader.info().height];
+            let read = reader.read_rest_half(&mut out, &mut |_| {});
+            read.map(|()| out.iter().map(|v| v.to_bits()).collect::<Vec<u16>>())
+                .map_err(|e| e.to_string())
+        }
+    };
+    let want = within_a_minute("chunk 6 spoilt", rest(Arc::new(first))).unwrap_err();
+    let (good, both) = (Arc::new(good), Arc::new(both));
+    for threads in [1, 2, 3] {
+        let pool = Arc::new(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap(),
+        );
+        // Called on a thread of the pool, as a batch of files is: with one thread, that
+        // thread must run its own chunks' jobs while it waits for room in the window.
+        for _ in 0..3 {
+            let (p, f) = (Arc::clone(&pool), rest(Arc::clone(&both)));
+            let got = within_a_minute("three chunks spoilt", move || p.install(f));
+            assert_eq!(got.unwrap_err(), want, "{threads} threads");
+            let (p, f) = (Arc::clone(&pool), rest(Arc::clone(&good)));
+            let got = within_a_minute("the good file", move || p.install(f));
+            assert!(
+                got.unwrap() == *rows,
+                "{threads} threads: the values differ"
+            );
+        }
+    }
+    assert!(want.contains("<test>"), "{want}");
+}

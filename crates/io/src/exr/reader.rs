@@ -13,6 +13,8 @@ use exr::meta::{BlockDescription, MetaData};
 use std::collections::VecDeque;
 use std::io::{Read, Seek};
 use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Condvar, Mutex, MutexGuard};
 
 fn bounds_text(b: IntegerBounds) -> String {
     let end = b.max();
@@ -392,7 +394,7 @@ impl<R: Read + Seek + Send> ExrReader<R> {
         let y_end = self.info.height.min((k0 + n) * block_height);
         let mut band = std::mem::take(&mut self.band);
         band.resize((y_end - y_first) * row, 0.0);
-        let decoded = self.decode_rows(layout, k0, n, &mut band);
+        let decoded = self.decode_rows(layout, (k0, n), usize::MAX, &mut band, &mut |_| {});
         self.band = band;
         decoded?;
         self.band_start = y_first;
@@ -402,14 +404,17 @@ impl<R: Read + Seek + Send> ExrReader<R> {
 
     /// Decodes chunk rows `k0..k0 + n` into `band` (their rows, from the first line of chunk
     /// row `k0`), each chunk straight into its rows. Chunks are decompressed in parallel
-    /// (rayon) while the next ones are read; tiles are decoded into their own buffers first,
-    /// then copied.
+    /// (rayon) while the next ones are read, at most `window` of them read and not yet
+    /// decoded (`usize::MAX`: no bound); for scanlines `progress` hears how many of the lines
+    /// are decoded as chunks finish (the same count may come twice). Tiles are decoded into
+    /// their own buffers first, then copied.
     fn decode_rows<T: fast::Sample>(
         &mut self,
         layout: &fast::Layout,
-        k0: usize,
-        n: usize,
+        (k0, n): (usize, usize),
+        window: usize,
         band: &mut [T],
+        progress: &mut dyn FnMut(usize),
     ) -> Result<()> {
         let (row, channels) = (self.info.row_len(), self.info.channels);
         let (block_height, blocks_across) = (self.block_height, self.blocks_across);
@@ -434,10 +439,22 @@ impl<R: Read + Seek + Send> ExrReader<R> {
                 *slot = Some((index, e));
             }
         };
-        rayon::scope(|scope| {
+        // Chunks read and not yet decoded, and the lines decoded.
+        let flight: Flight = (Mutex::new(0), Condvar::new());
+        let done = AtomicUsize::new(0);
+        let (flight, done) = (&flight, &done);
+        rayon::in_place_scope(|scope| {
             let mut rows = band.chunks_mut(block_height * row);
             for k in k0..k0 + n {
                 let band_rows = rows.next().expect("the band holds every chunk row");
+                if blocks_across == 1 {
+                    wait_below(flight, window);
+                    progress(done.load(Ordering::Relaxed));
+                }
+                // A failed chunk ends the reading: what is in flight still finishes.
+                if lock(&error).is_some() {
+                    return;
+                }
                 // A chunk row with no announced line is neither read nor decoded: with
                 // one-line chunks (ZIPS, RLE, uncompressed) pass 1 reads a tenth of the file.
                 // Its rows in the band keep stale values, which `fast_row` never serves.
@@ -464,7 +481,9 @@ impl<R: Read + Seek + Send> ExrReader<R> {
                     };
                     let out = band_rows.take();
                     let (pool, tiles, fail) = (&pool, &tiles, &fail);
+                    let job = InFlight::start(flight);
                     scope.spawn(move |_| {
+                        let _job = job;
                         let (bw, bh) = (bounds.size.x(), bounds.size.y());
                         let y0 = bounds.position.y() as usize;
                         let wanted = |j: usize| wanted.as_ref().is_none_or(|w| w(y0 + j));
@@ -494,6 +513,9 @@ impl<R: Read + Seek + Send> ExrReader<R> {
                             fail(index, map_exr_error(part.path, e, Some(at)));
                         }
                         pool.lock().unwrap_or_else(|p| p.into_inner()).push(data);
+                        if blocks_across == 1 {
+                            done.fetch_add(bh, Ordering::Relaxed);
+                        }
                     });
                 }
             }
@@ -502,6 +524,7 @@ impl<R: Read + Seek + Send> ExrReader<R> {
         if let Some((_, e)) = error.into_inner().unwrap_or_else(|p| p.into_inner()) {
             return Err(e);
         }
+        progress(done.load(Ordering::Relaxed));
         for (tile, bounds) in tiles.into_inner().unwrap_or_else(|p| p.into_inner()) {
             let bx = bounds.position.x() as usize;
             let by = bounds.position.y() as usize - y_first;
@@ -519,6 +542,51 @@ impl<R: Read + Seek + Send> ExrReader<R> {
 /// (unless one row of chunks is taller): a bound on the decoders' memory beside the held
 /// picture.
 const HALF_LINES_IN_FLIGHT: usize = 512;
+
+/// The value behind `m`, even if a thread panicked holding it (the decoders' state stays
+/// consistent: every update is one assignment).
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Chunks read and not yet decoded: a count, and the signal that it went down.
+type Flight = (Mutex<usize>, Condvar);
+
+/// One chunk in flight, counted from [`InFlight::start`] until it is dropped, at the end of
+/// its decoding job or when the job unwinds (a panic then reaches the scope, not a reader
+/// waiting for the count to go down).
+struct InFlight<'a>(&'a Flight);
+
+impl<'a> InFlight<'a> {
+    fn start(flight: &'a Flight) -> Self {
+        *lock(&flight.0) += 1;
+        InFlight(flight)
+    }
+}
+
+impl Drop for InFlight<'_> {
+    fn drop(&mut self) {
+        *lock(&self.0 .0) -= 1;
+        self.0 .1.notify_one();
+    }
+}
+
+/// Returns once fewer than `most` chunks are in flight. On a pool thread it runs pool jobs
+/// meanwhile: one thread alone would otherwise wait for the jobs in its own queue.
+fn wait_below(flight: &Flight, most: usize) {
+    loop {
+        if *lock(&flight.0) < most {
+            return;
+        }
+        if rayon::yield_now() == Some(rayon::Yield::Executed) {
+            continue;
+        }
+        // Not a pool thread, or nothing to run here: the jobs in flight run elsewhere.
+        let n = lock(&flight.0);
+        drop(flight.1.wait_while(n, |n| *n >= most));
+        return;
+    }
+}
 
 impl<R: Read + Seek + Send> RowReader for ExrReader<R> {
     fn info(&self) -> &ImageInfo {
@@ -578,28 +646,49 @@ impl<R: Read + Seek + Send> RowReader for ExrReader<R> {
         // The `f32` band is not used again.
         self.band = Vec::new();
         self.band_start = self.loaded_end;
-        // Chunk rows in batches as for `f32` rows, but a chunk a thread up to 512 lines in
-        // flight (DWAB's chunks are 256 lines: one a batch left the second core idle, and
-        // each costs its decoder about 25 MB), each decoded straight into its place. A row of
-        // tiles is already a chunk for each of several threads.
+        // Chunk rows as for `f32` rows, but a chunk a thread up to 512 lines in flight
+        // (DWAB's chunks are 256 lines: one at a time left the second core idle, and each
+        // costs its decoder about 25 MB), each decoded straight into its place. Scanline
+        // chunks go through one window: the next chunk is read as soon as one is decoded, so
+        // that no thread waits for a batch to end (the batches left about a tenth of the two
+        // cores idle in pass 1). A row of tiles is already a chunk for each of several
+        // threads, decoded into buffers of its own: those go in batches.
         let threads = rayon::current_num_threads().div_ceil(self.blocks_across.max(1));
         let per_batch = BATCH_LINES
             .div_ceil(self.block_height)
             .max(threads.min(HALF_LINES_IN_FLIGHT / self.block_height));
+        let chunk_rows = height.div_ceil(self.block_height);
+        let (batch, window) = if self.blocks_across == 1 {
+            let most = (HALF_LINES_IN_FLIGHT / self.block_height).max(per_batch);
+            (chunk_rows, per_batch.max(2 * threads).min(most))
+        } else {
+            (per_batch, usize::MAX)
+        };
+        // The lines reported, which only grow.
+        let mut reported = 0;
         let mut result = Ok(());
         while self.loaded_end < height {
             let k = self.next_block_row;
-            let n = per_batch.min(height.div_ceil(self.block_height) - k);
+            let n = batch.min(chunk_rows - k);
             let y_end = height.min((k + n) * self.block_height);
             let rows = &mut dst[(self.loaded_end - first) * row..(y_end - first) * row];
-            result = self.decode_rows(&layout, k, n, rows);
+            let before = self.loaded_end - first;
+            let mut report = |lines: usize| {
+                if lines > reported {
+                    progress(lines);
+                    reported = lines;
+                }
+            };
+            result = self.decode_rows(&layout, (k, n), window, rows, &mut |lines| {
+                report(before + lines);
+            });
             if result.is_err() {
                 break;
             }
             self.next_block_row += n;
             self.loaded_end = y_end;
             self.next_row = y_end;
-            progress(y_end - first);
+            report(y_end - first);
         }
         self.fast = Some(layout);
         result
