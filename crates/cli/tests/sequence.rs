@@ -270,3 +270,73 @@ fn plot_draws_both_series_before_and_after_filtering() {
         .count();
     assert!(blue > 500 && red > 500, "blue {blue}, red {red} pixels");
 }
+
+/// `hdrtm ARGS`, killed if it has not ended within a minute (a hang fails the test instead of
+/// stalling the suite).
+fn hdrtm_within_a_minute(args: &[&str]) -> std::process::ExitStatus {
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_hdrtm"))
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("run hdrtm");
+    let start = std::time::Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().expect("wait for hdrtm") {
+            return status;
+        }
+        if start.elapsed() > std::time::Duration::from_secs(60) {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{args:?}: no end within a minute");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn frames_mapped_in_memory_on_one_pool_thread_end_and_match_the_streamed_ones() {
+    // Frames wide enough for several blocks of rows (42 rows of 2048 pixels each): in memory,
+    // pass 2 maps blocks as pool jobs, and a sequence maps its frames on the pool, so with
+    // one thread the frame's own thread must run the block jobs it waits for.
+    let (w, h) = (2048, 300);
+    let dir = tempfile::tempdir().unwrap();
+    for i in 0..3 {
+        let v: Vec<f32> = (0..w * h)
+            .flat_map(|p| {
+                let (x, y) = ((p % w) as f32, (p / w) as f32);
+                let l = (0.01 + x / w as f32 * 40.0) * (1.0 + 0.3 * (y * 0.05 + i as f32).sin());
+                [l * 1.2, l, l * 0.7]
+            })
+            .collect();
+        write_pfm(&dir.path().join(format!("f_{i:03}.pfm")), w, h, &v);
+    }
+    let input = format!("{}/f_%03d.pfm", dir.path().display());
+    let mut outs = Vec::new();
+    for (k, extra) in [
+        ["--streaming", "always", "--threads", "2"],
+        ["--streaming", "never", "--threads", "1"],
+        ["--streaming", "never", "--threads", "2"],
+    ]
+    .iter()
+    .enumerate()
+    {
+        let output = format!("{}/o{k}_%03d.png", dir.path().display());
+        let mut args = vec!["sequence", input.as_str(), "-o", output.as_str(), "-q"];
+        args.extend_from_slice(extra);
+        assert!(hdrtm_within_a_minute(&args).success(), "{args:?}");
+        outs.push(
+            (0..3)
+                .map(|i| std::fs::read(dir.path().join(format!("o{k}_{i:03}.png"))).unwrap())
+                .collect::<Vec<_>>(),
+        );
+    }
+    assert!(
+        outs[0] == outs[1],
+        "streamed and in memory on one thread differ"
+    );
+    assert!(
+        outs[0] == outs[2],
+        "streamed and in memory on two threads differ"
+    );
+}

@@ -349,13 +349,43 @@ enum Source<'a> {
 /// 3600 × 2060 RGB picture takes 44 MB; larger ones stream.
 pub const HALF_BUDGET: u64 = 64 << 20;
 
-/// Blocks of rows in flight between the stages.
+/// Blocks of rows in flight between the stages (pass 2 over a picture in memory maps up to
+/// this many at once).
 const IN_FLIGHT: usize = 3;
 
-/// Pass 2 as a pipeline of three stages on their own threads, so that decoding, mapping (itself
+/// What pass 2's mapping thread hears: a block mapped by a pool job (its index, its output
+/// and the job's result), or an output buffer the writer is done with.
+enum Event {
+    Mapped(
+        usize,
+        Mapped,
+        std::result::Result<RowStats, hdrtm_core::CoreError>,
+    ),
+    Free(Mapped),
+    /// The writer thread is done (it ended, failed or panicked): no buffer comes back.
+    WriterGone,
+}
+
+/// Sends [`Event::WriterGone`] when the writer thread's closure ends, however it ends.
+struct WriterGone(mpsc::Sender<Event>);
+
+impl Drop for WriterGone {
+    fn drop(&mut self) {
+        let _ = self.0.send(Event::WriterGone);
+    }
+}
+
+/// The mapping of one block of a picture in memory, as a pool job: it maps into the buffer
+/// it is given (and gives a held picture's pages back).
+type BlockJob<'a> = Box<
+    dyn FnOnce(&mut Mapped) -> std::result::Result<RowStats, hdrtm_core::CoreError> + Send + 'a,
+>;
+
+/// Pass 2 as a pipeline of stages on their own threads, so that decoding, mapping (itself
 /// parallel over rows) and encoding overlap: a reader thread (streaming only) fills blocks of
-/// rows, this thread maps them, a writer thread encodes them. Bounded channels and recycled
-/// buffers keep memory at a few blocks whatever the height.
+/// rows, this thread maps them (a picture in memory: as pool jobs, several blocks at once), a
+/// writer thread encodes them. Bounded channels and recycled buffers keep memory at a few
+/// blocks whatever the height.
 fn map_and_write(
     mapper: &Mapper,
     source: Source<'_>,
@@ -377,17 +407,19 @@ fn map_and_write(
 
     std::thread::scope(|scope| {
         let (to_writer, from_mapper) = mpsc::sync_channel::<(Mapped, usize)>(IN_FLIGHT);
-        let (free_out, free_out_rx) = mpsc::channel::<Mapped>();
-        for _ in 0..IN_FLIGHT {
-            let _ = free_out.send(Mapped::zeroed(kind, block_rows / n * row_out));
-        }
+        let (events, events_rx) = mpsc::channel::<Event>();
+        let mut free: Vec<Mapped> = (0..IN_FLIGHT)
+            .map(|_| Mapped::zeroed(kind, block_rows / n * row_out))
+            .collect();
+        let free_out = events.clone();
         let writer_thread = scope.spawn(move || -> hdrtm_io::Result<()> {
+            let _gone = WriterGone(free_out.clone());
             let mut writer = writer;
             let mut written = 0;
             for (block, rows) in from_mapper {
                 write_block(writer.as_mut(), &block, row_out, rows / n)?;
                 written += rows;
-                let _ = free_out.send(block);
+                let _ = free_out.send(Event::Free(block));
             }
             if written == height {
                 writer.finish()
@@ -397,17 +429,50 @@ fn map_and_write(
             }
         });
 
-        let (to_mapper, from_reader) =
-            mpsc::sync_channel::<hdrtm_io::Result<(Vec<f32>, usize)>>(IN_FLIGHT);
-        let (free_in, free_in_rx) = mpsc::channel::<Vec<f32>>();
-        let (memory, mut half) = match source {
-            Source::Memory(image) => (Some(image), None),
-            Source::Half(h) => (None, Some(h)),
+        let block_values = block_rows * row_in;
+        let map =
+            |src: &[_], out: &mut Mapped, rows| map_block(mapper, src, sc, out, dc, width, rows, n);
+        let result = match source {
+            Source::Memory(image) => {
+                let jobs = image.chunks(block_values.max(1)).zip(&blocks).map(
+                    |(src, &(_, rows))| -> BlockJob<'_> {
+                        Box::new(move |out| map(src, out, rows))
+                    },
+                );
+                let order = Order {
+                    blocks: &blocks,
+                    info,
+                    progress,
+                };
+                order.map(jobs.collect(), &mut free, &events, &events_rx, &to_writer)
+            }
+            Source::Half(h) => {
+                let jobs = h.chunks_mut(block_values.max(1)).zip(&blocks).map(
+                    |(src, &(_, rows))| -> BlockJob<'_> {
+                        Box::new(move |out| {
+                            let m = map_block(mapper, src, sc, out, dc, width, rows, n);
+                            // Mapped: its pages (all but those shared with the next block) go
+                            // back.
+                            hdrtm_core::memory::release_pages(src.reinterpret_cast_mut());
+                            m
+                        })
+                    },
+                );
+                let order = Order {
+                    blocks: &blocks,
+                    info,
+                    progress,
+                };
+                order.map(jobs.collect(), &mut free, &events, &events_rx, &to_writer)
+            }
             Source::Stream(mut reader) => {
-                let blocks = blocks.clone();
+                let (to_mapper, from_reader) =
+                    mpsc::sync_channel::<hdrtm_io::Result<(Vec<f32>, usize)>>(IN_FLIGHT);
+                let (free_in, free_in_rx) = mpsc::channel::<Vec<f32>>();
+                let blocks = &blocks;
                 scope.spawn(move || {
                     let mut spare = IN_FLIGHT;
-                    for &(_, rows) in &blocks {
+                    for &(_, rows) in blocks {
                         let mut buf = if spare > 0 {
                             spare -= 1;
                             vec![0f32; block_rows * row_in]
@@ -426,78 +491,170 @@ fn map_and_write(
                         }
                     }
                 });
-                (None, None)
+                let mut total = RowStats::default();
+                let mut done = 0;
+                let mut result: Result<()> = Ok(());
+                for &(_, rows) in blocks {
+                    // A closed channel means the writer failed: its error is reported below.
+                    let Some(mut out) = free.pop().or_else(|| next_free(&events_rx)) else {
+                        break;
+                    };
+                    let mapped = match from_reader.recv() {
+                        Ok(Ok((buf, got))) => {
+                            debug_assert_eq!(got, rows);
+                            let m =
+                                map(&buf, &mut out, rows).map_err(|e| Error::core(&info.path, e));
+                            let _ = free_in.send(buf);
+                            m
+                        }
+                        Ok(Err(e)) => Err(e.into()),
+                        Err(_) => Err(Error::Internal {
+                            path: info.path.clone(),
+                            message: "the reader stopped unexpectedly".into(),
+                        }),
+                    };
+                    match mapped {
+                        Ok(stats) => total += stats,
+                        Err(e) => {
+                            result = Err(e);
+                            break;
+                        }
+                    }
+                    if to_writer.send((out, rows)).is_err() {
+                        break;
+                    }
+                    done += rows as u64;
+                    progress(done);
+                }
+                drop(from_reader);
+                drop(free_in);
+                result.map(|()| total)
             }
         };
-
-        let mut total = RowStats::default();
-        let mut done = 0;
-        let mut result: Result<()> = Ok(());
-        for &(y, rows) in &blocks {
-            // A closed channel means the writer failed: its error is reported below.
-            let Ok(mut out) = free_out_rx.recv() else {
-                break;
-            };
-            let span = y * row_in..(y + rows) * row_in;
-            let held = if let Some(image) = memory {
-                Some(map_block(
-                    mapper,
-                    &image[span],
-                    sc,
-                    &mut out,
-                    dc,
-                    width,
-                    rows,
-                    n,
-                ))
-            } else if let Some(h) = half.as_deref_mut() {
-                let m = map_block(mapper, &h[span.clone()], sc, &mut out, dc, width, rows, n);
-                // Mapped: its pages (all but those shared with the next block) go back.
-                hdrtm_core::memory::release_pages(h[span].reinterpret_cast_mut());
-                Some(m)
-            } else {
-                None
-            };
-            let mapped = match held {
-                Some(m) => m.map_err(|e| Error::core(&info.path, e)),
-                None => match from_reader.recv() {
-                    Ok(Ok((buf, got))) => {
-                        debug_assert_eq!(got, rows);
-                        let m = map_block(mapper, &buf, sc, &mut out, dc, width, rows, n)
-                            .map_err(|e| Error::core(&info.path, e));
-                        let _ = free_in.send(buf);
-                        m
-                    }
-                    Ok(Err(e)) => Err(e.into()),
-                    Err(_) => Err(Error::Internal {
-                        path: info.path.clone(),
-                        message: "the reader stopped unexpectedly".into(),
-                    }),
-                },
-            };
-            match mapped {
-                Ok(stats) => total += stats,
-                Err(e) => {
-                    result = Err(e);
-                    break;
-                }
-            }
-            if to_writer.send((out, rows)).is_err() {
-                break;
-            }
-            done += rows as u64;
-            progress(done);
-        }
         drop(to_writer);
-        drop(from_reader);
-        drop(free_in);
+        drop(events);
         let written = writer_thread
             .join()
             .unwrap_or_else(|p| std::panic::resume_unwind(p));
-        result?;
+        let total = result?;
         written?;
         Ok(total)
     })
+}
+
+/// The next buffer the writer gives back; `None` once it is gone (it failed). Only the
+/// streaming path waits so: no block jobs are in flight there.
+fn next_free(events: &mpsc::Receiver<Event>) -> Option<Mapped> {
+    loop {
+        match events.recv() {
+            Ok(Event::Free(out)) => return Some(out),
+            Ok(Event::Mapped(..)) => continue,
+            Ok(Event::WriterGone) | Err(_) => return None,
+        }
+    }
+}
+
+/// Pass 2 over a picture in memory: blocks handed to the writer in order, with their rows'
+/// progress.
+struct Order<'a> {
+    blocks: &'a [(usize, usize)],
+    info: &'a ImageInfo,
+    progress: &'a dyn Fn(u64),
+}
+
+impl Order<'_> {
+    /// Runs `jobs` (one a block) as pool jobs, as many at once as there are free output
+    /// buffers, and sends their blocks to the writer in order. Before, one block was mapped
+    /// at a time, its rows split over the pool: every block ended with a thread waiting for
+    /// the other, and the pool's threads spun and slept between blocks (a scheduler trace of
+    /// half PIZ showed a fifth of pass 2 with a core idle).
+    ///
+    /// The first failing block (by index) gives the error; the writer's failure ends the
+    /// loop, and its error is reported by the caller.
+    fn map(
+        &self,
+        jobs: Vec<BlockJob<'_>>,
+        free: &mut Vec<Mapped>,
+        events: &mpsc::Sender<Event>,
+        events_rx: &mpsc::Receiver<Event>,
+        to_writer: &mpsc::SyncSender<(Mapped, usize)>,
+    ) -> Result<RowStats> {
+        let mut jobs = jobs.into_iter().enumerate();
+        let mut ready = std::collections::BTreeMap::new();
+        let (mut running, mut next, mut done) = (0, 0, 0u64);
+        let mut total = RowStats::default();
+        let mut failed: Option<(usize, hdrtm_core::CoreError)> = None;
+        let mut stopped = false;
+        rayon::in_place_scope(|scope| {
+            while next < self.blocks.len() && !(stopped && running == 0) {
+                if !stopped && !free.is_empty() {
+                    if let Some((b, job)) = jobs.next() {
+                        let mut out = free.pop().expect("a free buffer");
+                        let events = events.clone();
+                        running += 1;
+                        scope.spawn(move |_| {
+                            let r = job(&mut out);
+                            let _ = events.send(Event::Mapped(b, out, r));
+                        });
+                        continue;
+                    }
+                }
+                let Some(event) = next_event(events_rx) else {
+                    break;
+                };
+                match event {
+                    Event::Free(out) => free.push(out),
+                    // Before the last block: the writer failed (the caller reports why).
+                    Event::WriterGone => stopped = true,
+                    Event::Mapped(b, out, Ok(stats)) => {
+                        running -= 1;
+                        ready.insert(b, (out, stats));
+                    }
+                    Event::Mapped(b, out, Err(e)) => {
+                        running -= 1;
+                        free.push(out);
+                        if failed.as_ref().is_none_or(|(i, _)| b < *i) {
+                            failed = Some((b, e));
+                        }
+                        stopped = true;
+                    }
+                }
+                while let Some((out, stats)) = ready.remove(&next).filter(|_| !stopped) {
+                    let rows = self.blocks[next].1;
+                    if to_writer.send((out, rows)).is_err() {
+                        stopped = true;
+                        break;
+                    }
+                    total += stats;
+                    next += 1;
+                    done += rows as u64;
+                    (self.progress)(done);
+                }
+            }
+        });
+        match failed {
+            Some((_, e)) => Err(Error::core(&self.info.path, e)),
+            None => Ok(total),
+        }
+    }
+}
+
+/// The next event, running pool jobs meanwhile on a pool thread (a sequence maps its frames
+/// on the pool): one thread alone would otherwise wait for the jobs in its own queue. `None`
+/// once every sender is gone.
+fn next_event(events: &mpsc::Receiver<Event>) -> Option<Event> {
+    loop {
+        match events.try_recv() {
+            Ok(e) => return Some(e),
+            Err(mpsc::TryRecvError::Disconnected) => return None,
+            Err(mpsc::TryRecvError::Empty) => {}
+        }
+        if rayon::yield_now() == Some(rayon::Yield::Executed) {
+            continue;
+        }
+        // Not a pool thread, or nothing to run here: the jobs in flight run elsewhere.
+        return events.recv().ok();
+    }
 }
 
 fn check_same(a: &ImageInfo, b: &ImageInfo) -> Result<()> {
