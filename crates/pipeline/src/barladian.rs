@@ -8,6 +8,7 @@ use half::vec::HalfBitsVecExt;
 use hdrtm_core::{ImageView, Mapped, Mapper, RowStats, Sampler};
 use hdrtm_io::{ImageInfo, Row, RowReader, RowWriter};
 use rayon::prelude::*;
+use std::panic::{self, AssertUnwindSafe};
 use std::sync::mpsc;
 use std::time::Instant;
 
@@ -364,6 +365,8 @@ enum Event {
     Free(Mapped),
     /// The writer thread is done (it ended, failed or panicked): no buffer comes back.
     WriterGone,
+    /// A block's job panicked (a bug): its panic is passed on once the jobs in flight end.
+    Panicked,
 }
 
 /// Sends [`Event::WriterGone`] when the writer thread's closure ends, however it ends.
@@ -441,7 +444,7 @@ fn map_and_write(
                 );
                 let order = Order {
                     blocks: &blocks,
-                    info,
+                    path: &info.path,
                     progress,
                 };
                 order.map(jobs.collect(), &mut free, &events, &events_rx, &to_writer)
@@ -460,7 +463,7 @@ fn map_and_write(
                 );
                 let order = Order {
                     blocks: &blocks,
-                    info,
+                    path: &info.path,
                     progress,
                 };
                 order.map(jobs.collect(), &mut free, &events, &events_rx, &to_writer)
@@ -549,7 +552,7 @@ fn next_free(events: &mpsc::Receiver<Event>) -> Option<Mapped> {
         match events.recv() {
             Ok(Event::Free(out)) => return Some(out),
             Ok(Event::Mapped(..)) => continue,
-            Ok(Event::WriterGone) | Err(_) => return None,
+            Ok(Event::WriterGone) | Ok(Event::Panicked) | Err(_) => return None,
         }
     }
 }
@@ -558,7 +561,8 @@ fn next_free(events: &mpsc::Receiver<Event>) -> Option<Mapped> {
 /// progress.
 struct Order<'a> {
     blocks: &'a [(usize, usize)],
-    info: &'a ImageInfo,
+    /// The input, for the errors.
+    path: &'a std::path::Path,
     progress: &'a dyn Fn(u64),
 }
 
@@ -593,8 +597,16 @@ impl Order<'_> {
                         let events = events.clone();
                         running += 1;
                         scope.spawn(move |_| {
-                            let r = job(&mut out);
-                            let _ = events.send(Event::Mapped(b, out, r));
+                            let r = panic::catch_unwind(AssertUnwindSafe(|| job(&mut out)));
+                            match r {
+                                Ok(r) => drop(events.send(Event::Mapped(b, out, r))),
+                                Err(p) => {
+                                    // Heard, so that the loop stops instead of waiting for
+                                    // this block; the scope then passes the panic on.
+                                    let _ = events.send(Event::Panicked);
+                                    panic::resume_unwind(p);
+                                }
+                            }
                         });
                         continue;
                     }
@@ -606,6 +618,10 @@ impl Order<'_> {
                     Event::Free(out) => free.push(out),
                     // Before the last block: the writer failed (the caller reports why).
                     Event::WriterGone => stopped = true,
+                    Event::Panicked => {
+                        running -= 1;
+                        stopped = true;
+                    }
                     Event::Mapped(b, out, Ok(stats)) => {
                         running -= 1;
                         ready.insert(b, (out, stats));
@@ -633,7 +649,7 @@ impl Order<'_> {
             }
         });
         match failed {
-            Some((_, e)) => Err(Error::core(&self.info.path, e)),
+            Some((_, e)) => Err(Error::core(self.path, e)),
             None => Ok(total),
         }
     }
@@ -704,4 +720,70 @@ pub(crate) fn check_blocks(job: &Job, width: usize, height: usize) -> Result<usi
         ));
     }
     Ok(n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `Order::map` over `n` blocks of one row, whose job `bad` panics, on a pool of
+    /// `threads`, with a writer that gives every buffer back: whether it panicked, or `None`
+    /// if it had not returned within a minute.
+    fn map_with_a_panic(n: usize, bad: usize, threads: usize) -> Option<bool> {
+        let (tx, rx) = mpsc::channel();
+        std::thread::spawn(move || {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            // On the pool's thread, as a sequence's frame is mapped.
+            let panicked = pool.install(move || {
+                let blocks: Vec<(usize, usize)> = (0..n).map(|y| (y, 1)).collect();
+                let (events, events_rx) = mpsc::channel();
+                let (to_writer, from_mapper) = mpsc::sync_channel::<(Mapped, usize)>(IN_FLIGHT);
+                let back = events.clone();
+                let writer = std::thread::spawn(move || {
+                    for (out, _) in from_mapper {
+                        let _ = back.send(Event::Free(out));
+                    }
+                });
+                let mut free: Vec<Mapped> = (0..IN_FLIGHT)
+                    .map(|_| Mapped::zeroed(hdrtm_core::SampleKind::U8, 3))
+                    .collect();
+                let jobs: Vec<BlockJob<'_>> = (0..n)
+                    .map(|b| -> BlockJob<'_> {
+                        Box::new(move |_| {
+                            assert!(b != bad, "block {b} panics");
+                            Ok(RowStats::default())
+                        })
+                    })
+                    .collect();
+                let order = Order {
+                    blocks: &blocks,
+                    path: "<test>".as_ref(),
+                    progress: &|_| {},
+                };
+                let run = panic::catch_unwind(AssertUnwindSafe(|| {
+                    order.map(jobs, &mut free, &events, &events_rx, &to_writer)
+                }));
+                drop(to_writer);
+                let _ = writer.join();
+                run.is_err()
+            });
+            let _ = tx.send(panicked);
+        });
+        rx.recv_timeout(std::time::Duration::from_secs(60)).ok()
+    }
+
+    #[test]
+    fn a_block_job_that_panics_is_a_panic_not_a_hang() {
+        for threads in [1, 2] {
+            for bad in [0, 3, 9] {
+                let got = map_with_a_panic(10, bad, threads);
+                assert_eq!(got, Some(true), "block {bad} of 10, {threads} threads");
+            }
+            // And without a panic, it returns.
+            assert_eq!(map_with_a_panic(10, 99, threads), Some(false));
+        }
+    }
 }
