@@ -296,9 +296,10 @@ fn hdrtm_within_a_minute(args: &[&str]) -> std::process::ExitStatus {
 
 #[test]
 fn frames_mapped_in_memory_on_one_pool_thread_end_and_match_the_streamed_ones() {
-    // Frames wide enough for several blocks of rows (42 rows of 2048 pixels each): in memory,
-    // pass 2 maps blocks as pool jobs, and a sequence maps its frames on the pool, so with
-    // one thread the frame's own thread must run the block jobs it waits for.
+    // Frames wide enough for several blocks of rows (42 rows of 2048 pixels each): a sequence
+    // maps its frames on the pool, where pass 2 maps a picture in memory block by block on
+    // the frame's own thread (elsewhere, as pool jobs); with one thread nothing may wait on a
+    // job that only this thread could run.
     let (w, h) = (2048, 300);
     let dir = tempfile::tempdir().unwrap();
     for i in 0..3 {

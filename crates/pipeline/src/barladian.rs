@@ -574,7 +574,8 @@ impl Order<'_> {
     /// half PIZ showed a fifth of pass 2 with a core idle).
     ///
     /// The first failing block (by index) gives the error; the writer's failure ends the
-    /// loop, and its error is reported by the caller.
+    /// loop, and its error is reported by the caller. Called on a pool thread, it maps the
+    /// blocks inline, one at a time.
     fn map(
         &self,
         jobs: Vec<BlockJob<'_>>,
@@ -589,6 +590,10 @@ impl Order<'_> {
         let mut total = RowStats::default();
         let mut failed: Option<(usize, hdrtm_core::CoreError)> = None;
         let mut stopped = false;
+        // On a pool thread (a sequence maps its frames on the pool, a frame a thread) the
+        // blocks are mapped here, one at a time, each split over the pool as before: jobs of
+        // its own would wait behind other frames' (the 24-frame sequence took 10 % longer).
+        let inline = rayon::current_thread_index().is_some();
         rayon::in_place_scope(|scope| {
             while next < self.blocks.len() && !(stopped && running == 0) {
                 if !stopped && !free.is_empty() {
@@ -596,6 +601,11 @@ impl Order<'_> {
                         let mut out = free.pop().expect("a free buffer");
                         let events = events.clone();
                         running += 1;
+                        if inline {
+                            let r = job(&mut out);
+                            let _ = events.send(Event::Mapped(b, out, r));
+                            continue;
+                        }
                         scope.spawn(move |_| {
                             let r = panic::catch_unwind(AssertUnwindSafe(|| job(&mut out)));
                             match r {
@@ -655,22 +665,10 @@ impl Order<'_> {
     }
 }
 
-/// The next event, running pool jobs meanwhile on a pool thread (a sequence maps its frames
-/// on the pool): one thread alone would otherwise wait for the jobs in its own queue. `None`
-/// once every sender is gone.
+/// The next event; `None` once every sender is gone. The caller is not a pool thread when
+/// block jobs are in flight (`Order::map` maps inline there), so blocking cannot starve them.
 fn next_event(events: &mpsc::Receiver<Event>) -> Option<Event> {
-    loop {
-        match events.try_recv() {
-            Ok(e) => return Some(e),
-            Err(mpsc::TryRecvError::Disconnected) => return None,
-            Err(mpsc::TryRecvError::Empty) => {}
-        }
-        if rayon::yield_now() == Some(rayon::Yield::Executed) {
-            continue;
-        }
-        // Not a pool thread, or nothing to run here: the jobs in flight run elsewhere.
-        return events.recv().ok();
-    }
+    events.recv().ok()
 }
 
 fn check_same(a: &ImageInfo, b: &ImageInfo) -> Result<()> {
@@ -726,18 +724,14 @@ pub(crate) fn check_blocks(job: &Job, width: usize, height: usize) -> Result<usi
 mod tests {
     use super::*;
 
-    /// `Order::map` over `n` blocks of one row, whose job `bad` panics, on a pool of
-    /// `threads`, with a writer that gives every buffer back: whether it panicked, or `None`
-    /// if it had not returned within a minute.
-    fn map_with_a_panic(n: usize, bad: usize, threads: usize) -> Option<bool> {
+    /// `Order::map` over `n` blocks of one row, whose job `bad` panics, called on a thread
+    /// of a pool of `threads` (`Some`: the blocks are mapped inline) or from outside any pool
+    /// (`None`: as pool jobs), with a writer that gives every buffer back: whether it
+    /// panicked, or `None` if it had not returned within a minute.
+    fn map_with_a_panic(n: usize, bad: usize, threads: Option<usize>) -> Option<bool> {
         let (tx, rx) = mpsc::channel();
         std::thread::spawn(move || {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            // On the pool's thread, as a sequence's frame is mapped.
-            let panicked = pool.install(move || {
+            let run = move || {
                 let blocks: Vec<(usize, usize)> = (0..n).map(|y| (y, 1)).collect();
                 let (events, events_rx) = mpsc::channel();
                 let (to_writer, from_mapper) = mpsc::sync_channel::<(Mapped, usize)>(IN_FLIGHT);
@@ -769,7 +763,16 @@ mod tests {
                 drop(to_writer);
                 let _ = writer.join();
                 run.is_err()
-            });
+            };
+            let panicked = match threads {
+                // On the pool's thread, as a sequence's frame is mapped.
+                Some(t) => rayon::ThreadPoolBuilder::new()
+                    .num_threads(t)
+                    .build()
+                    .unwrap()
+                    .install(run),
+                None => run(),
+            };
             let _ = tx.send(panicked);
         });
         rx.recv_timeout(std::time::Duration::from_secs(60)).ok()
@@ -777,10 +780,10 @@ mod tests {
 
     #[test]
     fn a_block_job_that_panics_is_a_panic_not_a_hang() {
-        for threads in [1, 2] {
+        for threads in [None, Some(1), Some(2)] {
             for bad in [0, 3, 9] {
                 let got = map_with_a_panic(10, bad, threads);
-                assert_eq!(got, Some(true), "block {bad} of 10, {threads} threads");
+                assert_eq!(got, Some(true), "block {bad} of 10, pool {threads:?}");
             }
             // And without a panic, it returns.
             assert_eq!(map_with_a_panic(10, 99, threads), Some(false));
