@@ -435,6 +435,11 @@ fn map_and_write(
         let block_values = block_rows * row_in;
         let map =
             |src: &[_], out: &mut Mapped, rows| map_block(mapper, src, sc, out, dc, width, rows, n);
+        let order = Order {
+            blocks: &blocks,
+            path: &info.path,
+            progress,
+        };
         let result = match source {
             Source::Memory(image) => {
                 let jobs = image.chunks(block_values.max(1)).zip(&blocks).map(
@@ -442,11 +447,6 @@ fn map_and_write(
                         Box::new(move |out| map(src, out, rows))
                     },
                 );
-                let order = Order {
-                    blocks: &blocks,
-                    path: &info.path,
-                    progress,
-                };
                 order.map(jobs.collect(), &mut free, &events, &events_rx, &to_writer)
             }
             Source::Half(h) => {
@@ -461,11 +461,6 @@ fn map_and_write(
                         })
                     },
                 );
-                let order = Order {
-                    blocks: &blocks,
-                    path: &info.path,
-                    progress,
-                };
                 order.map(jobs.collect(), &mut free, &events, &events_rx, &to_writer)
             }
             Source::Stream(mut reader) => {
@@ -596,16 +591,15 @@ impl Order<'_> {
         let inline = rayon::current_thread_index().is_some();
         rayon::in_place_scope(|scope| {
             while next < self.blocks.len() && !(stopped && running == 0) {
-                if !stopped && !free.is_empty() {
-                    if let Some((b, job)) = jobs.next() {
-                        let mut out = free.pop().expect("a free buffer");
+                let event = if !stopped && !free.is_empty() && jobs.len() > 0 {
+                    let (b, job) = jobs.next().expect("a job left");
+                    let mut out = free.pop().expect("a free buffer");
+                    if inline {
+                        let r = job(&mut out);
+                        Event::Mapped(b, out, r)
+                    } else {
                         let events = events.clone();
                         running += 1;
-                        if inline {
-                            let r = job(&mut out);
-                            let _ = events.send(Event::Mapped(b, out, r));
-                            continue;
-                        }
                         scope.spawn(move |_| {
                             let r = panic::catch_unwind(AssertUnwindSafe(|| job(&mut out)));
                             match r {
@@ -620,24 +614,27 @@ impl Order<'_> {
                         });
                         continue;
                     }
-                }
-                let Some(event) = next_event(events_rx) else {
-                    break;
+                } else {
+                    // Blocking here cannot starve the jobs: the caller is not a pool thread
+                    // when they are in flight.
+                    match events_rx.recv() {
+                        Ok(e @ (Event::Mapped(..) | Event::Panicked)) => {
+                            running -= 1;
+                            e
+                        }
+                        Ok(e) => e,
+                        Err(_) => break,
+                    }
                 };
                 match event {
                     Event::Free(out) => free.push(out),
                     // Before the last block: the writer failed (the caller reports why).
                     Event::WriterGone => stopped = true,
-                    Event::Panicked => {
-                        running -= 1;
-                        stopped = true;
-                    }
+                    Event::Panicked => stopped = true,
                     Event::Mapped(b, out, Ok(stats)) => {
-                        running -= 1;
                         ready.insert(b, (out, stats));
                     }
                     Event::Mapped(b, out, Err(e)) => {
-                        running -= 1;
                         free.push(out);
                         if failed.as_ref().is_none_or(|(i, _)| b < *i) {
                             failed = Some((b, e));
@@ -663,12 +660,6 @@ impl Order<'_> {
             None => Ok(total),
         }
     }
-}
-
-/// The next event; `None` once every sender is gone. The caller is not a pool thread when
-/// block jobs are in flight (`Order::map` maps inline there), so blocking cannot starve them.
-fn next_event(events: &mpsc::Receiver<Event>) -> Option<Event> {
-    events.recv().ok()
 }
 
 fn check_same(a: &ImageInfo, b: &ImageInfo) -> Result<()> {

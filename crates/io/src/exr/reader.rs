@@ -434,7 +434,7 @@ impl<R: Read + Seek + Send> ExrReader<R> {
         // The first error by chunk index, so that the message does not depend on timing.
         let error = std::sync::Mutex::new(None::<(usize, Error)>);
         let fail = |index: usize, e: Error| {
-            let mut slot = error.lock().unwrap_or_else(|p| p.into_inner());
+            let mut slot = lock(&error);
             if slot.as_ref().is_none_or(|(i, _)| index < *i) {
                 *slot = Some((index, e));
             }
@@ -466,11 +466,7 @@ impl<R: Read + Seek + Send> ExrReader<R> {
                 let mut band_rows = Some(band_rows).filter(|_| blocks_across == 1);
                 for tx in 0..blocks_across {
                     let index = k * blocks_across + tx;
-                    let buf = pool
-                        .lock()
-                        .unwrap_or_else(|p| p.into_inner())
-                        .pop()
-                        .unwrap_or_default();
+                    let buf = lock(&pool).pop().unwrap_or_default();
                     let chunk = part.read_chunk(src, index, (tx, k), buf);
                     let (mut data, bounds, at) = match chunk {
                         Ok(c) => c,
@@ -504,15 +500,14 @@ impl<R: Read + Seek + Send> ExrReader<R> {
                                     x0: 0,
                                 })
                                 .map(|()| {
-                                    let mut t = tiles.lock().unwrap_or_else(|p| p.into_inner());
-                                    t.push((tile, bounds));
+                                    lock(tiles).push((tile, bounds));
                                 })
                             }
                         };
                         if let Err(e) = decoded {
                             fail(index, map_exr_error(part.path, e, Some(at)));
                         }
-                        pool.lock().unwrap_or_else(|p| p.into_inner()).push(data);
+                        lock(pool).push(data);
                         if blocks_across == 1 {
                             done.fetch_add(bh, Ordering::Relaxed);
                         }
