@@ -40,5 +40,5 @@ pub use estimate::{estimate, Estimate, SampleGrid, Sampler};
 pub use image::ImageView;
 pub use map::{tonemap, Mapped, Mapper, OutputBuf, RowStats, SampleKind};
 pub use params::{ParamField, Params, DEFAULT_LUMINANCE_SCALE, PARAM_FIELDS};
-pub use simd::{lerp_pow4, with_simd, SimdWork};
+pub use simd::{lerp_pow4, running_sums_interleaved, with_simd, SimdWork};
 pub use supersample::BlockMean;

@@ -6,7 +6,9 @@
 //! (Rust does not contract `a * b + c`), so both versions give bit-identical results (tested).
 //! At saturation 1, the common case, the AVX2 kernel is written out in intrinsics instead
 //! (`map_avx2`), the same arithmetic in the same order, so its samples are the portable
-//! kernel's too (tested). This is the crate's only `unsafe`.
+//! kernel's too (tested). Beside it, two more kernels written in intrinsics: `lerp_pow4`
+//! (AVX2 gathers, for the HDR10 conversion) and `running_sums_interleaved` (SSE2, OpenEXR's
+//! ZIP predictor). With `memory`'s system calls, these are the crate's only `unsafe`.
 #![allow(unsafe_code)]
 
 use crate::map::{Mapper, RowStats, Sample};
@@ -476,6 +478,131 @@ fn lerp_pow4_avx2(pairs: &[[f32; 2]], values: &mut [f32]) {
         unsafe { _mm256_storeu_ps(c.as_mut_ptr(), _mm256_mul_ps(q2, q2)) };
     }
     lerp_pow4_scalar(pairs, chunks.into_remainder());
+}
+
+/// Running sums of two byte streams, interleaved: with `a` and `b` the values before the
+/// first byte, `a += evens[i] − 128` and `b += odds[i] − 128` (modulo 256) for each `i`, and
+/// `out[2i] = a`, `out[2i + 1] = b`. Returns the last `a` and `b`. This is OpenEXR's ZIP
+/// predictor undone (the stored bytes are running differences of a buffer split into its even
+/// and odd bytes), which is a serial chain of adds: on x86-64, SSE2 (the baseline, so no
+/// dispatch) sums 16 bytes of each stream at once in four shifted adds, and only carrying
+/// the last byte to the next 16 stays serial. By hand because no compiler vectorises a
+/// running sum, and no crate offers one; elsewhere, the plain loop.
+///
+/// # Panics
+/// When the streams differ in length or `out` is not twice as long.
+pub fn running_sums_interleaved(
+    evens: &[u8],
+    odds: &[u8],
+    a: u8,
+    b: u8,
+    out: &mut [u8],
+) -> (u8, u8) {
+    let m = evens.len();
+    assert!(
+        odds.len() == m && out.len() == 2 * m,
+        "two streams of one length, out twice as long"
+    );
+    // SAFETY: SSE2 is part of every x86-64 CPU (the target's baseline).
+    #[cfg(target_arch = "x86_64")]
+    let (done, a, b) = unsafe { running_sums_sse2(evens, odds, a, b, out) };
+    #[cfg(not(target_arch = "x86_64"))]
+    let done = 0;
+    let (mut a, mut b) = (a, b);
+    for ((&e, &o), pair) in evens[done..]
+        .iter()
+        .zip(&odds[done..])
+        .zip(out[2 * done..].chunks_exact_mut(2))
+    {
+        a = a.wrapping_add(e ^ 0x80);
+        b = b.wrapping_add(o ^ 0x80);
+        pair[0] = a;
+        pair[1] = b;
+    }
+    (a, b)
+}
+
+/// [`running_sums_interleaved`] over the whole blocks of 16: how many bytes of each stream it
+/// did, and the running values after them.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "sse2")]
+fn running_sums_sse2(evens: &[u8], odds: &[u8], a: u8, b: u8, out: &mut [u8]) -> (usize, u8, u8) {
+    use std::arch::x86_64::*;
+    // Every byte's running sum within its block of 16, in four shifted adds.
+    #[target_feature(enable = "sse2")]
+    fn within(x: __m128i) -> __m128i {
+        let x = _mm_add_epi8(x, _mm_slli_si128::<1>(x));
+        let x = _mm_add_epi8(x, _mm_slli_si128::<2>(x));
+        let x = _mm_add_epi8(x, _mm_slli_si128::<4>(x));
+        _mm_add_epi8(x, _mm_slli_si128::<8>(x))
+    }
+    // The last byte in every lane.
+    #[target_feature(enable = "sse2")]
+    fn last(x: __m128i) -> __m128i {
+        let words = _mm_shufflehi_epi16::<0xff>(_mm_unpackhi_epi8(x, x));
+        _mm_shuffle_epi32::<0xff>(words)
+    }
+    let blocks = evens.len() / 16;
+    let bias = _mm_set1_epi8(i8::MIN);
+    let (mut ca, mut cb) = (_mm_set1_epi8(a as i8), _mm_set1_epi8(b as i8));
+    for k in 0..blocks {
+        // SAFETY: bytes 16k..16k + 16 lie inside both streams (k < len / 16), and
+        // 32k..32k + 32 inside `out` (twice as long); unaligned loads and stores.
+        let (e, o) = unsafe {
+            (
+                _mm_loadu_si128(evens.as_ptr().add(16 * k).cast()),
+                _mm_loadu_si128(odds.as_ptr().add(16 * k).cast()),
+            )
+        };
+        let sa = _mm_add_epi8(within(_mm_xor_si128(e, bias)), ca);
+        let sb = _mm_add_epi8(within(_mm_xor_si128(o, bias)), cb);
+        (ca, cb) = (last(sa), last(sb));
+        // SAFETY: as for the loads.
+        unsafe {
+            let at = out.as_mut_ptr().add(32 * k);
+            _mm_storeu_si128(at.cast(), _mm_unpacklo_epi8(sa, sb));
+            _mm_storeu_si128(at.add(16).cast(), _mm_unpackhi_epi8(sa, sb));
+        }
+    }
+    (
+        16 * blocks,
+        _mm_cvtsi128_si32(ca) as u8,
+        _mm_cvtsi128_si32(cb) as u8,
+    )
+}
+
+#[cfg(test)]
+mod running_sum_tests {
+    use super::*;
+
+    /// Against the plain loop, on every length from 0 to 100 and some long ones (the blocks
+    /// of 16, the tail after them, and the carry from block to block), from random starting values.
+    #[test]
+    fn the_blocks_give_the_plain_running_sums() {
+        let mut x = 0x2545_f491u32;
+        let mut byte = || {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            x as u8
+        };
+        for m in (0..100).chain([1000, 4096, 4099]) {
+            let evens: Vec<u8> = (0..m).map(|_| byte()).collect();
+            let odds: Vec<u8> = (0..m).map(|_| byte()).collect();
+            let (a0, b0) = (byte(), byte());
+            let (mut a, mut b) = (a0, b0);
+            let mut want = Vec::with_capacity(2 * m);
+            for i in 0..m {
+                a = a.wrapping_add(evens[i]).wrapping_sub(128);
+                b = b.wrapping_add(odds[i]).wrapping_sub(128);
+                want.extend([a, b]);
+            }
+            let mut out = vec![0; 2 * m];
+            let ends = running_sums_interleaved(&evens, &odds, a0, b0, &mut out);
+            assert_eq!(out, want, "length {m}");
+            assert_eq!(ends, (a, b), "length {m}: the last values");
+        }
+    }
 }
 
 #[cfg(test)]

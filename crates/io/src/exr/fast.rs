@@ -461,63 +461,16 @@ pub(super) fn inflate_exact(
 /// differences (`t[i] = t[i−1] + d[i] − 128`, modulo 256, `t[−1] = 128`) of a buffer whose
 /// first half holds the even bytes of the original and whose second half the odd ones.
 ///
-/// The running sum is a serial chain, one add per byte; to keep the processor busy each half
-/// is cut into [`CHAINS`] segments whose starting values come from (vectorised) plain sums,
-/// and the `2 × CHAINS` chains advance together.
+/// The second half's running value starts from a plain sum over the first (which the
+/// compiler vectorises); both halves then advance together, 16 bytes at a time
+/// ([`hdrtm_core::running_sums_interleaved`]).
 #[inline(never)]
 pub(super) fn unpredict(d: &[u8], out: &mut [u8]) {
     let n = d.len();
     assert_eq!(out.len(), n, "unpredict: output length");
     let half = n.div_ceil(2);
-    let l = half / CHAINS;
-    if l < 2 {
-        unpredict_from(
-            d,
-            0,
-            half,
-            128,
-            steps_sum(&d[..half]).wrapping_add(128),
-            out,
-        );
-        return;
-    }
-    let mut a = [128u8; CHAINS];
-    for k in 1..CHAINS {
-        a[k] = a[k - 1].wrapping_add(steps_sum(&d[(k - 1) * l..k * l]));
-    }
-    let mut b = [a[CHAINS - 1].wrapping_add(steps_sum(&d[(CHAINS - 1) * l..half])); CHAINS];
-    for k in 1..CHAINS {
-        b[k] = b[k - 1].wrapping_add(steps_sum(&d[half + (k - 1) * l..half + k * l]));
-    }
-    // Every chain has at least `l − 1` steps in both halves (the second half is at most one
-    // shorter than the first, and only its last segment can be). Slices of exactly that
-    // length let the compiler drop the bounds checks.
-    let steps = l - 1;
-    let (evens, odds) = d.split_at(half);
-    let e: [&[u8]; CHAINS] = std::array::from_fn(|k| &evens[k * l..k * l + steps]);
-    let o: [&[u8]; CHAINS] = std::array::from_fn(|k| &odds[k * l..k * l + steps]);
-    let (w0, rest) = out.split_at_mut(2 * l);
-    let (w1, rest) = rest.split_at_mut(2 * l);
-    let (w2, w3) = rest.split_at_mut(2 * l);
-    let pairs = w0[..2 * steps]
-        .chunks_exact_mut(2)
-        .zip(w1[..2 * steps].chunks_exact_mut(2))
-        .zip(w2[..2 * steps].chunks_exact_mut(2))
-        .zip(w3[..2 * steps].chunks_exact_mut(2));
-    for (j, (((p0, p1), p2), p3)) in pairs.enumerate() {
-        for (k, p) in [p0, p1, p2, p3].into_iter().enumerate() {
-            a[k] = a[k].wrapping_add(e[k][j] ^ 0x80);
-            b[k] = b[k].wrapping_add(o[k][j] ^ 0x80);
-            p[0] = a[k];
-            p[1] = b[k];
-        }
-    }
-    // The chains' last steps: one more in each segment but the last, which runs to the end.
-    for k in 0..CHAINS {
-        let start = k * l + steps;
-        let end = if k + 1 < CHAINS { (k + 1) * l } else { half };
-        unpredict_from(d, start, end, a[k], b[k], out);
-    }
+    let b = steps_sum(&d[..half]).wrapping_add(128);
+    unpredict_from(d, 0, half, 128, b, out);
 }
 
 /// [`unpredict`] for the bytes of some lines only (`line_bytes` each, even): the running
@@ -551,9 +504,6 @@ pub(super) fn unpredict_lines(
     }
 }
 
-/// Independent running sums advanced together by [`unpredict`].
-const CHAINS: usize = 4;
-
 /// `Σ (x − 128)` modulo 256 over `r`: how much the running value advances across `r` (a plain
 /// sum, which the compiler vectorises).
 fn steps_sum(r: &[u8]) -> u8 {
@@ -561,18 +511,20 @@ fn steps_sum(r: &[u8]) -> u8 {
     s.wrapping_sub(if r.len() % 2 == 1 { 128 } else { 0 })
 }
 
-/// The plain one-chain loop over first-half positions `start..end`, with running values `a`
-/// (first half, before `start`) and `b` (second half, before `half + start`).
-fn unpredict_from(d: &[u8], start: usize, end: usize, mut a: u8, mut b: u8, out: &mut [u8]) {
+/// The running values at first-half positions `start..end`, from `a` (first half, before
+/// `start`) and `b` (second half, before `half + start`), written to their even and odd
+/// places.
+fn unpredict_from(d: &[u8], start: usize, end: usize, a: u8, b: u8, out: &mut [u8]) {
     let n = d.len();
     let half = n.div_ceil(2);
-    for i in start..end {
+    // Positions with a byte in both halves; the first half may have one more, at its end.
+    let paired = end.min(n - half).max(start);
+    let (odds, evens) = (&d[half + start..half + paired], &d[start..paired]);
+    let pairs = &mut out[2 * start..2 * paired];
+    let (mut a, _) = hdrtm_core::running_sums_interleaved(evens, odds, a, b, pairs);
+    for i in paired..end {
         a = a.wrapping_add(d[i] ^ 0x80);
         out[2 * i] = a;
-        if half + i < n {
-            b = b.wrapping_add(d[half + i] ^ 0x80);
-            out[2 * i + 1] = b;
-        }
     }
 }
 
