@@ -234,7 +234,14 @@ fn within_a_minute<T: Send + 'static>(what: &str, f: impl FnOnce() -> T + Send +
 
 #[test]
 fn the_first_bad_chunk_is_the_error_whatever_the_threads_and_a_pool_thread_reads_alone() {
-    // 640 lines of 16-line ZIP chunks: 40 chunks, ten times the reader's window.
+    // 640 lines of 16-line ZIP chunks: 40 chunks, ten times the reader's window; or 320 tiles
+    // of 16 × 16, eight a row, which go through a window of their own.
+    for blocks in [Blocks::ScanLines, Blocks::Tiles(Vec2(16, 16))] {
+        first_bad_chunk(blocks);
+    }
+}
+
+fn first_bad_chunk(blocks: Blocks) {
     let (w, h) = (120, 640);
     let mut list = SmallVec::<[AnyChannel<FlatSamples>; 4]>::new();
     for (c, name) in ["B", "G", "R"].into_iter().enumerate() {
@@ -243,10 +250,14 @@ fn the_first_bad_chunk_is_the_error_whatever_the_threads_and_a_pool_thread_reads
             .collect();
         list.push(AnyChannel::new(name, FlatSamples::F16(v)));
     }
-    let good = chunks::write_exr(Vec2(w, h), Compression::ZIP16, Blocks::ScanLines, list);
+    let good = chunks::write_exr(Vec2(w, h), Compression::ZIP16, blocks, list);
     let rows = Arc::new(by_rows(&good));
     let (_, coded) = chunks::codec_chunks(&good, &[Compression::ZIP16]);
-    assert_eq!(coded.len(), 40);
+    let count = match blocks {
+        Blocks::ScanLines => 40,
+        Blocks::Tiles(_) => 320,
+    };
+    assert_eq!(coded.len(), count);
     // Chunk `k`'s compressed bytes: overwritten with 0xff (no zlib stream starts so: it
     // fails at once), or with the last byte of their Adler-32 flipped (it fails once all is
     // inflated).
@@ -291,12 +302,12 @@ fn the_first_bad_chunk_is_the_error_whatever_the_threads_and_a_pool_thread_reads
         for _ in 0..3 {
             let (p, f) = (Arc::clone(&pool), rest(Arc::clone(&both)));
             let got = within_a_minute("three chunks spoilt", move || p.install(f));
-            assert_eq!(got.unwrap_err(), want, "{threads} threads");
+            assert_eq!(got.unwrap_err(), want, "{blocks:?}, {threads} threads");
             let (p, f) = (Arc::clone(&pool), rest(Arc::clone(&good)));
             let got = within_a_minute("the good file", move || p.install(f));
             assert!(
                 got.unwrap() == *rows,
-                "{threads} threads: the values differ"
+                "{blocks:?}, {threads} threads: the values differ"
             );
         }
     }

@@ -405,9 +405,10 @@ impl<R: Read + Seek + Send> ExrReader<R> {
     /// Decodes chunk rows `k0..k0 + n` into `band` (their rows, from the first line of chunk
     /// row `k0`), each chunk straight into its rows. Chunks are decompressed in parallel
     /// (rayon) while the next ones are read, at most `window` of them read and not yet
-    /// decoded (`usize::MAX`: no bound); for scanlines `progress` hears how many of the lines
-    /// are decoded as chunks finish (the same count may come twice). Tiles are decoded into
-    /// their own buffers first, then copied.
+    /// decoded (`usize::MAX`: no bound); `progress` hears how many of the lines are decoded as
+    /// chunks finish (the same count may come twice; for tiles, the lines of whole rows of
+    /// tiles' worth). Tiles are decoded into their own buffers, each then copied into its
+    /// rows.
     fn decode_rows<T: fast::Sample>(
         &mut self,
         layout: &fast::Layout,
@@ -418,7 +419,6 @@ impl<R: Read + Seek + Send> ExrReader<R> {
     ) -> Result<()> {
         let (row, channels) = (self.info.row_len(), self.info.channels);
         let (block_height, blocks_across) = (self.block_height, self.blocks_across);
-        let y_first = k0 * block_height;
         let part = Part {
             path: &self.path,
             meta: &self.meta,
@@ -430,7 +430,6 @@ impl<R: Read + Seek + Send> ExrReader<R> {
         let src = &mut self.src;
         let (wanted, height) = (&self.wanted, self.info.height);
         let pool = std::sync::Mutex::new(std::mem::take(&mut self.pool));
-        let tiles = std::sync::Mutex::new(Vec::new());
         // The first error by chunk index, so that the message does not depend on timing.
         let error = std::sync::Mutex::new(None::<(usize, Error)>);
         let fail = |index: usize, e: Error| {
@@ -443,14 +442,20 @@ impl<R: Read + Seek + Send> ExrReader<R> {
         let flight: Flight = (Mutex::new(0), Condvar::new());
         let done = AtomicUsize::new(0);
         let (flight, done) = (&flight, &done);
+        // Tiles decode into buffers of their own, each then copied into its chunk row's
+        // rows under that row's lock (the tiles of a row share its lines).
+        let (mut rows, tile_rows): (_, Vec<Mutex<&mut [T]>>) = if blocks_across == 1 {
+            (Some(band.chunks_mut(block_height * row)), Vec::new())
+        } else {
+            let rows = band.chunks_mut(block_height * row);
+            (None, rows.map(Mutex::new).collect())
+        };
+        let tile_rows = &tile_rows;
         rayon::in_place_scope(|scope| {
-            let mut rows = band.chunks_mut(block_height * row);
             for k in k0..k0 + n {
-                let band_rows = rows.next().expect("the band holds every chunk row");
-                if blocks_across == 1 {
-                    wait_below(flight, window);
-                    progress(done.load(Ordering::Relaxed));
-                }
+                let band_rows = rows.as_mut().and_then(|r| r.next());
+                wait_below(flight, window);
+                progress(done.load(Ordering::Relaxed) / blocks_across);
                 // A failed chunk ends the reading: what is in flight still finishes.
                 if lock(&error).is_some() {
                     return;
@@ -463,8 +468,11 @@ impl<R: Read + Seek + Send> ExrReader<R> {
                     continue;
                 }
                 // Scanline chunks decode straight into their rows; tiles into their own.
-                let mut band_rows = Some(band_rows).filter(|_| blocks_across == 1);
+                let mut band_rows = band_rows;
                 for tx in 0..blocks_across {
+                    if tx > 0 {
+                        wait_below(flight, window);
+                    }
                     let index = k * blocks_across + tx;
                     let buf = lock(&pool).pop().unwrap_or_default();
                     let chunk = part.read_chunk(src, index, (tx, k), buf);
@@ -476,7 +484,7 @@ impl<R: Read + Seek + Send> ExrReader<R> {
                         }
                     };
                     let out = band_rows.take();
-                    let (pool, tiles, fail) = (&pool, &tiles, &fail);
+                    let (pool, fail) = (&pool, &fail);
                     let job = InFlight::start(flight);
                     scope.spawn(move |_| {
                         let _job = job;
@@ -500,7 +508,12 @@ impl<R: Read + Seek + Send> ExrReader<R> {
                                     x0: 0,
                                 })
                                 .map(|()| {
-                                    lock(tiles).push((tile, bounds));
+                                    let bx = bounds.position.x() as usize;
+                                    let mut rows = lock(&tile_rows[k - k0]);
+                                    for (j, src) in tile.chunks_exact(stride.max(1)).enumerate() {
+                                        let at = j * row + bx * channels;
+                                        rows[at..at + stride].copy_from_slice(src);
+                                    }
                                 })
                             }
                         };
@@ -508,9 +521,8 @@ impl<R: Read + Seek + Send> ExrReader<R> {
                             fail(index, map_exr_error(part.path, e, Some(at)));
                         }
                         lock(pool).push(data);
-                        if blocks_across == 1 {
-                            done.fetch_add(bh, Ordering::Relaxed);
-                        }
+                        // Lines for scanlines; for tiles, lines times tiles across.
+                        done.fetch_add(bh, Ordering::Relaxed);
                     });
                 }
             }
@@ -519,19 +531,14 @@ impl<R: Read + Seek + Send> ExrReader<R> {
         if let Some((_, e)) = error.into_inner().unwrap_or_else(|p| p.into_inner()) {
             return Err(e);
         }
-        progress(done.load(Ordering::Relaxed));
-        for (tile, bounds) in tiles.into_inner().unwrap_or_else(|p| p.into_inner()) {
-            let bx = bounds.position.x() as usize;
-            let by = bounds.position.y() as usize - y_first;
-            let len = bounds.size.x() * channels;
-            for (j, src) in tile.chunks_exact(len.max(1)).enumerate() {
-                let at = (by + j) * row + bx * channels;
-                band[at..at + len].copy_from_slice(src);
-            }
-        }
+        progress(done.load(Ordering::Relaxed) / blocks_across);
         Ok(())
     }
 }
+
+/// Tiles read and not yet decoded for each of the pool's threads, in
+/// [`RowReader::read_rest_half`]: enough for the reading thread to keep ahead.
+const TILES_IN_FLIGHT_PER_THREAD: usize = 32;
 
 /// The most lines [`RowReader::read_rest_half`] decodes at once, whatever the thread count
 /// (unless one row of chunks is taller): a bound on the decoders' memory beside the held
@@ -646,8 +653,9 @@ impl<R: Read + Seek + Send> RowReader for ExrReader<R> {
         // costs its decoder about 25 MB), each decoded straight into its place. Scanline
         // chunks go through one window: the next chunk is read as soon as one is decoded, so
         // that no thread waits for a batch to end (the batches left about a tenth of the two
-        // cores idle in pass 1). A row of tiles is already a chunk for each of several
-        // threads, decoded into buffers of its own: those go in batches.
+        // cores idle in pass 1). Tiles go through one window too, a few to each thread:
+        // in batches of a row of tiles, each batch ended with a thread idle, and the tiles
+        // were copied into place on the reading thread alone.
         let threads = rayon::current_num_threads().div_ceil(self.blocks_across.max(1));
         let per_batch = BATCH_LINES
             .div_ceil(self.block_height)
@@ -657,7 +665,10 @@ impl<R: Read + Seek + Send> RowReader for ExrReader<R> {
             let most = (HALF_LINES_IN_FLIGHT / self.block_height).max(per_batch);
             (chunk_rows, per_batch.max(2 * threads).min(most))
         } else {
-            (per_batch, usize::MAX)
+            (
+                chunk_rows,
+                TILES_IN_FLIGHT_PER_THREAD * rayon::current_num_threads(),
+            )
         };
         // The lines reported, which only grow.
         let mut reported = 0;
