@@ -575,7 +575,7 @@ fn running_sums_sse2(evens: &[u8], odds: &[u8], a: u8, b: u8, out: &mut [u8]) ->
 mod running_sum_tests {
     use super::*;
 
-    /// Against the plain loop, on every length from 0 to 100 and some long ones (the blocks
+    /// Against the plain loop, on every length from 0 to 99 and some long ones (the blocks
     /// of 16, the tail after them, and the carry from block to block), from random starting values.
     #[test]
     fn the_blocks_give_the_plain_running_sums() {

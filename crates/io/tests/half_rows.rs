@@ -169,6 +169,45 @@ fn decoded_half_rows_are_the_f32_rows_converted_on_files_the_crate_writes() {
     }
 }
 
+/// Tiles taller than the reader's window of 512 lines: the window is then one row of tiles
+/// (5 here), and every tile still lands in its place, the last row of tiles cut short. Both
+/// readings are checked against the values written, not only against each other.
+#[test]
+fn tiles_taller_than_the_line_window_are_decoded_in_place() {
+    let mut rng = Rng(0x9e37_79b9);
+    for compression in [Compression::ZIP1, Compression::PIZ] {
+        let (w, h) = (37, 1100);
+        // The crate writes channels in name order: B, G, R.
+        let planes: Vec<Vec<half::f16>> = (0..3)
+            .map(|_| {
+                let mut v = || half::f16::from_f32(rng.below(60_000) as f32 / 7.0);
+                (0..w * h).map(|_| v()).collect()
+            })
+            .collect();
+        let list = ["B", "G", "R"]
+            .iter()
+            .zip(&planes)
+            .map(|(name, v)| AnyChannel::new(*name, FlatSamples::F16(v.clone())))
+            .collect();
+        let blocks = Blocks::Tiles(Vec2(8, 600));
+        let bytes = chunks::write_exr(Vec2(w, h), compression, blocks, list);
+        let what = format!("{w}×{h} in 8×600 tiles, {compression:?}");
+        let written: Vec<u16> = (0..w * h)
+            .flat_map(|i| [2, 1, 0].map(|c| planes[c][i].to_bits()))
+            .collect();
+        let (rest, _) = by_rest(&bytes, 0);
+        let bad = |got: &[u16]| got.iter().zip(&written).position(|(a, b)| a != b);
+        assert_eq!(rest.len(), written.len(), "{what}");
+        assert_eq!(
+            bad(&rest),
+            None,
+            "{what}: read_rest_half, value (pixel × 3 + channel)"
+        );
+        assert_eq!(bad(&by_rows(&bytes)), None, "{what}: read_row, value");
+        assert_same(&bytes, &what);
+    }
+}
+
 #[test]
 fn decoded_half_rows_are_the_f32_rows_converted_on_the_corpus() {
     let Some(files) = chunks::corpus_exr_files() else {

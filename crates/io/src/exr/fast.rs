@@ -519,7 +519,7 @@ fn unpredict_from(d: &[u8], start: usize, end: usize, a: u8, b: u8, out: &mut [u
     let half = n.div_ceil(2);
     // Positions with a byte in both halves; the first half may have one more, at its end.
     let paired = end.min(n - half).max(start);
-    let (odds, evens) = (&d[half + start..half + paired], &d[start..paired]);
+    let (evens, odds) = (&d[start..paired], &d[half + start..half + paired]);
     let pairs = &mut out[2 * start..2 * paired];
     let (mut a, _) = hdrtm_core::running_sums_interleaved(evens, odds, a, b, pairs);
     for i in paired..end {

@@ -451,15 +451,12 @@ impl<R: Read + Seek + Send> ExrReader<R> {
             (None, rows.map(Mutex::new).collect())
         };
         let tile_rows = &tile_rows;
+        // Tile buffers come back for the next tiles, as the compressed buffers do.
+        let tiles = Mutex::new(Vec::<Vec<T>>::new());
+        let tiles = &tiles;
         rayon::in_place_scope(|scope| {
             for k in k0..k0 + n {
-                let band_rows = rows.as_mut().and_then(|r| r.next());
-                wait_below(flight, window);
-                progress(done.load(Ordering::Relaxed) / blocks_across);
-                // A failed chunk ends the reading: what is in flight still finishes.
-                if lock(&error).is_some() {
-                    return;
-                }
+                let mut band_rows = rows.as_mut().and_then(|r| r.next());
                 // A chunk row with no announced line is neither read nor decoded: with
                 // one-line chunks (ZIPS, RLE, uncompressed) pass 1 reads a tenth of the file.
                 // Its rows in the band keep stale values, which `fast_row` never serves.
@@ -468,10 +465,12 @@ impl<R: Read + Seek + Send> ExrReader<R> {
                     continue;
                 }
                 // Scanline chunks decode straight into their rows; tiles into their own.
-                let mut band_rows = band_rows;
                 for tx in 0..blocks_across {
-                    if tx > 0 {
-                        wait_below(flight, window);
+                    wait_below(flight, window);
+                    progress(done.load(Ordering::Relaxed) / blocks_across);
+                    // A failed chunk ends the reading: what is in flight still finishes.
+                    if lock(&error).is_some() {
+                        return;
                     }
                     let index = k * blocks_across + tx;
                     let buf = lock(&pool).pop().unwrap_or_default();
@@ -500,21 +499,27 @@ impl<R: Read + Seek + Send> ExrReader<R> {
                                 x0: bounds.position.x() as usize,
                             }),
                             None => {
-                                let mut tile = vec![T::default(); bw * bh * channels];
+                                // Every wanted line of the tile is written before it is
+                                // copied, so a buffer from an earlier tile needs no zeroing.
+                                let mut tile = lock(tiles).pop().unwrap_or_default();
+                                tile.resize(bw * bh * channels, T::default());
                                 let stride = bw * channels;
-                                decode(fast::Dest {
+                                let decoded = decode(fast::Dest {
                                     out: &mut tile,
                                     stride,
                                     x0: 0,
-                                })
-                                .map(|()| {
+                                });
+                                if decoded.is_ok() {
                                     let bx = bounds.position.x() as usize;
                                     let mut rows = lock(&tile_rows[k - k0]);
-                                    for (j, src) in tile.chunks_exact(stride.max(1)).enumerate() {
+                                    let lines = tile.chunks_exact(stride.max(1)).enumerate();
+                                    for (j, src) in lines.filter(|&(j, _)| wanted(j)) {
                                         let at = j * row + bx * channels;
                                         rows[at..at + stride].copy_from_slice(src);
                                     }
-                                })
+                                }
+                                lock(tiles).push(tile);
+                                decoded
                             }
                         };
                         if let Err(e) = decoded {
@@ -665,10 +670,12 @@ impl<R: Read + Seek + Send> RowReader for ExrReader<R> {
             let most = (HALF_LINES_IN_FLIGHT / self.block_height).max(per_batch);
             (chunk_rows, per_batch.max(2 * threads).min(most))
         } else {
-            (
-                chunk_rows,
-                TILES_IN_FLIGHT_PER_THREAD * rayon::current_num_threads(),
-            )
+            // A few tiles a thread, and no more rows of tiles than the scanline window's
+            // lines (at least one row).
+            let rows_of_tiles = (HALF_LINES_IN_FLIGHT / self.block_height).max(1);
+            let most = self.blocks_across * rows_of_tiles;
+            let per_thread = TILES_IN_FLIGHT_PER_THREAD * rayon::current_num_threads();
+            (chunk_rows, per_thread.min(most))
         };
         // The lines reported, which only grow.
         let mut reported = 0;
