@@ -542,7 +542,7 @@ impl Group<'_> {
     /// per block, each component's coefficients, its inverse DCT (a DC-only block is one
     /// value), the colour conversion for a triplet, the rounding to half and the transfer
     /// `table` if any.
-    fn decode(&mut self, table: Option<&[u16]>, to: &[Target], out: &mut [u8]) -> Result<()> {
+    fn decode(&mut self, table: Option<&Table>, to: &[Target], out: &mut [u8]) -> Result<()> {
         let (w, h) = (self.w, self.h);
         let k = to.len();
         let across = w.div_ceil(8);
@@ -586,18 +586,23 @@ impl Group<'_> {
                     Some(table) => f16::from_bits(table[usize::from(x.to_bits())]),
                     None => x,
                 };
+                // Each line of the block made whole (8 values, no bounds checks), then its
+                // `cols` values copied: per value, the copy's length checks cost more than
+                // the table.
                 for (j, row) in halves.chunks_exact(8).take(rows).enumerate() {
                     let at = (y0 + j) * self.line + t.start;
                     if t.float {
-                        let dst = &mut out[at + 4 * x0..][..4 * cols];
-                        for (d, &x) in dst.chunks_exact_mut(4).zip(row) {
+                        let mut bytes = [0u8; 32];
+                        for (d, &x) in bytes.chunks_exact_mut(4).zip(row) {
                             d.copy_from_slice(&linear(x).to_f32().to_le_bytes());
                         }
+                        put(&mut out[at + 4 * x0..], &bytes, 4 * cols);
                     } else {
-                        let dst = &mut out[at + 2 * x0..][..2 * cols];
-                        for (d, &x) in dst.chunks_exact_mut(2).zip(row) {
+                        let mut bytes = [0u8; 16];
+                        for (d, &x) in bytes.chunks_exact_mut(2).zip(row) {
                             d.copy_from_slice(&linear(x).to_bits().to_le_bytes());
                         }
+                        put(&mut out[at + 2 * x0..], &bytes, 2 * cols);
                     }
                 }
             }
@@ -636,6 +641,18 @@ impl Group<'_> {
         }
         self.ac_at = next;
         Ok(stored)
+    }
+}
+
+/// Copies `bytes[..n]` to the start of `dst`: a whole line of a block (`n` is all of
+/// `bytes`, in every block but those at the right edge) as a copy of known length, not a call
+/// to `memmove`.
+#[inline(always)]
+fn put<const N: usize>(dst: &mut [u8], bytes: &[u8; N], n: usize) {
+    if n == N {
+        dst[..N].copy_from_slice(bytes);
+    } else {
+        dst[..n].copy_from_slice(&bytes[..n]);
     }
 }
 
@@ -743,10 +760,10 @@ fn transpose(x: &[[f32; 8]; 8]) -> [[f32; 8]; 8] {
 /// The inverse of the perceptual curve lossy values are stored through, on every half:
 /// `x^2.2` up to 1, `9.02501329156^(x − 1)` above, odd, and 0 for infinities and NaNs
 /// (the crate's table, built by the same `f32` formula).
-fn to_linear_table() -> &'static [u16] {
-    static TABLE: std::sync::OnceLock<Vec<u16>> = std::sync::OnceLock::new();
+fn to_linear_table() -> &'static Table {
+    static TABLE: std::sync::OnceLock<Box<Table>> = std::sync::OnceLock::new();
     TABLE.get_or_init(|| {
-        (0..=u16::MAX)
+        let table: Vec<u16> = (0..=u16::MAX)
             .map(|bits| {
                 let v = f16::from_bits(bits).to_f32();
                 if !v.is_finite() {
@@ -761,6 +778,13 @@ fn to_linear_table() -> &'static [u16] {
                 };
                 f16::from_f32(sign * linear).to_bits()
             })
-            .collect()
+            .collect();
+        table
+            .into_boxed_slice()
+            .try_into()
+            .expect("one entry per half")
     })
 }
+
+/// A value for each half's bits: indexing it needs no bounds check.
+type Table = [u16; 1 << 16];
