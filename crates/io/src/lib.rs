@@ -19,6 +19,7 @@ pub mod ldr;
 mod limits;
 pub mod pfm;
 mod png_strips;
+pub mod read_ahead;
 pub mod rgbe;
 pub mod space;
 

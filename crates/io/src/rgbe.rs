@@ -110,6 +110,22 @@ impl<R: Read> Src<R> {
         }
         Ok(true)
     }
+
+    /// Passes over `n` bytes; `false` if the file ends first.
+    #[inline]
+    fn skip(&mut self, mut n: usize) -> io::Result<bool> {
+        loop {
+            let here = n.min(self.end - self.pos);
+            self.pos += here;
+            n -= here;
+            if n == 0 {
+                return Ok(true);
+            }
+            if !self.refill()? {
+                return Ok(false);
+            }
+        }
+    }
 }
 
 /// Test inputs shared by the modules' tests.

@@ -485,6 +485,149 @@ fn a_header_claiming_a_gigapixel_square_hits_the_limit() {
     assert!(t.elapsed().as_secs() < 1);
 }
 
+/// A file of `h` rows of `w` pixels from `pixels` (runs and noise), each row new-style RLE
+/// (as the writer encodes it, when `w` allows), flat, or old-style RLE (a repeat pixel for
+/// every run of 3 or more), as `kinds` says row by row.
+fn mixed_file(w: usize, h: usize, pixels: &[[u8; 4]], kinds: &[u8]) -> Vec<u8> {
+    let mut v = format!("#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y {h} +X {w}\n").into_bytes();
+    let mut planes = Vec::new();
+    for (y, row) in pixels.chunks_exact(w).take(h).enumerate() {
+        match kinds[y % kinds.len()] % 3 {
+            0 => encode_scanline(row, &mut planes, &mut v),
+            1 => v.extend(row.iter().flatten()),
+            _ => {
+                let mut x = 0;
+                while x < w {
+                    let run = row[x..]
+                        .iter()
+                        .take_while(|p| **p == row[x])
+                        .count()
+                        .min(255);
+                    v.extend(row[x]);
+                    if run >= 3 && x > 0 && row[x][..3] != [1, 1, 1] {
+                        v.extend([1, 1, 1, (run - 1) as u8]);
+                        x += run;
+                    } else {
+                        x += 1;
+                    }
+                }
+            }
+        }
+    }
+    v
+}
+
+/// Every row read, or skipped as `skips` says: the result of each call.
+fn read_skipping(bytes: &[u8], skips: &[bool]) -> Vec<Result<Vec<f32>, String>> {
+    let Ok(mut r) = RgbeReader::from_reader(bytes, "mixed".into(), &Limits::default()) else {
+        return Vec::new();
+    };
+    let mut row = vec![0f32; r.info().row_len()];
+    (0..r.info().height)
+        .map(|y| {
+            let res = if skips[y % skips.len()] {
+                r.skip_row().map(|()| Vec::new())
+            } else {
+                r.read_row(&mut row).map(|()| row.clone())
+            };
+            res.map_err(|e| e.to_string())
+        })
+        .collect()
+}
+
+/// Each error of a new-style RLE scanline, in the first of three rows: skipping that row
+/// fails as reading it does, with the same message and offset.
+#[test]
+fn a_skipped_bad_rle_row_fails_as_a_read_one() {
+    let w = 10;
+    let good: Vec<u8> = [10u8, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9].repeat(4);
+    for (what, plane) in [
+        ("RLE literal of length 0", vec![0u8, 5]),
+        ("RLE run overflows the scanline", vec![128 + 11, 5]),
+        (
+            "RLE literal overflows the scanline",
+            vec![5, 1, 2, 3, 4, 5, 6, 1, 2, 3, 4, 5, 6],
+        ),
+        ("truncated", vec![10, 1, 2]),
+    ] {
+        let mut v = format!("#?RADIANCE\n\n-Y 3 +X {w}\n").into_bytes();
+        v.extend([2, 2, 0, w as u8]);
+        v.extend(&good[..22]);
+        v.extend(&plane);
+        if what != "truncated" {
+            v.extend(&good);
+            v.extend([2, 2, 0, w as u8]);
+            v.extend(&good);
+        }
+        let read = read_skipping(&v, &[false]);
+        let skipped = read_skipping(&v, &[true]);
+        let message = read[0].as_ref().expect_err(what);
+        assert!(message.contains(what), "{message}");
+        assert_eq!(skipped[0].as_ref().expect_err(what), message);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// Skipping a row (which walks new-style RLE without expanding it) leaves the reader
+    /// where reading it does, and fails where reading it fails, with the same error: on
+    /// whole files of every scanline kind and on every truncation of them.
+    #[test]
+    fn skipped_rows_leave_the_reader_where_read_rows_do(
+        w in prop_oneof![1usize..8, 8usize..300],
+        h in 1usize..6,
+        seed in proptest::collection::vec(prop_oneof![Just(7u8), Just(1u8), any::<u8>()], 64),
+        kinds in proptest::collection::vec(any::<u8>(), 1..4),
+        skips in proptest::collection::vec(any::<bool>(), 1..5),
+        cut in any::<proptest::sample::Index>(),
+        flip in (any::<proptest::sample::Index>(), prop_oneof![Just(0u8), Just(128u8), any::<u8>()]),
+    ) {
+        // Runs of one pixel and noise, so that rows hold runs and literals of every length
+        // (no red of 1 or 2: a pixel 1,1,1,n is a repeat in a flat row, and 2,2,… at a flat
+        // row's start an RLE header).
+        let mut k = 0usize;
+        let pixels: Vec<[u8; 4]> = (0..w * h)
+            .map(|i| {
+                if (i / 37) % 2 == 0 {
+                    [seed[(i / 37) % 64].max(3), 9, 9, 130]
+                } else {
+                    k += 1;
+                    let r = seed[k % 64].max(3);
+                    [r, seed[(k * 7) % 64], seed[(k * 13) % 64], 128 + seed[k % 3] % 8]
+                }
+            })
+            .collect();
+        let bytes = mixed_file(w, h, &pixels, &kinds);
+        let all = vec![false];
+        let read = read_skipping(&bytes, &all);
+        prop_assert!(read.iter().all(|r| r.is_ok()), "{read:?}");
+        let skipped = read_skipping(&bytes, &skips);
+        for (y, (a, b)) in read.iter().zip(&skipped).enumerate() {
+            if !skips[y % skips.len()] {
+                prop_assert_eq!(a, b, "row {}", y);
+            }
+        }
+        // A truncated file: the first failing call and its error are the same.
+        let short = &bytes[..cut.index(bytes.len())];
+        let first_err = |v: Vec<Result<Vec<f32>, String>>| {
+            v.into_iter().enumerate().find_map(|(y, r)| r.err().map(|e| (y, e)))
+        };
+        prop_assert_eq!(
+            first_err(read_skipping(short, &all)),
+            first_err(read_skipping(short, &skips))
+        );
+        // A corrupt byte (a literal of length 0, a run past the row's end, …): the same.
+        let mut bad = bytes.clone();
+        let at = flip.0.index(bad.len());
+        bad[at] = flip.1;
+        prop_assert_eq!(
+            first_err(read_skipping(&bad, &all)),
+            first_err(read_skipping(&bad, &skips))
+        );
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(2000))]
 

@@ -6,6 +6,7 @@ use super::scanline::ScanDecoder;
 use super::Src;
 use crate::atomic;
 use crate::color::{Primaries, WorkingSpace};
+use crate::read_ahead::ReadAhead;
 use crate::{Error, ImageInfo, InputFormat, Limits, Result, RowReader};
 use std::fs::File;
 use std::io::Read;
@@ -147,11 +148,13 @@ impl<R> RgbeReader<R> {
     }
 }
 
-impl RgbeReader<File> {
-    /// Opens `path`, parses the header and checks `limits`.
+impl RgbeReader<ReadAhead<File>> {
+    /// Opens `path`, parses the header and checks `limits`. The file is read ahead on a
+    /// thread of its own ([`ReadAhead`]): copying it out of the page cache is then not on
+    /// the reading thread.
     pub fn open(path: &Path, limits: &Limits) -> Result<Self> {
         let file = atomic::open_file(path)?;
-        RgbeReader::from_reader(file, path.to_path_buf(), limits)
+        RgbeReader::from_reader(ReadAhead::new(file), path.to_path_buf(), limits)
     }
 }
 
@@ -275,13 +278,18 @@ impl<R: Read + Send> RgbeReader<R> {
         Ok(())
     }
 
-    fn decode_scanline(&mut self) -> Result<()> {
-        let res = ScanDecoder {
+    /// The next scanline into `planes`, or passed over (`skip`: see [`ScanDecoder::skip`]).
+    fn decode_scanline(&mut self, skip: bool) -> Result<()> {
+        let mut decoder = ScanDecoder {
             src: &mut self.src,
             path: &self.info.path,
             scan: self.next_row,
-        }
-        .scanline(&mut self.planes);
+        };
+        let res = if skip {
+            decoder.skip(&mut self.planes)
+        } else {
+            decoder.scanline(&mut self.planes)
+        };
         self.failed = res.is_err();
         res
     }
@@ -302,7 +310,7 @@ impl<R: Read + Send> RowReader for RgbeReader<R> {
                 d.copy_from_slice(&pixel(exp, s[0], s[1], s[2], s[3]));
             }
         } else {
-            self.decode_scanline()?;
+            self.decode_scanline(false)?;
             let exp = &self.exp;
             let (r, rest) = self.planes.split_at(w);
             let (g, rest) = rest.split_at(w);
@@ -329,7 +337,7 @@ impl<R: Read + Send> RowReader for RgbeReader<R> {
     fn skip_row(&mut self) -> Result<()> {
         self.start_row(None)?;
         if self.image.is_none() {
-            self.decode_scanline()?;
+            self.decode_scanline(true)?;
         }
         self.next_row += 1;
         Ok(())

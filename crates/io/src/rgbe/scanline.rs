@@ -57,9 +57,30 @@ impl<R: Read> ScanDecoder<'_, R> {
         }
     }
 
+    #[inline]
+    fn pass(&mut self, n: usize) -> Result<()> {
+        match self.src.skip(n) {
+            Ok(true) => Ok(()),
+            Ok(false) => Err(self.eof()),
+            Err(e) => Err(Error::io(self.path, e)),
+        }
+    }
+
     /// Reads one scanline of `planes.len() / 4` pixels, in whichever encoding it uses
     /// (Radiance's `freadcolrs`).
     pub(super) fn scanline(&mut self, planes: &mut [u8]) -> Result<()> {
+        self.read_or_skip(planes, false)
+    }
+
+    /// Passes over one scanline as [`ScanDecoder::scanline`] reads it, with the same checks
+    /// and errors, but a new-style RLE scanline's bytes are neither copied nor expanded (its
+    /// runs are walked). Old-style and flat scanlines are decoded into `planes`: any pixel
+    /// may be a repeat, so they cannot be walked faster. Pass 1 skips nine rows in ten.
+    pub(super) fn skip(&mut self, planes: &mut [u8]) -> Result<()> {
+        self.read_or_skip(planes, true)
+    }
+
+    fn read_or_skip(&mut self, planes: &mut [u8], skip: bool) -> Result<()> {
         let len = planes.len() / 4;
         let start = self.src.offset();
         let mut first = [0u8; 4];
@@ -76,16 +97,20 @@ impl<R: Read> ScanDecoder<'_, R> {
                     start,
                 ));
             }
-            self.new_rle(planes, len)
+            self.new_rle((!skip).then_some(planes), len)
         } else {
             self.old_rle(planes, len, first, start)
         }
     }
 
     /// New-style RLE: four planes, each a sequence of runs (`128 + n`, value) and literals
-    /// (`n`, n values).
-    fn new_rle(&mut self, planes: &mut [u8], len: usize) -> Result<()> {
-        for plane in planes.chunks_exact_mut(len) {
+    /// (`n`, n values), expanded into `planes`, or only walked (with the same checks) if
+    /// there are none.
+    fn new_rle(&mut self, mut planes: Option<&mut [u8]>, len: usize) -> Result<()> {
+        for c in 0..4 {
+            let mut plane = planes
+                .as_deref_mut()
+                .map(|p| &mut p[c * len..(c + 1) * len]);
             let mut j = 0;
             while j < len {
                 let at = self.src.offset();
@@ -96,7 +121,9 @@ impl<R: Read> ScanDecoder<'_, R> {
                     if n > len - j {
                         return Err(self.bad("RLE run overflows the scanline", at));
                     }
-                    plane[j..j + n].fill(val);
+                    if let Some(p) = plane.as_deref_mut() {
+                        p[j..j + n].fill(val);
+                    }
                     j += n;
                 } else {
                     let n = usize::from(code);
@@ -106,7 +133,10 @@ impl<R: Read> ScanDecoder<'_, R> {
                     if n > len - j {
                         return Err(self.bad("RLE literal overflows the scanline", at));
                     }
-                    self.fill(&mut plane[j..j + n])?;
+                    match plane.as_deref_mut() {
+                        Some(p) => self.fill(&mut p[j..j + n])?,
+                        None => self.pass(n)?,
+                    }
                     j += n;
                 }
             }
@@ -407,7 +437,7 @@ mod tests {
             path: Path::new("x"),
             scan: 0,
         };
-        dec.new_rle(&mut back, 300).unwrap();
+        dec.new_rle(Some(&mut back), 300).unwrap();
         for c in 0..4 {
             assert_eq!(&back[c * 300..(c + 1) * 300], &plane[..]);
         }
