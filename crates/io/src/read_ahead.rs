@@ -15,7 +15,7 @@ const BLOCK: usize = 1 << 18;
 /// Blocks read and not yet taken, at most.
 const AHEAD: usize = 4;
 
-/// A reader that reads its source on a thread of its own, up to [`AHEAD`] blocks ahead, and
+/// A reader that reads its source on a thread of its own, up to four blocks ahead, and
 /// hands back what it read, errors included, in order.
 ///
 /// The thread ends at the end of the source, at an error, or once the `ReadAhead` is dropped
