@@ -662,46 +662,40 @@ impl<R: Read + Seek + Send> RowReader for ExrReader<R> {
         // in batches of a row of tiles, each batch ended with a thread idle, and the tiles
         // were copied into place on the reading thread alone.
         let threads = rayon::current_num_threads().div_ceil(self.blocks_across.max(1));
-        let per_batch = BATCH_LINES
-            .div_ceil(self.block_height)
-            .max(threads.min(HALF_LINES_IN_FLIGHT / self.block_height));
-        let chunk_rows = height.div_ceil(self.block_height);
-        let (batch, window) = if self.blocks_across == 1 {
-            let most = (HALF_LINES_IN_FLIGHT / self.block_height).max(per_batch);
-            (chunk_rows, per_batch.max(2 * threads).min(most))
+        let window = if self.blocks_across == 1 {
+            // At least BATCH_LINES lines and a chunk a thread, at least two a thread when
+            // they fit in HALF_LINES_IN_FLIGHT lines (unless one chunk is taller).
+            let fewest = BATCH_LINES
+                .div_ceil(self.block_height)
+                .max(threads.min(HALF_LINES_IN_FLIGHT / self.block_height));
+            let most = (HALF_LINES_IN_FLIGHT / self.block_height).max(fewest);
+            fewest.max(2 * threads).min(most)
         } else {
             // A few tiles a thread, and no more rows of tiles than the scanline window's
             // lines (at least one row).
             let rows_of_tiles = (HALF_LINES_IN_FLIGHT / self.block_height).max(1);
             let most = self.blocks_across * rows_of_tiles;
             let per_thread = TILES_IN_FLIGHT_PER_THREAD * rayon::current_num_threads();
-            (chunk_rows, per_thread.min(most))
+            per_thread.min(most)
         };
-        // The lines reported, which only grow.
+        // The rest of the picture in one pass through the window; the lines reported only
+        // grow.
+        let k = self.next_block_row;
+        let chunk_rows = height.div_ceil(self.block_height);
         let mut reported = 0;
-        let mut result = Ok(());
-        while self.loaded_end < height {
-            let k = self.next_block_row;
-            let n = batch.min(chunk_rows - k);
-            let y_end = height.min((k + n) * self.block_height);
-            let rows = &mut dst[(self.loaded_end - first) * row..(y_end - first) * row];
-            let before = self.loaded_end - first;
-            let mut report = |lines: usize| {
-                if lines > reported {
-                    progress(lines);
-                    reported = lines;
-                }
-            };
-            result = self.decode_rows(&layout, (k, n), window, rows, &mut |lines| {
-                report(before + lines);
-            });
-            if result.is_err() {
-                break;
+        let result = self.decode_rows(&layout, (k, chunk_rows - k), window, dst, &mut |lines| {
+            if lines > reported {
+                progress(lines);
+                reported = lines;
             }
-            self.next_block_row += n;
-            self.loaded_end = y_end;
-            self.next_row = y_end;
-            report(y_end - first);
+        });
+        if result.is_ok() {
+            self.next_block_row = chunk_rows;
+            self.loaded_end = height;
+            self.next_row = height;
+            if reported < height - first {
+                progress(height - first);
+            }
         }
         self.fast = Some(layout);
         result
