@@ -58,8 +58,9 @@ pub struct ImageInfo {
     /// orientation, the part or layer chosen, ...), as `(key, value)` pairs.
     pub notes: Vec<(String, String)>,
     /// Whether decoding costs much more than holding the result: OpenEXR whose compression
-    /// goes through a costly decoder (ZIP, ZIPS, PIZ, PXR24, DWA) and whose every value is
-    /// exactly a binary16 (half channels, no colour conversion).
+    /// goes through a costly decoder (ZIP, ZIPS, PIZ, PXR24, B44, B44A, DWA: all but NONE
+    /// and RLE) and whose every value is exactly a binary16 (half channels, no colour
+    /// conversion).
     /// A two-pass tool then decodes once and holds the rows as `f16` (lossless, half the
     /// bytes of `f32`) when they fit its memory budget, instead of decoding twice
     /// ([`ImageInfo::half_bytes`]).

@@ -127,11 +127,8 @@ fn a_costly_half_exr_is_decoded_once_and_maps_to_the_same_bytes_as_streaming() {
         let mut j = job(&src, &twice);
         j.stream = Some(true);
         let streamed = hdrtm_pipeline::run(j).unwrap();
-        // B44's decoder and RLE are cheap: they stream and decode twice.
-        let costly = matches!(
-            compression,
-            Compression::PIZ | Compression::PXR24 | Compression::ZIP16 | Compression::ZIP1
-        );
+        // RLE is cheap: it streams and decodes twice.
+        let costly = compression != Compression::RLE;
         assert_eq!(auto.held_half, costly, "{compression:?}");
         assert_eq!(auto.streamed, !costly, "{compression:?}");
         assert!(!streamed.held_half && streamed.streamed && streamed.passes == 2);

@@ -300,16 +300,18 @@ impl<R: Read + Seek> ExrReader<R> {
             .slots
             .iter()
             .all(|&c| header.channels.list[c].sample_type == SampleType::F16);
-        // B44 has a decoder of its own (`b44`): decoding it twice costs about as much time as
-        // holding it (within 4 % on `bench/matrix.py`'s photograph, held in huge pages), at
-        // less than half the memory. ZIP and ZIPS are held: inflating every chunk twice cost
-        // 21 % and 9 % more time there once the held picture faults in 2 MiB pages
-        // (`hdrtm_core::memory::zeroed_held`); before that, holding them did not pay.
-        // Uncompressed and RLE chunks cost little more to read than to copy.
+        // Uncompressed and RLE chunks cost little more to read than to copy: they stream.
+        // Every other codec is held. ZIP and ZIPS: inflating every chunk twice cost 21 % and
+        // 9 % more time on `bench/matrix.py`'s photograph once the held picture faults in
+        // 2 MiB pages (`hdrtm_core::memory::zeroed_held`); before that, holding them did not
+        // pay. B44 and B44A, whose decoder (`b44`) is cheap, streamed until the held pass 1
+        // read through a window of chunks and pass 2 mapped blocks as pool jobs: then
+        // decoding them twice cost 26 % more time than holding them (169 against 134 ms) for
+        // 20 against 54 MiB, still under a quarter of luminance-hdr-cli's 227 MiB.
         // (Subsampled B44 has no fast path, so it is never decoded once either way.)
         let costly = !matches!(
             header.compression,
-            Compression::Uncompressed | Compression::RLE | Compression::B44 | Compression::B44A
+            Compression::Uncompressed | Compression::RLE
         );
         let info = ImageInfo {
             path: path.to_path_buf(),
