@@ -85,12 +85,14 @@ fn decode_rgb24(path: &Path) -> Vec<Vec<u8>> {
 /// An HDR10 clip (PQ, BT.2020, 10-bit HEVC, nearly lossless) of `frames` in cd/m² (BT.709
 /// primaries), at `fps`; with a half-second AAC tone when `audio`.
 fn make_pq_video(path: &Path, frames: &[Vec<f32>], fps: u32, audio: bool) {
-    // gbrpf32le: planes G, B, R; zscale's linear 1.0 is its npl, 10000 cd/m².
+    // gbrpf32le: planes G, B, R; zscale's linear 1.0 is its npl, 10000 cd/m², PQ's peak.
+    // Brighter values are clipped to it, as a PQ master is: Debian's ffmpeg 5.1.9 turns
+    // them into 0 (black), where earlier builds clipped them.
     let mut raw = Vec::new();
     for f in frames {
         for p in [1, 2, 0] {
             for px in f.chunks_exact(3) {
-                raw.extend_from_slice(&(px[p] / 10000.0).to_le_bytes());
+                raw.extend_from_slice(&(px[p] / 10000.0).clamp(0.0, 1.0).to_le_bytes());
             }
         }
     }
