@@ -663,7 +663,7 @@ impl<R: Read + Seek + Send> RowReader for ExrReader<R> {
         // cores idle in pass 1). Tiles go through one window too, a few to each thread:
         // in batches of a row of tiles, each batch ended with a thread idle, and the tiles
         // were copied into place on the reading thread alone.
-        let threads = rayon::current_num_threads().div_ceil(self.blocks_across.max(1));
+        let threads = rayon::current_num_threads();
         let window = if self.blocks_across == 1 {
             // At least BATCH_LINES lines and a chunk a thread, at least two a thread when
             // they fit in HALF_LINES_IN_FLIGHT lines (unless one chunk is taller).
@@ -677,8 +677,7 @@ impl<R: Read + Seek + Send> RowReader for ExrReader<R> {
             // lines (at least one row).
             let rows_of_tiles = (HALF_LINES_IN_FLIGHT / self.block_height).max(1);
             let most = self.blocks_across * rows_of_tiles;
-            let per_thread = TILES_IN_FLIGHT_PER_THREAD * rayon::current_num_threads();
-            per_thread.min(most)
+            (TILES_IN_FLIGHT_PER_THREAD * threads).min(most)
         };
         // The rest of the picture in one pass through the window; the lines reported only
         // grow.
