@@ -14,12 +14,17 @@ fn num(v: f64) -> String {
 }
 
 /// How the input was read, as `--print-params` and `-v` both say it: "decoded into memory",
-/// or "streamed in N passes" (only the sampled rows when nothing is written).
+/// "decoded once, held as f16", or "streamed in N passes" (only the sampled rows when nothing
+/// is written), with the rows held from pass 1 if any.
 pub fn reading(r: &Report) -> String {
     match (r.streamed, r.passes) {
         _ if r.held_half => "decoded once, held as f16".to_string(),
         (false, _) => "decoded into memory".to_string(),
         (true, 1) => "streamed in one pass".to_string(),
+        (true, 2) if r.held_rows > 0 => format!(
+            "streamed in two passes (the first {} of {} rows held from pass 1)",
+            r.held_rows, r.info.height
+        ),
         (true, 2) => "streamed in two passes".to_string(),
         (true, n) => format!("streamed in {n} passes"),
     }
@@ -230,6 +235,7 @@ pub fn json(r: &Report) -> Value {
         "streamed": r.streamed,
         "passes": r.passes,
         "held_half": r.held_half,
+        "held_rows": r.held_rows,
         "params": r.params,
         "estimate": r.estimate,
         "pixels": r.pixels.map(|p| json!({"nonfinite": p.nonfinite, "negative": p.negative})),

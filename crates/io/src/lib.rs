@@ -65,6 +65,13 @@ pub struct ImageInfo {
     /// bytes of `f32`) when they fit its memory budget, instead of decoding twice
     /// ([`ImageInfo::half_bytes`]).
     pub decode_once: bool,
+    /// Whether decoding costs much more than holding the result, whatever the sample type
+    /// (OpenEXR through a costly decoder with a fast path, [`ImageInfo::decode_once`] without
+    /// its half-only condition), and the reader, told which rows will be read
+    /// ([`RowReader::announce_rows`]), skips chunks holding none of them without decoding
+    /// them. A two-pass tool that streams such an image can then hold the first rows of
+    /// pass 1 and decode only the rest again.
+    pub costly_decode: bool,
     /// The primaries of the decoded rows: Rec. 709, or linear Rec. 2020 when the reader was
     /// asked for a wide working space and the file's primaries reach outside Rec. 709
     /// ([`OpenOptions::wide_working`]).

@@ -248,6 +248,7 @@ impl<R: Read + Seek + Send> PfmReader<R> {
                 streaming: true,
                 notes,
                 decode_once: false,
+                costly_decode: false,
                 working: crate::color::WorkingSpace::Rec709,
             },
             src: reader,

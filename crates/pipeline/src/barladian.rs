@@ -165,6 +165,20 @@ pub(crate) fn run(
         && info.half_bytes() <= HALF_BUDGET;
     let ctx = |e| Error::core(&job.input, e);
     let n = check_blocks(&job, width, height)?;
+    // A costly decoder's image that streams anyway (too large for the f16 budget, or not
+    // half) keeps its first rows from pass 1, within a budget, and pass 2 decodes only the
+    // rest. Not when streaming is asked for, as above.
+    let hold_rows = streamed
+        && !held_half
+        && job.stream.is_none()
+        && job.output.is_some()
+        && job.estimate.is_none()
+        && info.costly_decode;
+    let held_rows = if hold_rows {
+        rows_to_hold(info.row_len(), height, n)
+    } else {
+        0
+    };
     let mut sampler =
         Sampler::new(width, height, &job.params, info.luminance_scale).map_err(ctx)?;
     let passes = u64::from(job.output.is_some()) + u64::from(!(streamed && job.estimate.is_some()));
@@ -176,6 +190,7 @@ pub(crate) fn run(
     let row_len = info.row_len();
     let mut image: Vec<f32> = Vec::new();
     let mut half: Vec<f16> = Vec::new();
+    let mut held: Vec<f32> = Vec::new();
     if streamed && job.estimate.is_some() {
         // Nothing to estimate: pass 1 is not needed.
     } else if held_half {
@@ -197,14 +212,28 @@ pub(crate) fn run(
     } else if streamed {
         let mut row = vec![0f32; row_len];
         let last = sampler.grid().row_indices().last().unwrap_or(0);
-        // Mapped decoders (OpenEXR) then convert the sampled rows only.
-        reader.announce_rows(std::sync::Arc::new(sampler.row_filter()));
+        if held_rows > 0 {
+            let bytes = (held_rows as u64 * row_len as u64).saturating_mul(4);
+            job.open.limits.check_alloc(&job.input, bytes)?;
+            // Fresh zero pages, faulting in 2 MiB at a time where the system allows it.
+            held = vec![0f32; held_rows * row_len];
+            hdrtm_core::memory::advise_huge_pages(&mut held);
+        }
+        // Mapped decoders (OpenEXR) then convert the sampled rows (and the held ones) only.
+        let sampled = sampler.row_filter();
+        reader.announce_rows(std::sync::Arc::new(move |y| y < held_rows || sampled(y)));
         for y in 0..height {
-            // Rows below the last sampled one need not be read at all.
-            if y > last {
+            // Rows below the last sampled (and held) one need not be read at all.
+            if y > last && y >= held_rows {
                 break;
             }
-            if sampler.wants_row(y) {
+            if y < held_rows {
+                let row = &mut held[y * row_len..(y + 1) * row_len];
+                reader.read_row(row)?;
+                if sampler.wants_row(y) {
+                    sampler.push_row(y, row, sc).map_err(ctx)?;
+                }
+            } else if sampler.wants_row(y) {
                 reader.read_row(&mut row)?;
                 sampler.push_row(y, &row, sc).map_err(ctx)?;
             } else {
@@ -236,7 +265,7 @@ pub(crate) fn run(
         at(height as u64);
     }
     drop(reader);
-    if held_half {
+    if held_half || held_rows > 0 {
         // The decoders' threads leave freed buffers in their arenas; pass 2's threads would
         // not reuse them, and the held picture makes this run's peak.
         hdrtm_core::memory::trim_heap();
@@ -297,7 +326,7 @@ pub(crate) fn run(
         } else if streamed {
             let reader = crate::input::open(&job.input, &open)?;
             check_same(&info, reader.info())?;
-            Source::Stream(reader)
+            Source::Stream(reader, &mut held)
         } else {
             ImageView::new(&image, width, height, sc).map_err(ctx)?;
             Source::Memory(&image)
@@ -326,6 +355,7 @@ pub(crate) fn run(
             1
         },
         held_half,
+        held_rows,
         params: job.params,
         estimate,
         pixels: stats,
@@ -339,8 +369,10 @@ pub(crate) fn run(
 enum Source<'a> {
     /// The image decoded in pass 1.
     Memory(&'a [f32]),
-    /// A second reader over the file.
-    Stream(Box<dyn RowReader>),
+    /// A second reader over the file, and the first rows held from pass 1 (whole blocks, or
+    /// the whole image), which the reader skips; once mapped, a held block is the reader's
+    /// buffer for a later one.
+    Stream(Box<dyn RowReader>, &'a mut [f32]),
     /// The image decoded in pass 1, held as `f16` (exact: the file's own half values), its
     /// memory given back as pass 2 maps it.
     Half(&'a mut [f16]),
@@ -349,6 +381,27 @@ enum Source<'a> {
 /// The most a costly decoder's image is held as `f16` instead of being decoded twice: a
 /// 3600 × 2060 RGB picture takes 44 MB; larger ones stream.
 pub const HALF_BUDGET: u64 = 64 << 20;
+
+/// The most of a streamed image's first rows that pass 1 of a costly decoder
+/// ([`ImageInfo::costly_decode`]) holds as `f32` for pass 2, which then decodes only the rest:
+/// 32 MiB, 38 % of a 3600 × 2060 RGB float picture, which keeps its run under a quarter of
+/// luminance-hdr-cli's peak memory (227 MiB), as the f16 budget does.
+pub const ROWS_BUDGET: u64 = 32 << 20;
+
+/// Rows pass 2 maps as one block: whole groups of `n` subpixel rows, about
+/// [`BLOCK_VALUES`] values.
+fn block_rows(row_in: usize, height: usize, n: usize) -> usize {
+    ((BLOCK_VALUES / row_in.max(1)).clamp(1, height.max(1)) / n).max(1) * n
+}
+
+/// How many of a streamed image's first rows pass 1 holds: whole blocks of pass 2 within
+/// [`ROWS_BUDGET`], or every row when they all fit.
+fn rows_to_hold(row_in: usize, height: usize, n: usize) -> usize {
+    let block = block_rows(row_in, height, n);
+    let block_bytes = (block as u64 * row_in as u64).saturating_mul(4).max(1);
+    let blocks = usize::try_from(ROWS_BUDGET / block_bytes).unwrap_or(usize::MAX);
+    blocks.saturating_mul(block).min(height)
+}
 
 /// Blocks of rows in flight between the stages (pass 2 over a picture in memory maps up to
 /// this many at once).
@@ -400,8 +453,7 @@ fn map_and_write(
 ) -> Result<RowStats> {
     let (width, height, sc) = (info.width, info.height, info.channels);
     let (row_in, row_out) = (width * sc, width / n * dc);
-    // Whole groups of n subpixel rows per block.
-    let block_rows = ((BLOCK_VALUES / row_in.max(1)).clamp(1, height) / n).max(1) * n;
+    let block_rows = block_rows(row_in, height, n);
     let kind = writer.sample_kind();
     let blocks: Vec<(usize, usize)> = (0..height)
         .step_by(block_rows)
@@ -463,24 +515,41 @@ fn map_and_write(
                 );
                 order.map(jobs.collect(), &mut free, &events, &events_rx, &to_writer)
             }
-            Source::Stream(mut reader) => {
+            Source::Stream(mut reader, held) => {
+                // Unbounded: the buffers bound what is in flight.
                 let (to_mapper, from_reader) =
-                    mpsc::sync_channel::<hdrtm_io::Result<(Vec<f32>, usize)>>(IN_FLIGHT);
-                let (free_in, free_in_rx) = mpsc::channel::<Vec<f32>>();
+                    mpsc::channel::<hdrtm_io::Result<(InBuf<'_>, usize)>>();
+                let (free_in, free_in_rx) = mpsc::channel::<InBuf<'_>>();
+                // The blocks held from pass 1 come first; the reader skips their rows.
+                let held_rows = held.len() / row_in.max(1);
+                let first_read = blocks.partition_point(|&(y, rows)| y + rows <= held_rows);
+                let mut held_blocks = held.chunks_mut(block_values.max(1));
                 let blocks = &blocks;
                 scope.spawn(move || {
+                    if held_rows > 0 {
+                        // Chunks holding only held rows are then neither read nor decoded.
+                        reader.announce_rows(std::sync::Arc::new(move |y| y >= held_rows));
+                        if let Err(e) = (0..held_rows).try_for_each(|_| reader.skip_row()) {
+                            let _ = to_mapper.send(Err(e));
+                            return;
+                        }
+                    }
+                    // A held block, once mapped, comes back as a buffer: the reader decodes
+                    // further ahead while pass 2 maps the held rows, in the same memory.
                     let mut spare = IN_FLIGHT;
-                    for &(_, rows) in blocks {
-                        let mut buf = if spare > 0 {
-                            spare -= 1;
-                            vec![0f32; block_rows * row_in]
-                        } else {
-                            match free_in_rx.recv() {
+                    for &(_, rows) in &blocks[first_read..] {
+                        let mut buf = match free_in_rx.try_recv() {
+                            Ok(b) => b,
+                            Err(_) if spare > 0 => {
+                                spare -= 1;
+                                InBuf::Own(vec![0f32; block_rows * row_in])
+                            }
+                            Err(_) => match free_in_rx.recv() {
                                 Ok(b) => b,
                                 Err(_) => return,
-                            }
+                            },
                         };
-                        let read = buf[..rows * row_in]
+                        let read = buf.values()[..rows * row_in]
                             .chunks_exact_mut(row_in)
                             .try_for_each(|r| reader.read_row(r));
                         let failed = read.is_err();
@@ -492,24 +561,31 @@ fn map_and_write(
                 let mut total = RowStats::default();
                 let mut done = 0;
                 let mut result: Result<()> = Ok(());
-                for &(_, rows) in blocks {
+                for (i, &(_, rows)) in blocks.iter().enumerate() {
                     // A closed channel means the writer failed: its error is reported below.
                     let Some(mut out) = free.pop().or_else(|| next_free(&events_rx)) else {
                         break;
                     };
-                    let mapped = match from_reader.recv() {
-                        Ok(Ok((buf, got))) => {
-                            debug_assert_eq!(got, rows);
-                            let m =
-                                map(&buf, &mut out, rows).map_err(|e| Error::core(&info.path, e));
-                            let _ = free_in.send(buf);
-                            m
+                    let held = held_blocks.next().filter(|_| i < first_read);
+                    let mapped = if let Some(src) = held {
+                        let m = map(src, &mut out, rows).map_err(|e| Error::core(&info.path, e));
+                        let _ = free_in.send(InBuf::Held(src));
+                        m
+                    } else {
+                        match from_reader.recv() {
+                            Ok(Ok((mut buf, got))) => {
+                                debug_assert_eq!(got, rows);
+                                let m = map(buf.values(), &mut out, rows)
+                                    .map_err(|e| Error::core(&info.path, e));
+                                let _ = free_in.send(buf);
+                                m
+                            }
+                            Ok(Err(e)) => Err(e.into()),
+                            Err(_) => Err(Error::Internal {
+                                path: info.path.clone(),
+                                message: "the reader stopped unexpectedly".into(),
+                            }),
                         }
-                        Ok(Err(e)) => Err(e.into()),
-                        Err(_) => Err(Error::Internal {
-                            path: info.path.clone(),
-                            message: "the reader stopped unexpectedly".into(),
-                        }),
                     };
                     match mapped {
                         Ok(stats) => total += stats,
@@ -538,6 +614,22 @@ fn map_and_write(
         written?;
         Ok(total)
     })
+}
+
+/// A block of rows pass 2's reader decodes into: its own, or a block of the rows held from
+/// pass 1, already mapped.
+enum InBuf<'a> {
+    Own(Vec<f32>),
+    Held(&'a mut [f32]),
+}
+
+impl InBuf<'_> {
+    fn values(&mut self) -> &mut [f32] {
+        match self {
+            InBuf::Own(v) => v,
+            InBuf::Held(s) => s,
+        }
+    }
 }
 
 /// The next buffer the writer gives back; `None` once it is gone (it failed). Only the

@@ -10,6 +10,7 @@
 #![forbid(unsafe_code)]
 
 mod barladian;
+pub use barladian::{HALF_BUDGET, ROWS_BUDGET};
 mod error;
 mod gainmap;
 pub mod input;
@@ -112,6 +113,9 @@ pub struct Report {
     /// Whether pass 1 decoded the whole file once and pass 2 mapped the image held as `f16`
     /// ([`hdrtm_io::ImageInfo::decode_once`]).
     pub held_half: bool,
+    /// The first rows pass 1 held as `f32` for pass 2, which decoded only the rest (0 unless
+    /// a costly decoder's image streamed: [`hdrtm_io::ImageInfo::costly_decode`]).
+    pub held_rows: usize,
     pub params: Params,
     /// The default operator's estimate (made for reports with the other operators too).
     pub estimate: Estimate,

@@ -30,6 +30,22 @@ fn job(input: &Path, output: &Path) -> Job {
     Job::new(input, Some(output.to_path_buf()))
 }
 
+/// Runs `input` to `output` with `--streaming` as `stream` says (`None`: auto),
+/// `--supersample n` and `bits` bits a sample.
+fn run_as(
+    input: &Path,
+    output: &Path,
+    stream: Option<bool>,
+    n: usize,
+    bits: u8,
+) -> hdrtm_pipeline::Report {
+    let mut j = job(input, output);
+    j.stream = stream;
+    j.supersample = n;
+    j.out_options.bit_depth = bits;
+    hdrtm_pipeline::run(j).unwrap()
+}
+
 #[test]
 fn memory_and_streaming_write_the_same_bytes_for_every_operator() {
     let dir = tempfile::tempdir().unwrap();
@@ -50,34 +66,67 @@ fn memory_and_streaming_write_the_same_bytes_for_every_operator() {
     }
 }
 
-/// Writes a `w × h` half-float OpenEXR with `compression` (the exr crate, as other tools do),
-/// fine texture over five decades.
+/// Writes a `w × h` RGB OpenEXR with `compression` (the exr crate, as other tools do),
+/// scanlines in increasing order, of the pixels `rgb` gives (`x`, `y`), stored as half or
+/// float.
+fn write_exr(
+    path: &Path,
+    (w, h): (usize, usize),
+    compression: exr::compression::Compression,
+    half: bool,
+    rgb: impl Sync + Fn(usize, usize) -> [f32; 3],
+) {
+    use exr::prelude::*;
+    let encoding = Encoding {
+        compression,
+        blocks: Blocks::ScanLines,
+        line_order: LineOrder::Increasing,
+    };
+    let at = |p: Vec2<usize>| rgb(p.x(), p.y());
+    let written = if half {
+        let channels = SpecificChannels::rgb(|p| at(p).map(f16::from_f32).into());
+        Image::from_encoded_channels((w, h), encoding, channels)
+            .write()
+            .to_file(path)
+    } else {
+        let channels = SpecificChannels::rgb(|p| at(p).into());
+        Image::from_encoded_channels((w, h), encoding, channels)
+            .write()
+            .to_file(path)
+    };
+    written.unwrap();
+}
+
+/// A `w × h` half-float OpenEXR with `compression`, fine texture over five decades.
 fn exr_scene(
     dir: &Path,
     w: usize,
     h: usize,
     compression: exr::compression::Compression,
 ) -> PathBuf {
-    use exr::prelude::*;
-    let path = dir.join(format!("scene-{w}x{h}-{compression:?}.exr"));
-    let encoding = Encoding {
-        compression,
-        blocks: Blocks::ScanLines,
-        line_order: LineOrder::Increasing,
+    exr_scene_of(dir, (w, h), compression, true)
+}
+
+/// [`exr_scene`] as half, or as float with values a half cannot hold (above 65504, below its
+/// smallest normal, and between its steps: 1e-6 to 3e5 across), so that it can never be held
+/// as `f16`. Rippled down the rows, so that every row differs.
+fn exr_scene_of(
+    dir: &Path,
+    (w, h): (usize, usize),
+    compression: exr::compression::Compression,
+    half: bool,
+) -> PathBuf {
+    let path = dir.join(format!("scene-{w}x{h}-{compression:?}-{half}.exr"));
+    let (span, low, green) = if half {
+        (11.0, 5.0, 0.7)
+    } else {
+        (26.0, 13.8, 0.7001)
     };
-    let channels = SpecificChannels::rgb(|p: Vec2<usize>| {
-        let (x, y) = (p.x() as f32, p.y() as f32);
-        let l = ((x / w as f32) * 11.0 - 5.0).exp() * (1.0 + 0.3 * (x * 0.7 + y * 1.3).sin());
-        (
-            f16::from_f32(l),
-            f16::from_f32(l * 0.7),
-            f16::from_f32(l * (0.3 + 0.1 * ((p.x() + p.y()) % 7) as f32)),
-        )
+    write_exr(&path, (w, h), compression, half, |x, y| {
+        let l = ((x as f32 / w as f32) * span - low).exp()
+            * (1.0 + 0.3 * (x as f32 * 0.7 + y as f32 * 1.3).sin());
+        [l, l * green, l * (0.3 + 0.1 * ((x + y) % 7) as f32)]
     });
-    Image::from_encoded_channels((w, h), encoding, channels)
-        .write()
-        .to_file(&path)
-        .unwrap();
     path
 }
 
@@ -92,11 +141,7 @@ fn the_held_picture_maps_as_streaming_does_at_16_bits_and_supersampled() {
         let mut outs = Vec::new();
         for stream in [None, Some(true)] {
             let dst = dir.path().join(format!("out-{n}-{bits}-{stream:?}.{ext}"));
-            let mut j = job(&src, &dst);
-            j.stream = stream;
-            j.supersample = n;
-            j.out_options.bit_depth = bits;
-            let r = hdrtm_pipeline::run(j).unwrap();
+            let r = run_as(&src, &dst, stream, n, bits);
             assert_eq!(r.held_half, stream.is_none(), "{n} {bits} {ext}");
             outs.push((std::fs::read(&dst).unwrap(), r.pixels));
         }
@@ -142,6 +187,54 @@ fn a_costly_half_exr_is_decoded_once_and_maps_to_the_same_bytes_as_streaming() {
             a == b,
             "{compression:?}: the held image maps to other bytes"
         );
+    }
+}
+
+#[test]
+fn a_costly_float_exr_holds_its_first_rows_and_maps_to_the_same_bytes_as_streaming() {
+    // Pass 1 keeps the first rows (whole blocks of pass 2, within the budget) and pass 2
+    // skips them in the file: a block held short, held twice or skipped wrongly, a held
+    // block reused as the reader's buffer before it is mapped, or a row lost at the seam,
+    // maps to other bytes than decoding every row twice. The edges (the seam, the last
+    // rows) are where such errors gather, and the whole outputs are compared.
+    use exr::compression::Compression;
+    let dir = tempfile::tempdir().unwrap();
+    // 46 MB of f32: partly held, on chunk boundaries. 25 MB: all held. Rows of 131 076
+    // values (a block of pass 2 is one row): 63 of 70 rows held (62 supersampled), so that
+    // the seam lies inside a chunk of 16 (ZIP) or 32 (PIZ) lines. All above 2 megapixels
+    // (they stream).
+    for (w, h, compression) in [
+        (1600, 2400, Compression::ZIP16),
+        (1600, 2400, Compression::ZIP1),
+        (1600, 2400, Compression::PIZ),
+        (1500, 1400, Compression::ZIP16),
+        (43_692, 70, Compression::ZIP16),
+        (43_692, 70, Compression::PIZ),
+    ] {
+        let src = exr_scene_of(dir.path(), (w, h), compression, false);
+        for (n, bits, ext) in [(1, 8, "png"), (2, 16, "png"), (1, 8, "pfm")] {
+            let what = format!("{w}x{h} {compression:?} {n} {bits} {ext}");
+            let mut outs = Vec::new();
+            for stream in [None, Some(true)] {
+                let dst = dir.path().join(format!("out-{stream:?}.{ext}"));
+                let r = run_as(&src, &dst, stream, n, bits);
+                assert!(r.streamed && r.passes == 2 && !r.held_half, "{what}");
+                if stream.is_some() {
+                    assert_eq!(r.held_rows, 0, "{what}: streaming was asked for");
+                } else if w * h * 12 <= hdrtm_pipeline::ROWS_BUDGET as usize {
+                    assert_eq!(r.held_rows, h, "{what}");
+                } else {
+                    let budget = hdrtm_pipeline::ROWS_BUDGET as usize / (w * 12);
+                    assert!(r.held_rows > budget / 2 && r.held_rows <= budget, "{what}");
+                    assert_eq!(r.held_rows % n, 0, "{what}: a subpixel group split");
+                    if w == 43_692 {
+                        assert_eq!(r.held_rows, 64 - n, "{what}");
+                    }
+                }
+                outs.push((std::fs::read(&dst).unwrap(), r.pixels, r.estimate));
+            }
+            assert!(outs[0] == outs[1], "{what}: the held rows map otherwise");
+        }
     }
 }
 

@@ -323,6 +323,7 @@ impl<R: Read + Seek> ExrReader<R> {
             streaming: true,
             notes,
             decode_once: fast.is_some() && matrix.is_none() && all_half && costly,
+            costly_decode: fast.is_some() && costly,
             working,
         };
         let scratch = vec![vec![0.0f32; width]; chosen.slots.len()];

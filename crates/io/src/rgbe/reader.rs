@@ -239,6 +239,7 @@ impl<R: Read + Send> RgbeReader<R> {
                 working: WorkingSpace::Rec709,
                 notes,
                 decode_once: false,
+                costly_decode: false,
             },
             src,
             orientation: o,
