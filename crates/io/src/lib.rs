@@ -72,6 +72,9 @@ pub struct ImageInfo {
     /// them. A two-pass tool that streams such an image can then hold the first rows of
     /// pass 1 and decode only the rest again.
     pub costly_decode: bool,
+    /// Lines of the file decoded together: an OpenEXR chunk's (1 to 256 for scanlines, the
+    /// tile height for tiles); 1 for the formats read row by row.
+    pub chunk_lines: usize,
     /// The primaries of the decoded rows: Rec. 709, or linear Rec. 2020 when the reader was
     /// asked for a wide working space and the file's primaries reach outside Rec. 709
     /// ([`OpenOptions::wide_working`]).

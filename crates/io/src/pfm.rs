@@ -249,6 +249,7 @@ impl<R: Read + Seek + Send> PfmReader<R> {
                 notes,
                 decode_once: false,
                 costly_decode: false,
+                chunk_lines: 1,
                 working: crate::color::WorkingSpace::Rec709,
             },
             src: reader,

@@ -174,13 +174,28 @@ pub(crate) fn run(
         && job.output.is_some()
         && job.estimate.is_none()
         && info.costly_decode;
+    let mut sampler =
+        Sampler::new(width, height, &job.params, info.luminance_scale).map_err(ctx)?;
     let held_rows = if hold_rows {
-        rows_to_hold(info.row_len(), height, n)
+        let rows = rows_to_hold(info.row_len(), height, n);
+        // Only where pass 1 decodes most of those chunks anyway, for a sampled line: with
+        // one-line chunks (ZIPS) it decodes one in ten, and holding would only move the
+        // decoding from pass 2 to pass 1 (the matrix photograph as float ZIPS: 222.6 and
+        // 220.1 ms, median of 11, for 32 MiB more).
+        let lines = info.chunk_lines.max(1);
+        let chunks = rows.div_ceil(lines);
+        let sampled = (0..rows)
+            .step_by(lines)
+            .filter(|&y| (y..(y + lines).min(height)).any(|y| sampler.wants_row(y)))
+            .count();
+        if 2 * sampled >= chunks {
+            rows
+        } else {
+            0
+        }
     } else {
         0
     };
-    let mut sampler =
-        Sampler::new(width, height, &job.params, info.luminance_scale).map_err(ctx)?;
     let passes = u64::from(job.output.is_some()) + u64::from(!(streamed && job.estimate.is_some()));
     let total = height as u64 * passes;
     let at = |done: u64| progress(Progress { done, total });

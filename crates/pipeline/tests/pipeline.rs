@@ -199,7 +199,7 @@ fn a_costly_float_exr_holds_its_first_rows_and_maps_to_the_same_bytes_as_streami
     // rows) are where such errors gather, and the whole outputs are compared.
     use exr::compression::Compression;
     let dir = tempfile::tempdir().unwrap();
-    // 46 MB of f32: partly held, on chunk boundaries. 25 MB: all held. Rows of 131 076
+    // 46 MB of f32: partly held, on chunk boundaries (ZIPS: not held). 25 MB: all held. Rows of 131 076
     // values (a block of pass 2 is one row): 63 of 70 rows held (62 supersampled), so that
     // the seam lies inside a chunk of 16 (ZIP) or 32 (PIZ) lines. All above 2 megapixels
     // (they stream).
@@ -221,6 +221,9 @@ fn a_costly_float_exr_holds_its_first_rows_and_maps_to_the_same_bytes_as_streami
                 assert!(r.streamed && r.passes == 2 && !r.held_half, "{what}");
                 if stream.is_some() {
                     assert_eq!(r.held_rows, 0, "{what}: streaming was asked for");
+                } else if compression == Compression::ZIP1 {
+                    // Pass 1 decodes one one-line chunk in ten: nothing to save.
+                    assert_eq!(r.held_rows, 0, "{what}: one-line chunks");
                 } else if w * h * 12 <= hdrtm_pipeline::ROWS_BUDGET as usize {
                     assert_eq!(r.held_rows, h, "{what}");
                 } else {

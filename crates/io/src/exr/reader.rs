@@ -324,6 +324,7 @@ impl<R: Read + Seek> ExrReader<R> {
             notes,
             decode_once: fast.is_some() && matrix.is_none() && all_half && costly,
             costly_decode: fast.is_some() && costly,
+            chunk_lines: block_height,
             working,
         };
         let scratch = vec![vec![0.0f32; width]; chosen.slots.len()];

@@ -240,6 +240,7 @@ impl<R: Read + Send> RgbeReader<R> {
                 notes,
                 decode_once: false,
                 costly_decode: false,
+                chunk_lines: 1,
             },
             src,
             orientation: o,
