@@ -118,6 +118,25 @@ pub trait RowReader: Send {
     /// as linear `f32` RGB(A) interleaved. Calling it more than `height` times is an error.
     fn read_row(&mut self, dst: &mut [f32]) -> Result<()>;
 
+    /// Decodes the next `dst.len() / row_len` rows into `dst`, which must hold whole rows, as
+    /// [`RowReader::read_row`] would one after the other (the same values, the same errors
+    /// for rows not announced). The OpenEXR reader decodes the whole chunks among them
+    /// straight into `dst`, through a window of chunks in flight, with no band of rows
+    /// between; the default reads row by row.
+    fn read_rows(&mut self, dst: &mut [f32]) -> Result<()> {
+        let row = self.info().row_len();
+        if row == 0 || !dst.len().is_multiple_of(row) {
+            return Err(Error::usage(
+                &self.info().path,
+                format!(
+                    "the row buffer holds {} values, not rows of {row}",
+                    dst.len()
+                ),
+            ));
+        }
+        dst.chunks_exact_mut(row).try_for_each(|r| self.read_row(r))
+    }
+
     /// Announces which rows will be read: rows for which `wanted` is false will only be
     /// skipped ([`RowReader::skip_row`]), never read, so a reader that decodes blocks of rows
     /// may leave them unconverted (reading one is then an error). Call it before the first

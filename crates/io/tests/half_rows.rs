@@ -3,7 +3,9 @@
 //! (exactly the file's value for half data), on the corpus's OpenEXR files and on files the
 //! `exr` crate writes with every compression, scanlines and tiles that do not divide the
 //! picture, RGB, RGBA, missing and luminance-only channels, half, float and mixed channels
-//! (NaNs compare as NaNs: their payloads are the file's when copied).
+//! (NaNs compare as NaNs: their payloads are the file's when copied). And
+//! `RowReader::read_rows`, which decodes whole chunks straight into a run of rows: the rows
+//! `read_row` gives, from any start and for any count.
 
 mod common;
 
@@ -139,6 +141,14 @@ fn random_file(rng: &mut Rng, w: usize, h: usize, names: &[&str], kind: u32) -> 
     chunks::write_exr(Vec2(w, h), compression, blocks, list)
 }
 
+/// The compression and blocks of an OpenEXR file, for messages.
+fn coding(bytes: &[u8]) -> String {
+    let header = &exr::meta::MetaData::read_from_buffered(bytes, false)
+        .unwrap()
+        .headers[0];
+    format!("{:?} {:?}", header.compression, header.blocks)
+}
+
 #[test]
 fn decoded_half_rows_are_the_f32_rows_converted_on_files_the_crate_writes() {
     let mut rng = Rng(0x2545_f491);
@@ -158,13 +168,7 @@ fn decoded_half_rows_are_the_f32_rows_converted_on_files_the_crate_writes() {
         // Mostly half (the held pictures); float and mixed take the conversion.
         let kind = [0, 0, 1, 2][rng.below(4) as usize];
         let bytes = random_file(&mut rng, w, h, names, kind);
-        let header = &exr::meta::MetaData::read_from_buffered(&bytes[..], false)
-            .unwrap()
-            .headers[0];
-        let what = format!(
-            "file {i}: {w}×{h} {names:?} kind {kind} {:?} {:?}",
-            header.compression, header.blocks
-        );
+        let what = format!("file {i}: {w}×{h} {names:?} kind {kind} {}", coding(&bytes));
         assert_same(&bytes, &what);
     }
 }
@@ -351,4 +355,95 @@ fn first_bad_chunk(blocks: Blocks) {
         }
     }
     assert!(want.contains("<test>"), "{want}");
+}
+
+/// Every row through `read_row`, as `f32` bits.
+fn f32_rows(bytes: &[u8]) -> Vec<u32> {
+    let mut reader = open(bytes);
+    let row_len = reader.info().row_len();
+    let mut out = vec![0f32; row_len * reader.info().height];
+    for dst in out.chunks_exact_mut(row_len.max(1)) {
+        reader.read_row(dst).unwrap();
+    }
+    out.iter().map(|v| v.to_bits()).collect()
+}
+
+#[test]
+fn read_rows_gives_the_rows_read_row_gives_from_any_start_for_any_count() {
+    // Starts inside a band and on chunk rows, counts ending inside a chunk, on a chunk row
+    // and at the last row; then the rows after them row by row, so that the reader's state
+    // after a run of whole chunks is checked too. With the pass-1 pattern as well: the first
+    // rows announced with a sparse grid below them.
+    let mut rng = Rng(0x9e37_79b9);
+    for i in 0..40 {
+        let (w, h) = (1 + rng.below(90) as usize, 1 + rng.below(140) as usize);
+        let kind = [0, 1, 2][rng.below(3) as usize];
+        let bytes = random_file(&mut rng, w, h, &["R", "G", "B"], kind);
+        let what = format!("file {i}: {w}×{h} kind {kind} {}", coding(&bytes));
+        let rows = f32_rows(&bytes);
+        let row_len = rows.len() / h;
+        let starts = [0, 1, 16, 32, 37, 64, h / 2, h - 1].map(|k: usize| k.min(h - 1));
+        for (j, &start) in starts.iter().enumerate() {
+            let left = h - start;
+            let count =
+                [left, 1, 15, 16, 33, 64, left / 2, left.saturating_sub(1)][j].clamp(1, left);
+            let mut reader = open(&bytes);
+            let mut got = vec![0f32; rows.len()];
+            let (before, rest) = got.split_at_mut(start * row_len);
+            for r in before.chunks_exact_mut(row_len) {
+                reader.read_row(r).unwrap();
+            }
+            let (run, after) = rest.split_at_mut(count * row_len);
+            reader.read_rows(run).unwrap();
+            for r in after.chunks_exact_mut(row_len) {
+                reader.read_row(r).unwrap();
+            }
+            assert!(
+                reader.read_row(&mut vec![0f32; row_len]).is_err(),
+                "{what}: rows left"
+            );
+            let bad = got.iter().zip(&rows).position(|(a, &b)| a.to_bits() != b);
+            assert!(
+                bad.is_none(),
+                "{what}: {count} rows from {start}: row {} differs",
+                bad.unwrap_or(0) / row_len
+            );
+        }
+        // Pass 1 with held rows: the first `held` announced, then one row in ten.
+        let held = (h / 3).max(1);
+        let mut reader = open(&bytes);
+        reader.announce_rows(Arc::new(move |y| y < held || y % 10 == 5));
+        let mut got = vec![0f32; held * row_len];
+        reader.read_rows(&mut got).unwrap();
+        let mut row = vec![0f32; row_len];
+        for y in held..h {
+            if y % 10 == 5 {
+                reader.read_row(&mut row).unwrap();
+                let want = &rows[y * row_len..(y + 1) * row_len];
+                assert!(
+                    row.iter().zip(want).all(|(a, &b)| a.to_bits() == b),
+                    "{what}: row {y}"
+                );
+            } else {
+                reader.skip_row().unwrap();
+            }
+        }
+        assert!(
+            got.iter().zip(&rows).all(|(a, &b)| a.to_bits() == b),
+            "{what}: the held rows"
+        );
+        // Rows not announced are refused, as `read_row` refuses them.
+        if h > 12 {
+            let mut reader = open(&bytes);
+            reader.announce_rows(Arc::new(|y| y < 6));
+            let mut run = vec![0f32; 12 * row_len];
+            let result = reader.read_rows(&mut run);
+            let mut reader = open(&bytes);
+            reader.announce_rows(Arc::new(|y| y < 6));
+            let by_row = run
+                .chunks_exact_mut(row_len)
+                .try_for_each(|r| reader.read_row(r));
+            assert_eq!(result.is_err(), by_row.is_err(), "{what}");
+        }
+    }
 }

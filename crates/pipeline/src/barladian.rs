@@ -237,18 +237,24 @@ pub(crate) fn run(
         // Mapped decoders (OpenEXR) then convert the sampled rows (and the held ones) only.
         let sampled = sampler.row_filter();
         reader.announce_rows(std::sync::Arc::new(move |y| y < held_rows || sampled(y)));
-        for y in 0..height {
-            // Rows below the last sampled (and held) one need not be read at all.
-            if y > last && y >= held_rows {
+        if held_rows > 0 {
+            // The held rows straight into their place (OpenEXR: whole chunks through a
+            // window, with no band between: pass 1 of the matrix photograph as float ZIP
+            // 91–96 → 84–87 ms, the run 216.3 → 206.1 ms, median of 21, interleaved).
+            reader.read_rows(&mut held)?;
+            for (y, src) in held.chunks_exact(row_len.max(1)).enumerate() {
+                if sampler.wants_row(y) {
+                    sampler.push_row(y, src, sc).map_err(ctx)?;
+                }
+            }
+            at(held_rows as u64);
+        }
+        for y in held_rows..height {
+            // Rows below the last sampled one need not be read at all.
+            if y > last {
                 break;
             }
-            if y < held_rows {
-                let row = &mut held[y * row_len..(y + 1) * row_len];
-                reader.read_row(row)?;
-                if sampler.wants_row(y) {
-                    sampler.push_row(y, row, sc).map_err(ctx)?;
-                }
-            } else if sampler.wants_row(y) {
+            if sampler.wants_row(y) {
                 reader.read_row(&mut row)?;
                 sampler.push_row(y, &row, sc).map_err(ctx)?;
             } else {

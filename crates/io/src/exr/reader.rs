@@ -377,6 +377,34 @@ impl<R: Read + Seek + Send> ExrReader<R> {
         Ok(())
     }
 
+    /// Chunks in flight when whole chunk rows are decoded straight into a caller's buffer
+    /// ([`RowReader::read_rest_half`], [`RowReader::read_rows`]).
+    fn window(&self) -> usize {
+        // A chunk a thread, up to 512 lines in flight (DWAB's chunks are 256 lines: one at a time left the second core idle, and each
+        // costs its decoder about 25 MB), each decoded straight into its place. Scanline
+        // chunks go through one window: the next chunk is read as soon as one is decoded, so
+        // that no thread waits for a batch to end (the batches left about a tenth of the two
+        // cores idle in pass 1). Tiles go through one window too, a few to each thread:
+        // in batches of a row of tiles, each batch ended with a thread idle, and the tiles
+        // were copied into place on the reading thread alone.
+        let threads = rayon::current_num_threads();
+        if self.blocks_across == 1 {
+            // At least BATCH_LINES lines and a chunk a thread, at least two a thread when
+            // they fit in HALF_LINES_IN_FLIGHT lines (unless one chunk is taller).
+            let fewest = BATCH_LINES
+                .div_ceil(self.block_height)
+                .max(threads.min(HALF_LINES_IN_FLIGHT / self.block_height));
+            let most = (HALF_LINES_IN_FLIGHT / self.block_height).max(fewest);
+            fewest.max(2 * threads).min(most)
+        } else {
+            // A few tiles a thread, and no more rows of tiles than the scanline window's
+            // lines (at least one row).
+            let rows_of_tiles = (HALF_LINES_IN_FLIGHT / self.block_height).max(1);
+            let most = self.blocks_across * rows_of_tiles;
+            (TILES_IN_FLIGHT_PER_THREAD * threads).min(most)
+        }
+    }
+
     /// Loads the next band if row `y` is past the current one.
     fn ensure_band(&mut self, layout: &fast::Layout, y: usize) -> Result<()> {
         if y >= self.loaded_end {
@@ -657,30 +685,7 @@ impl<R: Read + Seek + Send> RowReader for ExrReader<R> {
         // The `f32` band is not used again.
         self.band = Vec::new();
         self.band_start = self.loaded_end;
-        // Chunk rows as for `f32` rows, but a chunk a thread up to 512 lines in flight
-        // (DWAB's chunks are 256 lines: one at a time left the second core idle, and each
-        // costs its decoder about 25 MB), each decoded straight into its place. Scanline
-        // chunks go through one window: the next chunk is read as soon as one is decoded, so
-        // that no thread waits for a batch to end (the batches left about a tenth of the two
-        // cores idle in pass 1). Tiles go through one window too, a few to each thread:
-        // in batches of a row of tiles, each batch ended with a thread idle, and the tiles
-        // were copied into place on the reading thread alone.
-        let threads = rayon::current_num_threads();
-        let window = if self.blocks_across == 1 {
-            // At least BATCH_LINES lines and a chunk a thread, at least two a thread when
-            // they fit in HALF_LINES_IN_FLIGHT lines (unless one chunk is taller).
-            let fewest = BATCH_LINES
-                .div_ceil(self.block_height)
-                .max(threads.min(HALF_LINES_IN_FLIGHT / self.block_height));
-            let most = (HALF_LINES_IN_FLIGHT / self.block_height).max(fewest);
-            fewest.max(2 * threads).min(most)
-        } else {
-            // A few tiles a thread, and no more rows of tiles than the scanline window's
-            // lines (at least one row).
-            let rows_of_tiles = (HALF_LINES_IN_FLIGHT / self.block_height).max(1);
-            let most = self.blocks_across * rows_of_tiles;
-            (TILES_IN_FLIGHT_PER_THREAD * threads).min(most)
-        };
+        let window = self.window();
         // The rest of the picture in one pass through the window; the lines reported only
         // grow.
         let k = self.next_block_row;
@@ -702,6 +707,52 @@ impl<R: Read + Seek + Send> RowReader for ExrReader<R> {
         }
         self.fast = Some(layout);
         result
+    }
+
+    fn read_rows(&mut self, dst: &mut [f32]) -> Result<()> {
+        let (row, height, bh) = (self.info.row_len(), self.info.height, self.block_height);
+        if row == 0 || !dst.len().is_multiple_of(row) || self.next_row + dst.len() / row > height {
+            // The row-by-row reading reports these.
+            return dst
+                .chunks_mut(row.max(1))
+                .try_for_each(|r| self.read_row(r));
+        }
+        let (rows, first) = (dst.len() / row, self.next_row);
+        let mut done = 0;
+        // Rows left in the band first.
+        while done < rows && self.next_row < self.loaded_end {
+            self.read_row(&mut dst[done * row..(done + 1) * row])?;
+            done += 1;
+        }
+        // Then the whole chunk rows among them straight into `dst` (the picture's last one
+        // may be short), when every row of them is announced.
+        let (y, end) = (self.next_row, first + rows);
+        let whole_end = if end == height { end } else { end / bh * bh };
+        let aligned = y == self.loaded_end && y == self.next_block_row * bh;
+        let announced = |w: &crate::RowFilter| (y..whole_end).all(|y| w(y));
+        if aligned && whole_end > y && self.wanted.as_ref().is_none_or(announced) {
+            if let Some(layout) = self.fast.take() {
+                let (window, k, n) = (
+                    self.window(),
+                    self.next_block_row,
+                    (whole_end - y).div_ceil(bh),
+                );
+                let out = &mut dst[done * row..(done + whole_end - y) * row];
+                let result = self.decode_rows(&layout, (k, n), window, out, &mut |_| {});
+                self.fast = Some(layout);
+                result?;
+                // The band is empty: the next row loads the chunk row after these.
+                self.next_block_row = k + n;
+                self.band_start = whole_end;
+                self.loaded_end = whole_end;
+                self.next_row = whole_end;
+                done += whole_end - y;
+            }
+        }
+        // The rest row by row.
+        dst[done * row..]
+            .chunks_exact_mut(row)
+            .try_for_each(|r| self.read_row(r))
     }
 
     fn read_row(&mut self, dst: &mut [f32]) -> Result<()> {
