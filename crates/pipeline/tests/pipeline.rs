@@ -199,10 +199,10 @@ fn a_costly_float_exr_holds_its_first_rows_and_maps_to_the_same_bytes_as_streami
     // rows) are where such errors gather, and the whole outputs are compared.
     use exr::compression::Compression;
     let dir = tempfile::tempdir().unwrap();
-    // 46 MB of f32: partly held, on chunk boundaries (ZIPS: not held). 25 MB: all held. Rows of 131 076
-    // values (a block of pass 2 is one row): 63 of 70 rows held (62 supersampled), so that
-    // the seam lies inside a chunk of 16 (ZIP) or 32 (PIZ) lines. All above 2 megapixels
-    // (they stream).
+    // 46 MB of f32: partly held, on chunk boundaries (ZIPS: not held). 25 MB: all held.
+    // Rows of 131 076 values (a block of pass 2 is one row): 63 of 70 rows held (62
+    // supersampled), so that the seam lies inside a chunk of 16 (ZIP) or 32 (PIZ) lines.
+    // All above 2 megapixels (they stream).
     for (w, h, compression) in [
         (1600, 2400, Compression::ZIP16),
         (1600, 2400, Compression::ZIP1),

@@ -380,8 +380,9 @@ impl<R: Read + Seek + Send> ExrReader<R> {
     /// Chunks in flight when whole chunk rows are decoded straight into a caller's buffer
     /// ([`RowReader::read_rest_half`], [`RowReader::read_rows`]).
     fn window(&self) -> usize {
-        // A chunk a thread, up to 512 lines in flight (DWAB's chunks are 256 lines: one at a time left the second core idle, and each
-        // costs its decoder about 25 MB), each decoded straight into its place. Scanline
+        // A chunk a thread, up to 512 lines in flight (DWAB's chunks are 256 lines: one at a
+        // time left the second core idle, and each costs its decoder about 25 MB), each
+        // decoded straight into its place. Scanline
         // chunks go through one window: the next chunk is read as soon as one is decoded, so
         // that no thread waits for a batch to end (the batches left about a tenth of the two
         // cores idle in pass 1). Tiles go through one window too, a few to each thread:
