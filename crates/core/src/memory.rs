@@ -8,9 +8,9 @@
 /// needed any more (on Linux and Android; a no-op elsewhere, where `MADV_DONTNEED` frees
 /// nothing or does not exist): a private anonymous page (any heap buffer) reads as 0
 /// afterwards, a fresh zero page faulting in if the buffer is touched again, and a partly
-/// covered first or last page stays as it is. Any bit pattern is a valid [`Plain`] value, so
-/// the buffer stays safe to use and to drop.
-pub fn release_pages<T: Plain>(buf: &mut [T]) {
+/// covered first or last page stays as it is. Any bit pattern is a valid `u16`, so the buffer
+/// stays safe to use and to drop.
+pub fn release_pages(buf: &mut [u16]) {
     #[cfg(any(target_os = "linux", target_os = "android"))]
     {
         // SAFETY: `sysconf` has no preconditions.
@@ -18,7 +18,7 @@ pub fn release_pages<T: Plain>(buf: &mut [T]) {
         let page = unsafe { libc::sysconf(libc::_SC_PAGESIZE) };
         if let Ok(page) = usize::try_from(page) {
             // SAFETY: `MADV_DONTNEED` only replaces the contents of private pages (with
-            // zeros), never unmaps them, and every bit pattern is a valid `Plain` value.
+            // zeros), never unmaps them, and every bit pattern is a valid `u16`.
             #[allow(unsafe_code)]
             unsafe {
                 advise(buf, page, libc::MADV_DONTNEED);
@@ -27,20 +27,6 @@ pub fn release_pages<T: Plain>(buf: &mut [T]) {
     }
     #[cfg(not(any(target_os = "linux", target_os = "android")))]
     let _ = buf;
-}
-
-/// Values for which every bit pattern is valid (zero included), so that
-/// [`release_pages`] may zero their pages under them: `u16` (a held `f16` picture's bits) and
-/// `f32`.
-pub trait Plain: Copy + sealed::Sealed {}
-
-impl Plain for u16 {}
-impl Plain for f32 {}
-
-mod sealed {
-    pub trait Sealed {}
-    impl Sealed for u16 {}
-    impl Sealed for f32 {}
 }
 
 /// A zeroed vector of `len` values for a large picture held between two passes, whose pages
@@ -142,7 +128,7 @@ mod tests {
         // Still usable.
         buf.iter_mut().for_each(|v| *v = 3);
         assert!(buf.iter().all(|&v| v == 3));
-        release_pages::<u16>(&mut []);
+        release_pages(&mut []);
         trim_heap();
     }
 

@@ -177,22 +177,7 @@ pub(crate) fn run(
     let mut sampler =
         Sampler::new(width, height, &job.params, info.luminance_scale).map_err(ctx)?;
     let held_rows = if hold_rows {
-        let rows = rows_to_hold(info.row_len(), height, n);
-        // Only where pass 1 decodes most of those chunks anyway, for a sampled line: with
-        // one-line chunks (ZIPS) it decodes one in ten, and holding would only move the
-        // decoding from pass 2 to pass 1 (the matrix photograph as float ZIPS: 222.6 and
-        // 220.1 ms, median of 11, for 32 MiB more).
-        let lines = info.chunk_lines.max(1);
-        let chunks = rows.div_ceil(lines);
-        let sampled = (0..rows)
-            .step_by(lines)
-            .filter(|&y| (y..(y + lines).min(height)).any(|y| sampler.wants_row(y)))
-            .count();
-        if 2 * sampled >= chunks {
-            rows
-        } else {
-            0
-        }
+        rows_to_hold(&info, n, &sampler)
     } else {
         0
     };
@@ -416,12 +401,26 @@ fn block_rows(row_in: usize, height: usize, n: usize) -> usize {
 }
 
 /// How many of a streamed image's first rows pass 1 holds: whole blocks of pass 2 within
-/// [`ROWS_BUDGET`], or every row when they all fit.
-fn rows_to_hold(row_in: usize, height: usize, n: usize) -> usize {
+/// [`ROWS_BUDGET`], or every row when they all fit; none unless pass 1 decodes most of their
+/// chunks anyway, for a sampled line. With one-line chunks (ZIPS) it decodes one in ten, and
+/// holding would only move the decoding from pass 2 to pass 1 (the matrix photograph as float
+/// ZIPS: 222.6 and 220.1 ms, median of 11, for 32 MiB more).
+fn rows_to_hold(info: &ImageInfo, n: usize, sampler: &Sampler) -> usize {
+    let (row_in, height) = (info.row_len(), info.height);
     let block = block_rows(row_in, height, n);
     let block_bytes = (block as u64 * row_in as u64).saturating_mul(4).max(1);
     let blocks = usize::try_from(ROWS_BUDGET / block_bytes).unwrap_or(usize::MAX);
-    blocks.saturating_mul(block).min(height)
+    let rows = blocks.saturating_mul(block).min(height);
+    let lines = info.chunk_lines.max(1);
+    let sampled = (0..rows)
+        .step_by(lines)
+        .filter(|&y| (y..(y + lines).min(height)).any(|y| sampler.wants_row(y)))
+        .count();
+    if 2 * sampled >= rows.div_ceil(lines) {
+        rows
+    } else {
+        0
+    }
 }
 
 /// Blocks of rows in flight between the stages (pass 2 over a picture in memory maps up to
