@@ -19,6 +19,7 @@
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
 
+mod avx512;
 pub mod curve;
 mod error;
 mod estimate;

@@ -100,6 +100,10 @@ pub struct Mapper {
     /// Where float outputs clip: display white (1) unless [`Mapper::unclipped`].
     pub(crate) ceiling: f32,
     pub(crate) lut: &'static srgb::Lut8,
+    /// The table's bytes as cubics, which the AVX-512 kernel evaluates (read only there: on
+    /// x86-64, built by Rust 1.89 or newer).
+    #[allow(dead_code)]
+    pub(crate) cubics: &'static srgb::Cubics,
 }
 
 /// Linear display values of one chunk, per channel, already in [0, 1].
@@ -113,8 +117,7 @@ pub(crate) trait Sample: Copy + Send + Sync {
     fn encode_chunk<const DC: usize>(m: &Mapper, planes: &Planes, n: usize, dst: &mut [Self]);
     fn alpha(a: f32) -> Self;
     fn reference(v: f64) -> Self;
-    /// The samples as the destination of their type (for the hand-written AVX2 kernel).
-    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    /// The samples as the destination of their type (for the hand-written kernels).
     fn buf(dst: &mut [Self]) -> OutputBuf<'_>;
 }
 
@@ -260,6 +263,7 @@ impl Mapper {
             saturation32: params.saturation as f32,
             ceiling: 1.0,
             lut: srgb::lut_u8(),
+            cubics: srgb::cubics(),
         })
     }
 
@@ -388,6 +392,11 @@ impl Mapper {
         src: &[f32],
         dst: &mut [T],
     ) -> RowStats {
+        if let OutputBuf::U8(d) = T::buf(dst) {
+            if let Some(stats) = crate::avx512::map_u8::<SC, DC>(self, src, d) {
+                return stats;
+            }
+        }
         match crate::simd::map_chunks_avx2::<T, SC, DC>(self, src, dst) {
             Some(stats) => stats,
             None => self.map_chunks::<T, SC, DC>(src, dst),
@@ -822,6 +831,7 @@ mod tests {
     #[test]
     fn avx2_and_baseline_kernels_are_bit_identical() {
         let row = hostile_row(1000);
+        let mut avx512_ran = false;
         for sat in [1.0, 0.7] {
             let p = Params {
                 saturation: sat,
@@ -829,8 +839,11 @@ mod tests {
             };
             let e = estimate(&ImageView::new(&row, 1000, 1, 4).unwrap(), &p, None).unwrap();
             let m = Mapper::new(&e, &p).unwrap();
-            // Widths around the hand-written kernel's blocks of 64 pixels.
-            for w in [1usize, 7, 8, 63, 64, 65, 127, 128, 200, 1000] {
+            // Widths around the hand-written kernels' vectors of 8 and 16 and blocks of 64
+            // pixels.
+            for w in [
+                1usize, 7, 8, 15, 16, 17, 63, 64, 65, 80, 127, 128, 200, 1000,
+            ] {
                 let src4 = &row[..w * 4];
                 let src3: Vec<f32> = src4
                     .chunks_exact(4)
@@ -876,6 +889,24 @@ mod tests {
                     assert_eq!(a34[i * 4 + 3], 255);
                     assert_eq!(a44[i * 4 + 3], u8::alpha(src4[i * 4 + 3]));
                 }
+                // The AVX-512 kernel (8-bit, saturation 1) against the portable one.
+                macro_rules! same512 {
+                    ($sc:literal, $dc:literal, $src:expr, $want:expr) => {{
+                        let mut b = vec![0u8; w * $dc];
+                        if let Some(sb) = crate::avx512::map_u8::<$sc, $dc>(&m, $src, &mut b) {
+                            let mut a = vec![0u8; w * $dc];
+                            let sa = m.map_chunks::<u8, $sc, $dc>($src, &mut a);
+                            assert_eq!(sa, sb, "AVX-512 stats, {}→{}, width {w}", $sc, $dc);
+                            assert!(a == b, "AVX-512 {}→{}, width {w}", $sc, $dc);
+                            assert!(a == $want);
+                            avx512_ran = true;
+                        }
+                    }};
+                }
+                same512!(3, 3, &src3, a33);
+                same512!(3, 4, &src3, a34);
+                same512!(4, 3, src4, a43);
+                same512!(4, 4, src4, a44);
                 let f = same!(f32, 0f32, 4, 3, src4);
                 assert!(f.iter().all(|v| (0.0..=1.0).contains(v)));
                 same!(f32, 0f32, 3, 3, &src3);
@@ -890,6 +921,9 @@ mod tests {
                     assert_eq!(a16[i * 4 + 3], u16::alpha(src4[i * 4 + 3]));
                 }
             }
+        }
+        if !avx512_ran {
+            eprintln!("no AVX-512 on this CPU (or Rust before 1.89): only AVX2 is tested");
         }
         // Float outputs above display white (the wide working space): luminances over six
         // decades, the top ones mapped above white.

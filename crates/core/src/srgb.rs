@@ -72,20 +72,111 @@ pub(crate) const LUT_SIZE: usize = 1 << 14;
 /// The 8-bit table.
 pub(crate) type Lut8 = [u8; LUT_SIZE];
 
-/// The 8-bit table: entry `i` is the exact encode of `i / (LUT_SIZE − 1)`, indexed by
-/// `round(v · (LUT_SIZE − 1))`. The steepest slope
-/// of the encode is 12.92 · 255 = 3295 levels per unit, so a half step of the index,
-/// 0.5 / 16383, moves the result by at most 0.1 level: the table is never more than 1 level
-/// from [`encode_u8`] (tested exhaustively over the `f32` values of [0, 1] in the tests).
+/// The 8-bit table: entry `i` is [`level_u8`] of the index `i`, the encode of `i / (LUT_SIZE −
+/// 1)` in levels, indexed by `round(v · (LUT_SIZE − 1))`. The steepest slope of the encode is
+/// 12.92 · 255 = 3295 levels per unit, so a half step of the index, 0.5 / 16383, moves the
+/// result by at most 0.1 level, and the cubics are within 0.03 level of the encode: the table
+/// is never more than 1 level from [`encode_u8`] (tested over the `f32` values of [0, 1]).
+///
+/// The portable and AVX2 kernels read the table; the AVX-512 kernel evaluates [`level_u8`] in
+/// vectors instead, which gives the table's bytes exactly (tested for every index). In AVX2,
+/// with eight-entry permutations, the cubics were no faster than the table's byte reads.
 pub(crate) fn lut_u8() -> &'static Lut8 {
     static LUT: OnceLock<Box<Lut8>> = OnceLock::new();
     LUT.get_or_init(|| {
+        let c = cubics();
         let mut t = Box::new([0u8; LUT_SIZE]);
         for (i, e) in t.iter_mut().enumerate() {
-            *e = encode_u8(i as f64 / (LUT_SIZE - 1) as f64);
+            *e = level_u8(c, i as f32);
         }
         t
     })
+}
+
+/// The largest index in the encode's linear segment: `51 / 16383 ≤ 0.0031308 < 52 / 16383`.
+pub(crate) const LINEAR_TOP: f32 = 51.0;
+/// The linear segment in levels per index: `12.92 · 255 / (LUT_SIZE − 1)`.
+pub(crate) const LINEAR_SLOPE: f32 = (12.92 * 255.0 / (LUT_SIZE - 1) as f64) as f32;
+/// The biased exponent of the lowest binade of indices the cubics cover, `[2⁵, 2⁶)`.
+pub(crate) const CUBIC_EXPONENT: u32 = 127 + 5;
+
+/// The encode above its linear segment, in levels of the index, as one cubic a binade of the
+/// index: for `2^(k+5) ≤ i < 2^(k+6)` (`k` = 0 to 8), with `t = i / 2^(k+5) − 1` in [0, 1),
+/// `c[0][k] + t·(c[1][k] + t·(c[2][k] + t·c[3][k]))`. Interpolated at the four Chebyshev nodes
+/// of [0, 1] in `f64`: that interpolation's error bound, `max |f⁗| / (2³ · 4!) · ½⁴`, is 0.065
+/// level in the top binade; 0.022 is measured (tested: under 0.03 at every index; 121 of the
+/// 16384 bytes differ from the exactly rounded encode's, by one level). Sixteen entries a row
+/// (the rest zero), one AVX-512 register: the AVX-512 kernel finds the coefficients of a
+/// binade with a permutation, no memory read.
+#[derive(Debug)]
+pub(crate) struct Cubics {
+    pub(crate) c: [[f32; 16]; 4],
+}
+
+/// The cubics, fitted once.
+pub(crate) fn cubics() -> &'static Cubics {
+    static C: OnceLock<Cubics> = OnceLock::new();
+    C.get_or_init(|| {
+        let mut c = [[0f32; 16]; 4];
+        for k in 0..9 {
+            let lo = f64::from(1u32 << (k + 5));
+            let f = |t: f64| {
+                let x = lo * (1.0 + t) / (LUT_SIZE - 1) as f64;
+                255.0 * (1.055 * x.powf(1.0 / 2.4) - 0.055)
+            };
+            // The Vandermonde system at the nodes, solved by Gauss–Jordan elimination.
+            let mut a = [[0f64; 5]; 4];
+            for (j, row) in a.iter_mut().enumerate() {
+                let t = 0.5 - 0.5 * ((2 * j + 1) as f64 * std::f64::consts::PI / 8.0).cos();
+                *row = [1.0, t, t * t, t * t * t, f(t)];
+            }
+            for col in 0..4 {
+                let piv = (col..4)
+                    .max_by(|&x, &y| a[x][col].abs().total_cmp(&a[y][col].abs()))
+                    .unwrap_or(col);
+                a.swap(col, piv);
+                let pivot_row = a[col];
+                for (r, row) in a.iter_mut().enumerate() {
+                    if r != col {
+                        let q = row[col] / pivot_row[col];
+                        for (x, p) in row.iter_mut().zip(pivot_row) {
+                            *x -= q * p;
+                        }
+                    }
+                }
+            }
+            for (d, cd) in c.iter_mut().enumerate() {
+                cd[k] = (a[d][4] / a[d][d]) as f32;
+            }
+        }
+        Cubics { c }
+    })
+}
+
+/// The encode in levels (unrounded) of the table index `qf` (an integer from 0 to
+/// `LUT_SIZE − 1`, as `f32`): linear up to [`LINEAR_TOP`], else the cubic of its binade. The
+/// AVX-512 kernel performs these operations in this order.
+#[inline(always)]
+pub(crate) fn level(c: &Cubics, qf: f32) -> f32 {
+    let bits = qf.to_bits();
+    // Masked like the kernels' permutation (the low four bits): an index in the linear
+    // segment reads some row and discards it.
+    let k = ((bits >> 23).wrapping_sub(CUBIC_EXPONENT) & 15) as usize;
+    let t = f32::from_bits(bits & 0x007f_ffff | 0x3f80_0000) - 1.0;
+    let p = c.c[2][k] + t * c.c[3][k];
+    let p = c.c[1][k] + t * p;
+    let p = c.c[0][k] + t * p;
+    if qf <= LINEAR_TOP {
+        qf * LINEAR_SLOPE
+    } else {
+        p
+    }
+}
+
+/// [`level`] rounded to the nearest level (ties to even).
+#[inline(always)]
+pub(crate) fn level_u8(c: &Cubics, qf: f32) -> u8 {
+    crate::fastmath::round_to_i32(level(c, qf)) as u8
 }
 
 /// The table index of `v`, clamped to [0, 1] (NaN gives 0). Vectorisable.
@@ -169,6 +260,31 @@ mod tests {
         assert!(worst <= 1, "worst {worst}");
         assert_eq!(encode_u8_lut(lut, f32::NAN), 0);
         assert_eq!(encode_u8_lut(lut, 7.0), 255);
+    }
+
+    #[test]
+    fn cubics_follow_the_encode_at_every_index() {
+        let c = cubics();
+        let mut worst = 0f64;
+        for i in 0..LUT_SIZE {
+            let exact = 255.0 * encode(i as f64 / (LUT_SIZE - 1) as f64);
+            worst = worst.max((f64::from(level(c, i as f32)) - exact).abs());
+        }
+        // 0.022 level measured (the interpolation bound is 0.065); a wrong coefficient, node
+        // or binade is far more.
+        assert!(worst < 0.03, "worst {worst} levels");
+        // The ends of the segments: the last linear index, the first cubic one, the ends of
+        // the binades, and the last index.
+        assert_eq!(level(c, 51.0), 51.0 * LINEAR_SLOPE);
+        for i in [52u32, 63, 64, 8191, 8192, 16383] {
+            let exact = 255.0 * encode(f64::from(i) / (LUT_SIZE - 1) as f64);
+            assert!(
+                (f64::from(level(c, i as f32)) - exact).abs() < 0.03,
+                "index {i}"
+            );
+        }
+        assert_eq!(level_u8(c, 16383.0), 255);
+        assert_eq!(level_u8(c, 0.0), 0);
     }
 
     #[test]
