@@ -10,6 +10,8 @@
 //! cargo run --release -p hdrtm-core --example bandwidth -- [WIDTH HEIGHT RUNS]
 //! ```
 //!
+//! `HDRTM_NO_AVX512=1` times the AVX2 kernel where the CPU has AVX-512 (the same bytes).
+//!
 //! Defaults: 3600 × 2060 (the paper's size), median of 11 runs after one warm-up. The input
 //! is the synthetic scene of `scene.rs` (W × H × 3 `f32`), the output W × H × 3 `u8`. Both
 //! passes split the image by rows with rayon, once in a one-thread pool and once in the
