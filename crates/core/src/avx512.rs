@@ -122,6 +122,8 @@ const fn pack_indices(sc: usize, dc: usize) -> [u8; 64] {
 fn kernel<const SC: usize, const DC: usize>(m: &Mapper, src: &[f32], dst: &mut [u8]) -> RowStats {
     use std::arch::x86_64::*;
     let n = src.len() / SC;
+    // The stores below rely on it (the callers' check_row makes it so).
+    assert!(dst.len() >= n * DC, "destination shorter than the row");
     let n64 = n / (16 * BLOCK) * (16 * BLOCK);
     let ps = |v: f32| _mm512_set1_ps(v);
     let [wr, wg, wb] = m.weights32.map(ps);
@@ -240,8 +242,8 @@ fn kernel<const SC: usize, const DC: usize>(m: &Mapper, src: &[f32], dst: &mut [
                 _mm256_set_m128i(a, b),
             );
             let bytes = _mm512_permutexvar_epi8(pack, planes);
-            // SAFETY: pixels i..i + 16 lie inside `dst` (check_row made it hold n pixels of
-            // DC samples); the mask stores 16 · DC bytes.
+            // SAFETY: pixels i..i + 16 lie inside `dst` (it holds n pixels of DC samples,
+            // asserted above); the mask stores 16 · DC bytes.
             unsafe {
                 _mm512_mask_storeu_epi8(dst.as_mut_ptr().add(i * DC).cast(), store_mask, bytes)
             };

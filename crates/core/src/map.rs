@@ -829,7 +829,7 @@ mod tests {
     }
 
     #[test]
-    fn avx2_and_baseline_kernels_are_bit_identical() {
+    fn simd_and_baseline_kernels_are_bit_identical() {
         let row = hostile_row(1000);
         let mut avx512_ran = false;
         for sat in [1.0, 0.7] {

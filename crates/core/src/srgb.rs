@@ -124,7 +124,8 @@ pub(crate) fn cubics() -> &'static Cubics {
                 let x = lo * (1.0 + t) / (LUT_SIZE - 1) as f64;
                 255.0 * (1.055 * x.powf(1.0 / 2.4) - 0.055)
             };
-            // The Vandermonde system at the nodes, solved by Gauss–Jordan elimination.
+            // The Vandermonde system at the nodes, solved by Gauss–Jordan elimination (four
+            // unknowns, once: not worth a linear-algebra dependency).
             let mut a = [[0f64; 5]; 4];
             for (j, row) in a.iter_mut().enumerate() {
                 let t = 0.5 - 0.5 * ((2 * j + 1) as f64 * std::f64::consts::PI / 8.0).cos();
