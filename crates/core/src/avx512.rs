@@ -159,7 +159,7 @@ fn kernel<const SC: usize, const DC: usize>(m: &Mapper, src: &[f32], dst: &mut [
             _mm512_cmp_ps_mask::<_CMP_GT_OQ>(v, zero) & _mm512_cmp_ps_mask::<_CMP_LT_OQ>(v, inf);
         _mm512_maskz_mov_ps(ok, v)
     };
-    let cubics = coefficients(m.cubics);
+    let cubics = coefficients(crate::srgb::cubics());
     let (mut nonfinite, mut negative) = (0u64, 0u64);
     for i0 in (0..n64).step_by(16 * BLOCK) {
         let mut planes = [[zero; BLOCK]; 4];

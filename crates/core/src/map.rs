@@ -100,10 +100,6 @@ pub struct Mapper {
     /// Where float outputs clip: display white (1) unless [`Mapper::unclipped`].
     pub(crate) ceiling: f32,
     pub(crate) lut: &'static srgb::Lut8,
-    /// The table's bytes as cubics, which the AVX-512 kernel evaluates (read only there: on
-    /// x86-64, built by Rust 1.89 or newer).
-    #[allow(dead_code)]
-    pub(crate) cubics: &'static srgb::Cubics,
 }
 
 /// Linear display values of one chunk, per channel, already in [0, 1].
@@ -263,7 +259,6 @@ impl Mapper {
             saturation32: params.saturation as f32,
             ceiling: 1.0,
             lut: srgb::lut_u8(),
-            cubics: srgb::cubics(),
         })
     }
 
