@@ -193,6 +193,114 @@ fn huffman_start(compressed: &[u8]) -> usize {
     4 + if min <= max { max - min + 1 } else { 0 } + 4
 }
 
+/// A chunk of many codes: 32 lines of 512 halves in 3 channels, alternating smooth grain and
+/// flat bands of 32 pixels, whose wavelet differences are long runs of zeros; with its
+/// symbol count and its Huffman section.
+fn long_chunk() -> (usize, Vec<u8>) {
+    let (w, h) = (512, 32);
+    let mut rng = Rng(11);
+    let mut list = SmallVec::<[AnyChannel<FlatSamples>; 4]>::new();
+    for name in ["B", "G", "R"] {
+        let v: Vec<u16> = (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                let grain = if (x / 32) % 2 == 0 { 0 } else { rng.below(9) };
+                (0x3c00 + x / 4 + y + grain as usize) as u16
+            })
+            .collect();
+        let v = v.into_iter().map(f16::from_bits).collect();
+        list.push(AnyChannel::new(name, FlatSamples::F16(v)));
+    }
+    let file = chunks::write_exr(Vec2(w, h), Compression::PIZ, Blocks::ScanLines, list);
+    let (_, mut chunks) = chunks::codec_chunks(&file, &[Compression::PIZ]);
+    assert_eq!(chunks.len(), 1, "one compressed chunk");
+    let c = chunks.remove(0).compressed;
+    (w * h * 3, c[huffman_start(&c)..].to_vec())
+}
+
+/// The coded bits of a Huffman section (its fourth 32-bit field).
+fn coded_bits(huffman: &[u8]) -> u64 {
+    u64::from(u32::from_le_bytes(huffman[12..16].try_into().unwrap()))
+}
+
+#[test]
+fn two_lanes_decode_as_one_from_every_split() {
+    let (len, huffman) = long_chunk();
+    let bits = coded_bits(&huffman);
+    // The decoders split streams of 2¹⁵ bits and more.
+    assert!(bits > 1 << 15, "{bits} bits");
+    for paired in [false, true] {
+        let (serial, met) = piz::huffman_lanes(&huffman, len, None, paired).unwrap();
+        assert!(!met);
+        // Every bit around the middle (where the decoders split), every 61st elsewhere, and
+        // both ends.
+        let middle = bits / 2 - 500..bits / 2 + 500;
+        let splits: Vec<u64> = (1..bits)
+            .step_by(61)
+            .chain(middle)
+            .chain([bits - 1])
+            .collect();
+        let mut missed = Vec::new();
+        for &split in &splits {
+            let (two, met) = piz::huffman_lanes(&huffman, len, Some(split), paired).unwrap();
+            assert!(
+                two == serial,
+                "split at bit {split} of {bits} (paired {paired})"
+            );
+            if !met {
+                missed.push(split);
+            }
+        }
+        // The lanes met (the second lane's symbols were used) from every split but a few in
+        // the last bits, where the second lane ends before the first reaches it.
+        let last = bits - 256;
+        assert!(
+            missed.iter().all(|&m| m > last),
+            "the lanes did not meet from bits {missed:?} of {bits} (paired {paired})"
+        );
+    }
+}
+
+#[test]
+fn corrupt_streams_fail_or_decode_in_two_lanes_as_in_one() {
+    let (len, huffman) = long_chunk();
+    let bits = coded_bits(&huffman);
+    let mut rng = Rng(5);
+    let (mut errors, mut changed) = (0, 0);
+    let (serial, _) = piz::huffman_lanes(&huffman, len, None, false).unwrap();
+    for _ in 0..300 {
+        let mut bytes = huffman.clone();
+        // Flips past the section's header: in the code lengths or the coded bits.
+        for _ in 0..1 + rng.below(3) {
+            let i = 20 + rng.below(bytes.len() as u32 - 20) as usize;
+            bytes[i] ^= 1 << rng.below(8);
+        }
+        let one = piz::huffman_lanes(&bytes, len, None, false);
+        let split = bits / 4 + u64::from(rng.below(bits as u32 / 2));
+        let two = piz::huffman_lanes(&bytes, len, Some(split), false);
+        match (&one, &two) {
+            (Ok((a, _)), Ok((b, _))) => {
+                assert!(a == b, "split at bit {split}");
+                changed += usize::from(*a != serial);
+            }
+            (Err(a), Err(b)) => {
+                assert_eq!(a.to_string(), b.to_string(), "split at bit {split}");
+                errors += 1;
+            }
+            _ => panic!(
+                "split at bit {split}: one lane {:?}, two {:?}",
+                one.is_ok(),
+                two.is_ok()
+            ),
+        }
+    }
+    // Both kinds were tried: flips that break the stream and flips that change symbols.
+    assert!(
+        errors > 50 && changed > 10,
+        "{errors} errors, {changed} changed"
+    );
+}
+
 #[test]
 fn every_truncation_of_a_chunk_is_an_error() {
     let (meta, c) = real_chunk();

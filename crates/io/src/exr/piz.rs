@@ -7,10 +7,11 @@
 //! decoding. Here the tables cover only the symbols a chunk declares (`min..=max`), long codes
 //! are decoded canonically (no per-prefix lists), bits come from a 64-bit buffer refilled
 //! eight bytes at a time, four codes of the lookup table are decoded per refill, the table
-//! has 2¹² entries (16 KiB, in the first-level cache) instead of OpenEXR's 2¹⁴, and all
-//! buffers are kept per thread. The output is the same bytes
-//! as the crate's `decompress_image_section_from_le` (tested on the corpus and on random
-//! images the crate writes, `crates/io/tests/piz.rs`), but little-endian.
+//! has 2¹² entries (16 KiB, in the first-level cache) instead of OpenEXR's 2¹⁴, a long stream
+//! is decoded in two interleaved lanes from its start and its middle that meet where the
+//! code resynchronises (`decode_split`), and all buffers are kept per thread. The output is
+//! the same bytes as the crate's `decompress_image_section_from_le` (tested on the corpus and
+//! on random images the crate writes, `crates/io/tests/piz.rs`), but little-endian.
 //!
 //! The format (OpenEXR's `ImfPizCompressor.cpp` and `ImfHuf.cpp`), in chunk order:
 //! 1. a bitmap of the 16-bit values used (first and last non-zero byte, then those bytes),
@@ -54,6 +55,22 @@ pub fn decompress_paired(
     let mut s = Scratch::default();
     decode(header, compressed, bounds, &mut s, true, &|_| true)?;
     Ok(s.out)
+}
+
+/// Decodes the Huffman section `input` (as it follows a PIZ chunk's bitmap) into `len`
+/// symbols, with the second lane from bit `split` of the coded bits (none: one lane) and the
+/// paired table if `paired`; returns the symbols and whether the lanes met. For the tests of
+/// the two-lane decoding.
+#[doc(hidden)]
+pub fn huffman_lanes(
+    input: &[u8],
+    len: usize,
+    split: Option<u64>,
+    paired: bool,
+) -> Result<(Vec<u16>, bool)> {
+    let mut out = vec![0; len];
+    let met = Huffman::default().decode_with(input, &mut out, paired, &|_| split)?;
+    Ok((out, met))
 }
 
 /// [`decompress`] with only the lines `j` of the block for which `wanted(j)` decoded: the
@@ -323,6 +340,8 @@ pub(super) struct Huffman {
     paired: Vec<u64>,
     /// Symbols of codes longer than the table, by length then symbol (canonical order).
     long: Vec<u32>,
+    /// The second lane's symbols ([`decode_split`]).
+    second: Vec<u16>,
 }
 
 /// Canonical code ranges per length: codes `first[l] .. first[l] + count[l]` are the
@@ -336,7 +355,7 @@ struct Canonical {
 impl Huffman {
     /// Decodes the Huffman section `input` into exactly `out.len()` symbols.
     pub(super) fn decode(&mut self, input: &[u8], out: &mut [u16]) -> Result<()> {
-        self.decode_with(input, out, false)
+        self.decode_with(input, out, false, &halves).map(|_| ())
     }
 
     /// [`Huffman::decode`] through a table whose entries decode two codes where they fit in
@@ -345,10 +364,19 @@ impl Huffman {
     /// coefficients, whose codes rarely fit two to a lookup: with it, the doubled table
     /// (32 KiB, the whole first-level cache) made the half PIZ photograph 299 → 316 ms.
     pub(super) fn decode_paired(&mut self, input: &[u8], out: &mut [u16]) -> Result<()> {
-        self.decode_with(input, out, true)
+        self.decode_with(input, out, true, &halves).map(|_| ())
     }
 
-    fn decode_with(&mut self, mut input: &[u8], out: &mut [u16], paired: bool) -> Result<()> {
+    /// [`Huffman::decode`] or [`Huffman::decode_paired`], with the second lane from the bit
+    /// `split` gives for the stream's bit count (none: one lane); returns whether the lanes
+    /// met ([`decode_split`]).
+    fn decode_with(
+        &mut self,
+        mut input: &[u8],
+        out: &mut [u16],
+        paired: bool,
+        split: &dyn Fn(u64) -> Option<u64>,
+    ) -> Result<bool> {
         let min = read_u32(&mut input)? as usize;
         let max = read_u32(&mut input)? as usize;
         let _table_size = read_u32(&mut input)?;
@@ -368,12 +396,17 @@ impl Huffman {
         let canonical = self.build()?;
         let data = &input[..bit_count.div_ceil(8) as usize];
         let run = max as u32;
-        if paired {
+        let (split, mut second) = (split(bit_count), std::mem::take(&mut self.second));
+        let decoded = if paired {
             self.pair(run);
-            self.decode_bits(&self.paired, data, bit_count, &canonical, run, out)
+            let code = Code::new(self, &self.paired, &canonical, run);
+            decode_split(&code, data, bit_count, out, split, &mut second)
         } else {
-            self.decode_bits(&self.table, data, bit_count, &canonical, run, out)
-        }
+            let code = Code::new(self, &self.table, &canonical, run);
+            decode_split(&code, data, bit_count, out, split, &mut second)
+        };
+        self.second = second;
+        decoded
     }
 
     /// Builds `paired` from `table`: where the bits after a short code hold a second whole
@@ -505,112 +538,6 @@ impl Huffman {
         Ok(canonical)
     }
 
-    /// Decodes `bit_count` bits of `data` into exactly `out.len()` symbols; `run` is the
-    /// run-length symbol (its 8-bit count repeats the previous symbol).
-    fn decode_bits<E: Entry>(
-        &self,
-        table: &[E],
-        data: &[u8],
-        bit_count: u64,
-        canonical: &Canonical,
-        run: u32,
-        out: &mut [u16],
-    ) -> Result<()> {
-        let mut reader = BitReader::new(data);
-        let mut left = bit_count;
-        let mut n = 0usize;
-        let bits = TABLE_BITS;
-        // Codes of the table fit `BURST` at a time in one refill of 56 bits or more.
-        const BURST: usize = (56 / TABLE_BITS) as usize;
-        let burst_bits = BURST as u64 * u64::from(bits);
-        // The output slots a burst may write: two a code with the paired table.
-        let burst_out = if E::PAIRS { 2 * BURST } else { BURST };
-        while left > 0 {
-            reader.refill_if_below(56);
-            // The common case, far from every end: `BURST` codes of the table in a row that
-            // are neither the run symbol nor long, with no refill and no bound checked per
-            // code (the refill holds them all, `left` and `out` have room for them). The
-            // first code that is not one falls through to the general step below, unread.
-            if u64::from(reader.count) >= burst_bits
-                && left >= burst_bits
-                && n + burst_out <= out.len()
-            {
-                let mut k = 0;
-                while k < BURST {
-                    let entry = table[reader.peek(bits) as usize];
-                    let length = entry.low() & 0x7f;
-                    let (symbol, _) = entry.first();
-                    if length == 0 || symbol == run {
-                        break;
-                    }
-                    reader.consume(length);
-                    left -= u64::from(length);
-                    out[n] = symbol as u16;
-                    if E::PAIRS {
-                        // Both slots are written; a single code's second is overwritten next.
-                        let (second, count) = entry.second();
-                        out[n + 1] = second;
-                        n += count;
-                    } else {
-                        n += 1;
-                    }
-                    k += 1;
-                }
-                if k == BURST {
-                    continue;
-                }
-                // At least one table code is left in `left` and in the buffer after `k`
-                // short ones (`burst_bits` held `BURST` of them), but the buffer may have
-                // fewer than 32 bits now.
-                reader.refill_if_below(32);
-            }
-            let entry = table[reader.peek(bits) as usize];
-            let (symbol, length) = if entry.low() & 0x7f != 0 {
-                entry.first()
-            } else if entry.low() == LONG {
-                reader.refill_if_below(MAX_CODE as u32);
-                self.long_code(&reader, canonical, left, entry.first().0 as usize)?
-            } else {
-                return Err(invalid("huffman code"));
-            };
-            if length > left {
-                return Err(invalid("huffman code beyond the bit count"));
-            }
-            reader.consume(length as u32);
-            left -= length;
-            if symbol == run {
-                if left < 8 {
-                    return Err(invalid("huffman run beyond the bit count"));
-                }
-                reader.refill_if_below(8);
-                let repeat = reader.peek(8) as usize;
-                reader.consume(8);
-                left -= 8;
-                if n == 0 {
-                    return Err(invalid("huffman run at the start"));
-                }
-                let end = n + repeat;
-                if end > out.len() {
-                    return Err(invalid("huffman data too long"));
-                }
-                let previous = out[n - 1];
-                out[n..end].fill(previous);
-                n = end;
-            } else {
-                if n >= out.len() {
-                    return Err(invalid("huffman data too long"));
-                }
-                // `symbol < run <= 65536` here.
-                out[n] = symbol as u16;
-                n += 1;
-            }
-        }
-        if n != out.len() {
-            return Err(invalid("huffman data too short"));
-        }
-        Ok(())
-    }
-
     /// The symbol and length of the code longer than the table at the reader's position,
     /// none of whose codes is shorter than `shortest`.
     fn long_code(
@@ -635,6 +562,261 @@ impl Huffman {
     }
 }
 
+/// Streams of at least this many bits are decoded in two lanes. Each code's lookup waits for
+/// the one before (its length places the next), so one lane leaves the core mostly idle; two
+/// independent lanes overlap. Below this, the second lane's start costs more than it saves.
+const TWO_LANES_BITS: u64 = 1 << 15;
+
+/// How many of its first steps the second lane records, for the first lane to meet it.
+const MARKS: usize = 256;
+
+/// Where [`Huffman::decode`] starts the second lane: in the middle of a stream long enough.
+fn halves(bit_count: u64) -> Option<u64> {
+    (bit_count >= TWO_LANES_BITS).then_some(bit_count / 2)
+}
+
+/// What the lanes of one stream share.
+struct Code<'t, E> {
+    huffman: &'t Huffman,
+    table: &'t [E],
+    canonical: &'t Canonical,
+    /// The run-length symbol (its 8-bit count repeats the previous symbol).
+    run: u32,
+}
+
+impl<'t, E> Code<'t, E> {
+    fn new(huffman: &'t Huffman, table: &'t [E], canonical: &'t Canonical, run: u32) -> Self {
+        Code {
+            huffman,
+            table,
+            canonical,
+            run,
+        }
+    }
+}
+
+/// Decodes `bit_count` bits of `data` into exactly `out.len()` symbols, in two lanes where
+/// `split` is a bit inside the stream: the first from bit 0, the second from bit `split`
+/// into `second` at once, as if a code began there. Returns whether the lanes met (below).
+///
+/// Why this gives the serial decoding's result: a Huffman code resynchronises. The second
+/// lane most likely began inside a code, so its first symbols are wrong, but after a few it
+/// steps on the code boundaries the first lane steps on. It records where its first [`MARKS`]
+/// steps began and how many symbols it had written by then; when the first lane, stepping
+/// past `split` one code at a time, stands at a recorded bit, both decoders are in the same
+/// state there (the bit, the bits left, and the bits after), so every symbol the second lane
+/// wrote from that step on is the serial decoding's. The one exception is a run: it repeats
+/// the symbol before it, which the second lane may have got wrong, so a mark where the second
+/// lane read the run symbol is not used. The second lane's symbols from the mark are copied
+/// after the first lane's.
+///
+/// Where that does not happen (no recorded bit is met, or the second lane failed, or the
+/// counts disagree, as in corrupt data), the first lane goes on alone to the end: the result,
+/// or the error, is always the serial decoding's.
+fn decode_split<E: Entry>(
+    code: &Code<'_, E>,
+    data: &[u8],
+    bit_count: u64,
+    out: &mut [u16],
+    split: Option<u64>,
+    second: &mut Vec<u16>,
+) -> Result<bool> {
+    let mut a = Lane::at(data, 0, bit_count, out, 0);
+    if let Some(split) = split.filter(|&s| s > 0 && s < bit_count) {
+        // The second lane writes after a zero, which a run at its start repeats.
+        second.clear();
+        second.resize(a.out.len() + 1, 0);
+        let mut b = Lane::at(data, split, bit_count, second, 1);
+        let mut marks = [(0u64, 0usize); MARKS];
+        let mut recorded = 0;
+        let mut b_ok = true;
+        while recorded < MARKS && b.left > 0 {
+            let (at, n) = (bit_count - b.left, b.n);
+            match b.step(code) {
+                // `usize::MAX`: a run, where the lanes may not meet.
+                Ok(is_run) => marks[recorded] = (at, if is_run { usize::MAX } else { n }),
+                Err(_) => {
+                    b_ok = false;
+                    break;
+                }
+            }
+            recorded += 1;
+        }
+        // Both lanes together, the first up to a little before `split` (an advance reads at
+        // most three codes of the table, then a code of up to 56 bits and a run's 8-bit
+        // count: 100 bits).
+        let before_split = |lane: &Lane<'_, '_>| bit_count - lane.left + 128 <= split;
+        while b_ok && b.left > 0 && before_split(&a) {
+            a.advance(code)?;
+            b_ok = b.advance(code).is_ok();
+        }
+        while before_split(&a) {
+            a.advance(code)?;
+        }
+        while b_ok && b.left > 0 {
+            b_ok = b.advance(code).is_ok();
+        }
+        if b_ok {
+            // The first lane steps one code at a time until it stands on a mark.
+            let mut i = 0;
+            loop {
+                let at = bit_count - a.left;
+                while i < recorded && marks[i].0 < at {
+                    i += 1;
+                }
+                if i == recorded || a.left == 0 {
+                    break;
+                }
+                let (mark, n) = marks[i];
+                if mark == at && n != usize::MAX {
+                    let tail = &b.out[n..b.n];
+                    if a.n + tail.len() == a.out.len() {
+                        a.out[a.n..].copy_from_slice(tail);
+                        return Ok(true);
+                    }
+                    break;
+                }
+                a.step(code)?;
+            }
+        }
+    }
+    while a.left > 0 {
+        a.advance(code)?;
+    }
+    if a.n != a.out.len() {
+        return Err(invalid("huffman data too short"));
+    }
+    Ok(false)
+}
+
+/// One decoder's place in a Huffman stream: the bits, how many of the stream's are left, and
+/// the symbols written to `out`.
+struct Lane<'a, 'o> {
+    reader: BitReader<'a>,
+    /// The stream's bits not yet decoded.
+    left: u64,
+    /// The symbols written.
+    n: usize,
+    out: &'o mut [u16],
+}
+
+impl<'a, 'o> Lane<'a, 'o> {
+    /// A lane from bit `bit` of the `bit_count` bits of `data` (`bit < bit_count <= 8 ×
+    /// data.len()`), writing from `out[n]`.
+    fn at(data: &'a [u8], bit: u64, bit_count: u64, out: &'o mut [u16], n: usize) -> Self {
+        Lane {
+            reader: BitReader::at(data, bit),
+            left: bit_count - bit,
+            n,
+            out,
+        }
+    }
+
+    /// Decodes on (`left > 0`): up to `BURST` codes of the table, and where those stop short,
+    /// one code of any kind.
+    #[inline(always)]
+    fn advance<E: Entry>(&mut self, code: &Code<'_, E>) -> Result<()> {
+        let bits = TABLE_BITS;
+        // Codes of the table fit `BURST` at a time in one refill of 56 bits or more.
+        const BURST: usize = (56 / TABLE_BITS) as usize;
+        let burst_bits = BURST as u64 * u64::from(bits);
+        // The output slots a burst may write: two a code with the paired table.
+        let burst_out = if E::PAIRS { 2 * BURST } else { BURST };
+        let reader = &mut self.reader;
+        reader.refill_if_below(56);
+        // The common case, far from every end: `BURST` codes of the table in a row that are
+        // neither the run symbol nor long, with no refill and no bound checked per code (the
+        // refill holds them all, `left` and `out` have room for them). The first code that
+        // is not one falls through to the general step, unread.
+        if u64::from(reader.count) >= burst_bits
+            && self.left >= burst_bits
+            && self.n + burst_out <= self.out.len()
+        {
+            let (out, mut n, mut left) = (&mut *self.out, self.n, self.left);
+            let mut k = 0;
+            while k < BURST {
+                let entry = code.table[reader.peek(bits) as usize];
+                let length = entry.low() & 0x7f;
+                let (symbol, _) = entry.first();
+                if length == 0 || symbol == code.run {
+                    break;
+                }
+                reader.consume(length);
+                left -= u64::from(length);
+                out[n] = symbol as u16;
+                if E::PAIRS {
+                    // Both slots are written; a single code's second is overwritten next.
+                    let (second, count) = entry.second();
+                    out[n + 1] = second;
+                    n += count;
+                } else {
+                    n += 1;
+                }
+                k += 1;
+            }
+            (self.n, self.left) = (n, left);
+            if k == BURST {
+                return Ok(());
+            }
+        }
+        self.step(code).map(|_| ())
+    }
+
+    /// Decodes one code of any kind (`left > 0`): a code of the table, a longer one, or the
+    /// run symbol and its count; returns whether it was the run symbol.
+    #[inline(always)]
+    fn step<E: Entry>(&mut self, code: &Code<'_, E>) -> Result<bool> {
+        let reader = &mut self.reader;
+        // At least one code's worth, unless the data ends first.
+        reader.refill_if_below(32);
+        let entry = code.table[reader.peek(TABLE_BITS) as usize];
+        let (symbol, length) = if entry.low() & 0x7f != 0 {
+            entry.first()
+        } else if entry.low() == LONG {
+            reader.refill_if_below(MAX_CODE as u32);
+            let shortest = entry.first().0 as usize;
+            code.huffman
+                .long_code(reader, code.canonical, self.left, shortest)?
+        } else {
+            return Err(invalid("huffman code"));
+        };
+        if length > self.left {
+            return Err(invalid("huffman code beyond the bit count"));
+        }
+        reader.consume(length as u32);
+        self.left -= length;
+        let n = self.n;
+        if symbol == code.run {
+            if self.left < 8 {
+                return Err(invalid("huffman run beyond the bit count"));
+            }
+            reader.refill_if_below(8);
+            let repeat = reader.peek(8) as usize;
+            reader.consume(8);
+            self.left -= 8;
+            if n == 0 {
+                return Err(invalid("huffman run at the start"));
+            }
+            let end = n + repeat;
+            if end > self.out.len() {
+                return Err(invalid("huffman data too long"));
+            }
+            let previous = self.out[n - 1];
+            self.out[n..end].fill(previous);
+            self.n = end;
+            Ok(true)
+        } else {
+            if n >= self.out.len() {
+                return Err(invalid("huffman data too long"));
+            }
+            // `symbol < run <= 65536` here.
+            self.out[n] = symbol as u16;
+            self.n = n + 1;
+            Ok(false)
+        }
+    }
+}
+
 /// Most-significant-bit-first reader: the next bit is bit 63 of `buf`, `count` bits of it are
 /// valid, and the bits below them are either the stream's next bits or zeros.
 struct BitReader<'a> {
@@ -645,13 +827,17 @@ struct BitReader<'a> {
 }
 
 impl<'a> BitReader<'a> {
-    fn new(data: &'a [u8]) -> Self {
-        BitReader {
+    /// A reader from bit `bit` of `data` (`bit < 8 × data.len()`).
+    fn at(data: &'a [u8], bit: u64) -> Self {
+        let mut reader = BitReader {
             data,
-            pos: 0,
+            pos: (bit / 8) as usize,
             buf: 0,
             count: 0,
-        }
+        };
+        reader.refill_if_below(56);
+        reader.consume((bit % 8) as u32);
+        reader
     }
 
     /// Tops the buffer up to at least 56 bits (or the end of the data) when it holds fewer
@@ -915,16 +1101,41 @@ mod tests {
         assert_eq!(h.table[1 << (TABLE_BITS - 1)], 1);
         // 0000000000001 (13), 1 (0), 0000000000000 (12): 27 bits.
         let mut out = [0u16; 3];
-        h.decode_bits(
-            &h.table,
-            &[0x00, 0x0c, 0x00, 0x00],
-            27,
-            &c,
-            1 << 16,
-            &mut out,
-        )
-        .unwrap();
+        let code = Code::new(&h, &h.table, &c, 1 << 16);
+        let data = [0x00, 0x0c, 0x00, 0x00];
+        decode_split(&code, &data, 27, &mut out, None, &mut Vec::new()).unwrap();
         assert_eq!(out, [13, 0, 12]);
+    }
+
+    #[test]
+    fn a_run_where_the_lanes_meet_repeats_the_first_lanes_symbol() {
+        // Symbols 0..=3 with lengths 1, 2, 3, 3 (packed: 000001 000010 000011 000011), 3 the
+        // run symbol. Canonical: 2 = 000, 3 = 001, 1 = 01, 0 = 1.
+        let mut section = Vec::new();
+        // The header: first and last symbol, table size, bit count, reserved.
+        for field in [0u32, 3, 0, 18, 0] {
+            section.extend(field.to_le_bytes());
+        }
+        section.extend([0x04, 0x20, 0xc3]);
+        // 1 (01), the run (001) with count 3 (00000011), five 0s (1): 18 bits.
+        section.extend([0b0100_1000, 0b0001_1111, 0b1100_0000]);
+        let serial = [1, 1, 1, 1, 0, 0, 0, 0, 0];
+        let decode = |split: Option<u64>| {
+            let mut out = [0u16; 9];
+            let met = Huffman::default()
+                .decode_with(&section, &mut out, false, &|_| split)
+                .unwrap();
+            (out, met)
+        };
+        assert_eq!(decode(None), (serial, false));
+        // From bit 1 the second lane reads 0 (1) where the first read 1 (01), so both stand on
+        // bit 2, the run, but the second repeats its wrong 0 there: the lanes may meet only
+        // after the run, at bit 13.
+        assert_eq!(decode(Some(1)), (serial, true));
+        // From every bit, the serial result.
+        for split in 1..18 {
+            assert_eq!(decode(Some(split)).0, serial, "split at bit {split}");
+        }
     }
 
     #[test]
