@@ -586,23 +586,34 @@ impl Group<'_> {
                     Some(table) => f16::from_bits(table[usize::from(x.to_bits())]),
                     None => x,
                 };
-                // Each line of the block made whole (8 values, no bounds checks), then its
-                // `cols` values copied: per value, the copy's length checks cost more than
-                // the table.
+                // A whole line of the block (every block but those at the right edge) goes
+                // straight into its 16 or 32 bytes of `out`, checked once; the edge's lines
+                // are made whole first, then their `cols` values copied (per value, the
+                // copy's length checks cost more than the table). Building every line in
+                // a stack array and copying it made the processor wait on each copy's load,
+                // which reads what eight narrower stores had just written.
                 for (j, row) in halves.chunks_exact(8).take(rows).enumerate() {
                     let at = (y0 + j) * self.line + t.start;
                     if t.float {
-                        let mut bytes = [0u8; 32];
-                        for (d, &x) in bytes.chunks_exact_mut(4).zip(row) {
-                            d.copy_from_slice(&linear(x).to_f32().to_le_bytes());
+                        let at = at + 4 * x0;
+                        if cols == 8 {
+                            let dst: &mut [u8; 32] = (&mut out[at..at + 32]).try_into().unwrap();
+                            line_f32(row, linear, dst);
+                        } else {
+                            let mut bytes = [0u8; 32];
+                            line_f32(row, linear, &mut bytes);
+                            out[at..at + 4 * cols].copy_from_slice(&bytes[..4 * cols]);
                         }
-                        put(&mut out[at + 4 * x0..], &bytes, 4 * cols);
                     } else {
-                        let mut bytes = [0u8; 16];
-                        for (d, &x) in bytes.chunks_exact_mut(2).zip(row) {
-                            d.copy_from_slice(&linear(x).to_bits().to_le_bytes());
+                        let at = at + 2 * x0;
+                        if cols == 8 {
+                            let dst: &mut [u8; 16] = (&mut out[at..at + 16]).try_into().unwrap();
+                            line_f16(row, linear, dst);
+                        } else {
+                            let mut bytes = [0u8; 16];
+                            line_f16(row, linear, &mut bytes);
+                            out[at..at + 2 * cols].copy_from_slice(&bytes[..2 * cols]);
                         }
-                        put(&mut out[at + 2 * x0..], &bytes, 2 * cols);
                     }
                 }
             }
@@ -644,15 +655,19 @@ impl Group<'_> {
     }
 }
 
-/// Copies `bytes[..n]` to the start of `dst`: a whole line of a block (`n` is all of
-/// `bytes`, in every block but those at the right edge) as a copy of known length, not a call
-/// to `memmove`.
+/// A line of a block's halves through `linear`, as little-endian halves.
 #[inline(always)]
-fn put<const N: usize>(dst: &mut [u8], bytes: &[u8; N], n: usize) {
-    if n == N {
-        dst[..N].copy_from_slice(bytes);
-    } else {
-        dst[..n].copy_from_slice(&bytes[..n]);
+fn line_f16(row: &[f16], linear: impl Fn(f16) -> f16, dst: &mut [u8; 16]) {
+    for (d, &x) in dst.chunks_exact_mut(2).zip(row) {
+        d.copy_from_slice(&linear(x).to_bits().to_le_bytes());
+    }
+}
+
+/// A line of a block's halves through `linear`, as little-endian floats.
+#[inline(always)]
+fn line_f32(row: &[f16], linear: impl Fn(f16) -> f16, dst: &mut [u8; 32]) {
+    for (d, &x) in dst.chunks_exact_mut(4).zip(row) {
+        d.copy_from_slice(&linear(x).to_f32().to_le_bytes());
     }
 }
 
