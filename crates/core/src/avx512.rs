@@ -10,7 +10,9 @@
 //! - sixteen pixels a vector, and 32 registers for the blocks of the three loops;
 //! - the bytes of sixteen pixels put in place by one byte permutation (VBMI) and stored at once,
 //!   instead of by scalar stores;
-//! - masks for the sanitising and the validity counts (a population count a block).
+//! - masks for the sanitising and the validity counts (a population count a block);
+//! - a picture held as `f16` is widened as it is loaded (`vcvtph2ps`, exact), not converted
+//!   to `f32` rows first.
 //!
 //! The intrinsics are stable since Rust 1.89, above the workspace's `rust-version`: the items
 //! are compiled by 1.89 and newer only (`rustversion`), and older compilers keep the AVX2
@@ -20,6 +22,38 @@
 #![allow(clippy::incompatible_msrv)]
 
 use crate::map::{Mapper, RowStats};
+use half::f16;
+
+/// The input values the kernel loads, sixteen at a time: `f32`, or `f16` (a held half
+/// picture), widened exactly. Only the kernel reads its items, which older compilers and
+/// other processors do not build.
+#[rustversion::attr(before(1.89), allow(dead_code))]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+pub(crate) trait Source: Copy {
+    /// Whether the values are `f16`.
+    const HALF: bool;
+    /// `f(values as f32)`, converting them first where they are not `f32` (at most 63 pixels
+    /// of 4 channels: the kernel's last pixels).
+    fn with_f32<R>(values: &[Self], f: impl FnOnce(&[f32]) -> R) -> R;
+}
+
+impl Source for f32 {
+    const HALF: bool = false;
+    fn with_f32<R>(values: &[f32], f: impl FnOnce(&[f32]) -> R) -> R {
+        f(values)
+    }
+}
+
+impl Source for f16 {
+    const HALF: bool = true;
+    fn with_f32<R>(values: &[f16], f: impl FnOnce(&[f32]) -> R) -> R {
+        use half::slice::HalfFloatSliceExt;
+        let mut buf = [0f32; 4 * 64];
+        let buf = &mut buf[..values.len()];
+        values.convert_to_f32_slice(buf);
+        f(buf)
+    }
+}
 
 /// Whether the AVX-512 kernel may run: the CPU has AVX-512 F, BW, DQ and VBMI, and neither
 /// `HDRTM_NO_SIMD` nor `HDRTM_NO_AVX512` is set (the latter keeps the AVX2 kernel, to compare).
@@ -43,9 +77,9 @@ fn has_avx512() -> bool {
 /// than 1, or a compiler older than 1.89.
 #[rustversion::since(1.89)]
 #[inline]
-pub(crate) fn map_u8<const SC: usize, const DC: usize>(
+pub(crate) fn map_u8<S: Source, const SC: usize, const DC: usize>(
     m: &Mapper,
-    src: &[f32],
+    src: &[S],
     dst: &mut [u8],
 ) -> Option<RowStats> {
     #[cfg(target_arch = "x86_64")]
@@ -53,7 +87,7 @@ pub(crate) fn map_u8<const SC: usize, const DC: usize>(
         if m.saturation32 == 1.0 && has_avx512() {
             // SAFETY: `kernel` only requires AVX-512 F, BW, DQ and VBMI (and AVX2 and FMA,
             // which `has_avx512` checks too), checked at run time.
-            return Some(unsafe { kernel::<SC, DC>(m, src, dst) });
+            return Some(unsafe { kernel::<S, SC, DC>(m, src, dst) });
         }
     }
     let _ = (m, src, dst);
@@ -63,9 +97,9 @@ pub(crate) fn map_u8<const SC: usize, const DC: usize>(
 /// Before Rust 1.89 the AVX-512 intrinsics are unstable: the AVX2 kernel runs.
 #[rustversion::before(1.89)]
 #[inline]
-pub(crate) fn map_u8<const SC: usize, const DC: usize>(
+pub(crate) fn map_u8<S: Source, const SC: usize, const DC: usize>(
     _: &Mapper,
-    _: &[f32],
+    _: &[S],
     _: &mut [u8],
 ) -> Option<RowStats> {
     None
@@ -119,7 +153,11 @@ const fn pack_indices(sc: usize, dc: usize) -> [u8; 64] {
 #[cfg(target_arch = "x86_64")]
 #[rustversion::since(1.89)]
 #[target_feature(enable = "avx2,fma,avx512f,avx512bw,avx512dq,avx512vbmi")]
-fn kernel<const SC: usize, const DC: usize>(m: &Mapper, src: &[f32], dst: &mut [u8]) -> RowStats {
+fn kernel<S: Source, const SC: usize, const DC: usize>(
+    m: &Mapper,
+    src: &[S],
+    dst: &mut [u8],
+) -> RowStats {
     use std::arch::x86_64::*;
     let n = src.len() / SC;
     // The stores below rely on it (the callers' check_row makes it so).
@@ -169,7 +207,14 @@ fn kernel<const SC: usize, const DC: usize>(m: &Mapper, src: &[f32], dst: &mut [
             let i = i0 + 16 * j;
             // SAFETY: pixels i..i + 16 lie inside `src` (i + 16 <= n64 <= n).
             let sp = unsafe { src.as_ptr().add(i * SC) };
-            let load = |k: usize| unsafe { _mm512_loadu_ps(sp.add(16 * k)) };
+            // SAFETY: values 16k..16k + 16 of those pixels (k < SC).
+            let load = |k: usize| unsafe {
+                if S::HALF {
+                    _mm512_cvtph_ps(_mm256_loadu_si256(sp.add(16 * k).cast()))
+                } else {
+                    _mm512_loadu_ps(sp.add(16 * k).cast())
+                }
+            };
             let (r, g, b, a) = if SC == 3 {
                 let (x, y, z) = (load(0), load(1), load(2));
                 let [r, g, b] = rgb_idx.map(|(first, second)| {
@@ -249,7 +294,10 @@ fn kernel<const SC: usize, const DC: usize>(m: &Mapper, src: &[f32], dst: &mut [
             };
         }
     }
-    let mut stats = m.map_chunks::<u8, SC, DC>(&src[n64 * SC..], &mut dst[n64 * DC..]);
+    let tail = &mut dst[n64 * DC..];
+    let mut stats = S::with_f32(&src[n64 * SC..], |src| {
+        m.map_chunks::<u8, SC, DC>(src, tail)
+    });
     stats.nonfinite += nonfinite;
     stats.negative += negative;
     stats

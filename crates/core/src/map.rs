@@ -325,6 +325,43 @@ impl Mapper {
         }
     }
 
+    /// [`Mapper::map_row`] from a row of `f16` values (a half picture held between two
+    /// passes): the samples and counts of the row converted to `f32` (exactly) and mapped.
+    /// The AVX-512 kernel widens the values as it loads them; elsewhere the row is converted
+    /// into `scratch` first.
+    pub fn map_row_half(
+        &self,
+        src: &[half::f16],
+        src_channels: usize,
+        dst: OutputBuf<'_>,
+        dst_channels: usize,
+        scratch: &mut Vec<f32>,
+    ) -> Result<RowStats, CoreError> {
+        use half::slice::HalfFloatSliceExt;
+        let (sc, dc) = (src_channels, dst_channels);
+        let width = src.len() / sc.max(1);
+        check_row(width, src.len(), sc, dst.len(), dc)?;
+        let dst = match dst {
+            OutputBuf::U8(d) => {
+                use crate::avx512::map_u8;
+                let stats = match (sc, dc) {
+                    (3, 3) => map_u8::<_, 3, 3>(self, src, d),
+                    (3, 4) => map_u8::<_, 3, 4>(self, src, d),
+                    (4, 3) => map_u8::<_, 4, 3>(self, src, d),
+                    _ => map_u8::<_, 4, 4>(self, src, d),
+                };
+                if let Some(stats) = stats {
+                    return Ok(stats);
+                }
+                OutputBuf::U8(d)
+            }
+            other => other,
+        };
+        scratch.resize(src.len(), 0.0);
+        src.convert_to_f32_slice(scratch);
+        self.map_row(scratch, sc, dst, dc)
+    }
+
     /// Maps one row by [`Mapper::reference_pixel`] and the exact sRGB encode: slow, for
     /// tests and for checking the fast path.
     pub fn map_row_reference(
@@ -388,7 +425,7 @@ impl Mapper {
         dst: &mut [T],
     ) -> RowStats {
         if let OutputBuf::U8(d) = T::buf(dst) {
-            if let Some(stats) = crate::avx512::map_u8::<SC, DC>(self, src, d) {
+            if let Some(stats) = crate::avx512::map_u8::<f32, SC, DC>(self, src, d) {
                 return stats;
             }
         }
@@ -824,6 +861,59 @@ mod tests {
     }
 
     #[test]
+    fn half_rows_map_as_their_f32_values() {
+        use half::f16;
+        // The hostile row as halves (past 65504 ±∞, under 2⁻²⁵ zero), with the smallest
+        // subnormal, the largest half and a signalling NaN by hand.
+        let mut half: Vec<f16> = hostile_row(1000)
+            .iter()
+            .map(|&v| f16::from_f32(v))
+            .collect();
+        half[9] = f16::from_bits(0x0001);
+        half[10] = f16::MAX;
+        half[11] = f16::from_bits(0x7c01);
+        let wide: Vec<f32> = half.iter().map(|v| v.to_f32()).collect();
+        let mut scratch = Vec::new();
+        for sat in [1.0, 0.7] {
+            let p = Params {
+                saturation: sat,
+                ..Params::default()
+            };
+            let e = estimate(&ImageView::new(&wide, 1000, 1, 4).unwrap(), &p, None).unwrap();
+            let m = Mapper::new(&e, &p).unwrap();
+            for w in [1usize, 15, 16, 17, 63, 64, 65, 127, 128, 200, 1000] {
+                for (sc, dc) in [(3, 3), (3, 4), (4, 3), (4, 4)] {
+                    let pixels = |v: &[f32]| -> Vec<f32> {
+                        v.chunks_exact(4)
+                            .take(w)
+                            .flat_map(|p| p[..sc].to_vec())
+                            .collect()
+                    };
+                    let src = pixels(&wide);
+                    let src_half: Vec<f16> = src.iter().map(|&v| f16::from_f32(v)).collect();
+                    for kind in [SampleKind::U8, SampleKind::U16, SampleKind::F32] {
+                        let (mut a, mut b) =
+                            (Mapped::zeroed(kind, w * dc), Mapped::zeroed(kind, w * dc));
+                        let sa = m.map_row(&src, sc, a.buf_mut(0..w * dc), dc).unwrap();
+                        let sb = m
+                            .map_row_half(&src_half, sc, b.buf_mut(0..w * dc), dc, &mut scratch)
+                            .unwrap();
+                        assert_eq!(sa, sb, "{kind:?} {sc}→{dc}, width {w}, saturation {sat}");
+                        assert!(a == b, "{kind:?} {sc}→{dc}, width {w}, saturation {sat}");
+                    }
+                }
+            }
+        }
+        let p = Params::default();
+        let e = estimate(&ImageView::new(&wide, 1000, 1, 4).unwrap(), &p, None).unwrap();
+        let m = Mapper::new(&e, &p).unwrap();
+        let widened = crate::avx512::map_u8::<f16, 4, 4>(&m, &half, &mut [0; 4000]).is_some();
+        if !widened {
+            eprintln!("no AVX-512 on this CPU: the halves were converted, not widened as loaded");
+        }
+    }
+
+    #[test]
     fn simd_and_baseline_kernels_are_bit_identical() {
         let row = hostile_row(1000);
         let mut avx512_ran = false;
@@ -888,7 +978,7 @@ mod tests {
                 macro_rules! same512 {
                     ($sc:literal, $dc:literal, $src:expr, $want:expr) => {{
                         let mut b = vec![0u8; w * $dc];
-                        if let Some(sb) = crate::avx512::map_u8::<$sc, $dc>(&m, $src, &mut b) {
+                        if let Some(sb) = crate::avx512::map_u8::<f32, $sc, $dc>(&m, $src, &mut b) {
                             let mut a = vec![0u8; w * $dc];
                             let sa = m.map_chunks::<u8, $sc, $dc>($src, &mut a);
                             assert_eq!(sa, sb, "AVX-512 stats, {}→{}, width {w}", $sc, $dc);

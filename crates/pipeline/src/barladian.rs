@@ -5,7 +5,7 @@ use crate::{Error, Job, Progress, Report, Result};
 use half::f16;
 use half::slice::HalfFloatSliceExt;
 use half::vec::HalfBitsVecExt;
-use hdrtm_core::{ImageView, Mapped, Mapper, RowStats, Sampler};
+use hdrtm_core::{ImageView, Mapped, Mapper, OutputBuf, RowStats, Sampler};
 use hdrtm_io::{ImageInfo, Row, RowReader, RowWriter};
 use rayon::prelude::*;
 use std::panic::{self, AssertUnwindSafe};
@@ -21,15 +21,34 @@ use std::time::Instant;
 const BLOCK_VALUES: usize = 1 << 18;
 
 /// Input rows as the mapping kernel takes them: `f32` as they are, `f16` (a picture held
-/// compactly) converted a row group at a time on the mapping thread that maps it.
+/// compactly) widened by the kernel as it loads them ([`Mapper::map_row_half`]) or converted a
+/// row group at a time on the mapping thread that maps it.
 trait InputRows: Copy + Send + Sync {
     /// `src` as `f32`, in `scratch` when it needs converting.
     fn as_f32<'a>(src: &'a [Self], scratch: &'a mut Vec<f32>) -> &'a [f32];
+    /// [`Mapper::map_row`] on the row `src` (`channels`: its and `dst`'s); `scratch` for a
+    /// conversion.
+    fn map_row(
+        mapper: &Mapper,
+        src: &[Self],
+        channels: (usize, usize),
+        dst: OutputBuf<'_>,
+        scratch: &mut Vec<f32>,
+    ) -> Result<RowStats, hdrtm_core::CoreError>;
 }
 
 impl InputRows for f32 {
     fn as_f32<'a>(src: &'a [f32], _: &'a mut Vec<f32>) -> &'a [f32] {
         src
+    }
+    fn map_row(
+        mapper: &Mapper,
+        src: &[f32],
+        (sc, dc): (usize, usize),
+        dst: OutputBuf<'_>,
+        _: &mut Vec<f32>,
+    ) -> Result<RowStats, hdrtm_core::CoreError> {
+        mapper.map_row(src, sc, dst, dc)
     }
 }
 
@@ -38,6 +57,15 @@ impl InputRows for f16 {
         scratch.resize(src.len(), 0.0);
         src.convert_to_f32_slice(scratch);
         scratch
+    }
+    fn map_row(
+        mapper: &Mapper,
+        src: &[f16],
+        (sc, dc): (usize, usize),
+        dst: OutputBuf<'_>,
+        scratch: &mut Vec<f32>,
+    ) -> Result<RowStats, hdrtm_core::CoreError> {
+        mapper.map_row_half(src, sc, dst, dc, scratch)
     }
 }
 
@@ -61,11 +89,10 @@ fn map_block<T: InputRows>(
     out.par_chunks_mut(rows / n * row_out, row_out)
         .zip(src.par_chunks(row_in * n))
         .map_init(Vec::new, |scratch, (d, s)| {
-            let s = T::as_f32(s, scratch);
             if n == 1 {
-                mapper.map_row(s, sc, d, dc)
+                T::map_row(mapper, s, (sc, dc), d, scratch)
             } else {
-                mapper.map_row_supersampled(s, sc, n, d, dc)
+                mapper.map_row_supersampled(T::as_f32(s, scratch), sc, n, d, dc)
             }
         })
         .try_reduce(RowStats::default, |mut a, b| {
