@@ -1,7 +1,9 @@
 //! `hdrtm_io::exr::piz` against the `exr` crate's PIZ decompressor: the same bytes for every
 //! PIZ chunk of the corpus and of random images the crate writes (half, float and uint
 //! channels, scanlines and tiles, smooth, noisy, constant and few-valued content), and an
-//! error, never a panic, for corrupt chunks.
+//! error, never a panic, for corrupt chunks. The Huffman stage's two lanes against one: the
+//! same symbols from every split of a long stream, and the same symbols or error for corrupt
+//! streams.
 //!
 //! The crate returns native-endian bytes and `piz` little-endian ones: the comparisons run
 //! on little-endian machines.
