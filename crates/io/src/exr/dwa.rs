@@ -595,25 +595,13 @@ impl Group<'_> {
                 for (j, row) in halves.chunks_exact(8).take(rows).enumerate() {
                     let at = (y0 + j) * self.line + t.start;
                     if t.float {
-                        let at = at + 4 * x0;
-                        if cols == 8 {
-                            let dst: &mut [u8; 32] = (&mut out[at..at + 32]).try_into().unwrap();
-                            line_f32(row, linear, dst);
-                        } else {
-                            let mut bytes = [0u8; 32];
-                            line_f32(row, linear, &mut bytes);
-                            out[at..at + 4 * cols].copy_from_slice(&bytes[..4 * cols]);
-                        }
+                        put_line(&mut out[at + 4 * x0..], 4 * cols, |d| {
+                            line_f32(row, linear, d)
+                        });
                     } else {
-                        let at = at + 2 * x0;
-                        if cols == 8 {
-                            let dst: &mut [u8; 16] = (&mut out[at..at + 16]).try_into().unwrap();
-                            line_f16(row, linear, dst);
-                        } else {
-                            let mut bytes = [0u8; 16];
-                            line_f16(row, linear, &mut bytes);
-                            out[at..at + 2 * cols].copy_from_slice(&bytes[..2 * cols]);
-                        }
+                        put_line(&mut out[at + 2 * x0..], 2 * cols, |d| {
+                            line_f16(row, linear, d)
+                        });
                     }
                 }
             }
@@ -652,6 +640,20 @@ impl Group<'_> {
         }
         self.ac_at = next;
         Ok(stored)
+    }
+}
+
+/// Writes the first `n` of the `N` bytes `fill` makes to the start of `dst`: straight into
+/// place when they are all of them (a whole line of a block), through a stack copy at the
+/// right edge.
+#[inline(always)]
+fn put_line<const N: usize>(dst: &mut [u8], n: usize, fill: impl FnOnce(&mut [u8; N])) {
+    if n == N {
+        fill((&mut dst[..N]).try_into().expect("N bytes"));
+    } else {
+        let mut bytes = [0u8; N];
+        fill(&mut bytes);
+        dst[..n].copy_from_slice(&bytes[..n]);
     }
 }
 

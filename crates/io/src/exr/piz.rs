@@ -623,9 +623,10 @@ fn decode_split<E: Entry>(
 ) -> Result<bool> {
     let mut a = Lane::at(data, 0, bit_count, out, 0);
     if let Some(split) = split.filter(|&s| s > 0 && s < bit_count) {
-        // The second lane writes after a zero, which a run at its start repeats.
-        second.clear();
+        // The second lane writes after a zero, which a run at its start repeats. The rest is
+        // not zeroed again: only the symbols it writes are read back.
         second.resize(a.out.len() + 1, 0);
+        second[0] = 0;
         let mut b = Lane::at(data, split, bit_count, second, 1);
         let mut marks = [(0u64, 0usize); MARKS];
         let mut recorded = 0;
