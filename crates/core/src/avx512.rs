@@ -10,7 +10,12 @@
 //! - sixteen pixels a vector, and 32 registers for the blocks of the three loops;
 //! - the bytes of sixteen pixels put in place by one byte permutation (VBMI) and stored at once,
 //!   instead of by scalar stores;
-//! - masks for the sanitising and the validity counts (a population count a block);
+//! - the sanitising in one instruction a channel (`vfixupimmps`, by the value's class); the
+//!   counts of NaN, ±∞ and negative values taken only in the blocks that have one (a class
+//!   test a channel finds them);
+//! - the roundings to the nearest integer in one instruction (`vrndscaleps`, `vcvtps2dq`) and
+//!   `exp2`'s power of two by `vscalefps`, where the portable kernel adds and subtracts
+//!   `1.5 · 2²³` and builds the power from its bits: the same values;
 //! - a picture held as `f16` is widened as it is loaded (`vcvtph2ps`, exact), not converted
 //!   to `f32` rows first.
 //!
@@ -32,8 +37,8 @@ use half::f16;
 pub(crate) trait Source: Copy {
     /// Whether the values are `f16`.
     const HALF: bool;
-    /// `f(values as f32)`, converting them first where they are not `f32` (at most 63 pixels
-    /// of 4 channels: the kernel's last pixels).
+    /// `f(values as f32)`, converting them first where they are not `f32` (at most 64 pixels
+    /// of 4 channels: a block whose values the counts need, or the kernel's last pixels).
     fn with_f32<R>(values: &[Self], f: impl FnOnce(&[f32]) -> R) -> R;
 }
 
@@ -166,7 +171,7 @@ fn kernel<S: Source, const SC: usize, const DC: usize>(
     let ps = |v: f32| _mm512_set1_ps(v);
     let [wr, wg, wb] = m.weights32.map(ps);
     let (log2_a, p, inv_w2) = (ps(m.log2_a), ps(m.exponent), ps(m.inv_white2));
-    let (zero, one, inf) = (_mm512_setzero_ps(), ps(1.0), ps(f32::INFINITY));
+    let (zero, one) = (_mm512_setzero_ps(), ps(1.0));
     let load_i32 = |a: &[i32; 16]| {
         // SAFETY: sixteen i32 from an array of sixteen.
         unsafe { _mm512_loadu_si512(a.as_ptr().cast()) }
@@ -189,20 +194,22 @@ fn kernel<S: Source, const SC: usize, const DC: usize>(
     let pack = unsafe { _mm512_loadu_si512(pack.as_ptr().cast()) };
     // The 48 bytes of sixteen RGB pixels.
     let store_mask: __mmask64 = if DC == 4 { !0 } else { (1 << 48) - 1 };
-    // NaN or ±∞: the exponent all ones (quiet and signalling NaN, +∞, −∞).
-    let special = |v: __m512| _mm512_fpclass_ps_mask::<0x99>(v);
-    // sanitize: c > 0 and c < ∞, else 0.
-    let clean = |v: __m512| {
-        let ok =
-            _mm512_cmp_ps_mask::<_CMP_GT_OQ>(v, zero) & _mm512_cmp_ps_mask::<_CMP_LT_OQ>(v, inf);
-        _mm512_maskz_mov_ps(ok, v)
-    };
+    // The values the counts may have to count: NaN, ±∞, negative (finite), and subnormals of
+    // either sign (whether the class "negative" holds negative subnormals or not); a superset,
+    // so that a block without any is counted by none of its values (the common case).
+    let unusual = |v: __m512| _mm512_fpclass_ps_mask::<0xf9>(v);
+    // sanitize (c > 0 and c < ∞, else +0) in one instruction, by the value's class: quiet and
+    // signalling NaN, ±0, −∞, +∞ and negative values give +0; +1 and other positive values
+    // (subnormals too: the default MXCSR does not treat them as zero) keep themselves.
+    let sanitize_table = _mm512_set1_epi32(0x1888_1888);
+    let clean = |v: __m512| _mm512_fixupimm_ps::<0>(v, v, sanitize_table);
     let cubics = coefficients(crate::srgb::cubics());
     let (mut nonfinite, mut negative) = (0u64, 0u64);
     for i0 in (0..n64).step_by(16 * BLOCK) {
         let mut planes = [[zero; BLOCK]; 4];
         let mut lsel = [one; BLOCK];
         let mut inv = [zero; BLOCK];
+        let mut odd: __mmask16 = 0;
         for j in 0..BLOCK {
             let i = i0 + 16 * j;
             // SAFETY: pixels i..i + 16 lie inside `src` (i + 16 <= n64 <= n).
@@ -234,9 +241,7 @@ fn kernel<S: Source, const SC: usize, const DC: usize>(
                     _mm512_shuffle_ps::<0xee>(t1, t3),
                 )
             };
-            nonfinite += u64::from((special(r) | special(g) | special(b)).count_ones());
-            let lt0 = |v: __m512| _mm512_cmp_ps_mask::<_CMP_LT_OQ>(v, zero);
-            negative += u64::from((lt0(r) | lt0(g) | lt0(b)).count_ones());
+            odd |= unusual(r) | unusual(g) | unusual(b);
             let (r, g, b) = (clean(r), clean(g), clean(b));
             let l = _mm512_add_ps(
                 _mm512_add_ps(_mm512_mul_ps(wr, r), _mm512_mul_ps(wg, g)),
@@ -250,6 +255,13 @@ fn kernel<S: Source, const SC: usize, const DC: usize>(
             planes[2][j] = b;
             planes[3][j] = a;
         }
+        if odd != 0 {
+            // As the portable kernel counts them, from the block's values.
+            let block = &src[i0 * SC..(i0 + 16 * BLOCK) * SC];
+            let counts = S::with_f32(block, crate::map::count_unusual::<SC>);
+            nonfinite += counts.nonfinite;
+            negative += counts.negative;
+        }
         let mut ldf = [zero; BLOCK];
         for j in 0..BLOCK {
             let x = exp2(_mm512_add_ps(log2_a, _mm512_mul_ps(p, log2(lsel[j]))));
@@ -262,10 +274,12 @@ fn kernel<S: Source, const SC: usize, const DC: usize>(
         for j in 0..BLOCK {
             let i = i0 + 16 * j;
             let (ldf, inv) = (ldf[j], inv[j]);
-            // clamp(ldf · (c · 1/Lw'), 0, 1), then its byte.
+            // clamp(ldf · (c · 1/Lw'), 0, 1), then its byte. The product is never below 0 nor
+            // NaN (c ≥ 0 and finite, 1/Lw' ≥ 0 and finite, ldf > 0 and at most the ceiling),
+            // so only the upper bound needs an instruction.
             let level = |c: __m512| {
                 let v = _mm512_mul_ps(ldf, _mm512_mul_ps(c, inv));
-                encode(_mm512_min_ps(_mm512_max_ps(v, zero), one), &cubics)
+                encode(_mm512_min_ps(v, one), &cubics)
             };
             let (r, g, b) = (
                 level(planes[0][j]),
@@ -327,12 +341,10 @@ fn encode(
     use crate::srgb::{CUBIC_EXPONENT, LINEAR_SLOPE, LINEAR_TOP, LUT_SIZE};
     use std::arch::x86_64::*;
     let ps = |v: f32| _mm512_set1_ps(v);
-    let magic = ps(crate::fastmath::MAGIC);
-    let magic_bits = _mm512_set1_epi32(crate::fastmath::MAGIC.to_bits() as i32);
-    let qf = _mm512_sub_ps(
-        _mm512_add_ps(_mm512_mul_ps(v, ps((LUT_SIZE - 1) as f32)), magic),
-        magic,
-    );
+    // Rounding to the nearest integer, ties to even, in one instruction: what adding and
+    // subtracting `fastmath::MAGIC` does for values below 2²² (these are below 2¹²).
+    const NEAREST: i32 = _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC;
+    let qf = _mm512_roundscale_ps::<NEAREST>(_mm512_mul_ps(v, ps((LUT_SIZE - 1) as f32)));
     let bits = _mm512_castps_si512(qf);
     let k = _mm512_sub_epi32(
         _mm512_srli_epi32::<23>(bits),
@@ -347,8 +359,7 @@ fn encode(
     let poly = _mm512_add_ps(coef(0), _mm512_mul_ps(t, poly));
     let linear = _mm512_cmp_ps_mask::<_CMP_LE_OQ>(qf, ps(LINEAR_TOP));
     let level = _mm512_mask_mul_ps(poly, linear, qf, ps(LINEAR_SLOPE));
-    let level = _mm512_sub_epi32(_mm512_castps_si512(_mm512_add_ps(level, magic)), magic_bits);
-    _mm512_cvtepi32_epi8(level)
+    _mm512_cvtepi32_epi8(_mm512_cvt_roundps_epi32::<NEAREST>(level))
 }
 
 /// `fastmath::log2`, sixteen lanes, the same operations.
@@ -367,8 +378,9 @@ fn log2(x: std::arch::x86_64::__m512) -> std::arch::x86_64::__m512 {
     let poly = _mm512_add_ps(_mm512_mul_ps(z2, ps(1.0 / 7.0)), ps(1.0 / 5.0));
     let poly = _mm512_add_ps(_mm512_mul_ps(z2, poly), ps(1.0 / 3.0));
     let poly = _mm512_add_ps(_mm512_mul_ps(z2, poly), one);
-    let t = _mm512_mul_ps(_mm512_mul_ps(z, poly), ps(std::f32::consts::LOG2_E));
-    _mm512_add_ps(_mm512_cvtepi32_ps(e), _mm512_mul_ps(t, ps(2.0)))
+    // (z · poly · log2 e) · 2 as one product by 2 · log2 e: doubling is exact either way.
+    let t = _mm512_mul_ps(_mm512_mul_ps(z, poly), ps(std::f32::consts::LOG2_E * 2.0));
+    _mm512_add_ps(_mm512_cvtepi32_ps(e), t)
 }
 
 /// `fastmath::exp2`, sixteen lanes, the same operations.
@@ -379,22 +391,18 @@ fn log2(x: std::arch::x86_64::__m512) -> std::arch::x86_64::__m512 {
 fn exp2(x: std::arch::x86_64::__m512) -> std::arch::x86_64::__m512 {
     use std::arch::x86_64::*;
     let ps = |v: f32| _mm512_set1_ps(v);
-    let magic = ps(crate::fastmath::MAGIC);
     let x = _mm512_min_ps(_mm512_max_ps(x, ps(-126.0)), ps(126.0));
-    let t = _mm512_add_ps(x, magic);
-    let f = _mm512_sub_ps(x, _mm512_sub_ps(t, magic));
+    // The nearest integer, ties to even, as `fastmath::MAGIC` rounds.
+    let n = _mm512_roundscale_ps::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(x);
+    let f = _mm512_sub_ps(x, n);
     let step = |p: __m512, c: f32| _mm512_add_ps(_mm512_mul_ps(f, p), ps(c));
     let p = _mm512_add_ps(_mm512_mul_ps(f, ps(0.001_326_472_6)), ps(0.009_671_513));
     let p = step(p, 0.055_507_336);
     let p = step(p, 0.240_222_42);
     let p = step(p, 0.693_147);
     let p = step(p, 1.0);
-    let int = _mm512_sub_epi32(
-        _mm512_castps_si512(t),
-        _mm512_set1_epi32(crate::fastmath::MAGIC.to_bits() as i32),
-    );
-    let scale = _mm512_slli_epi32::<23>(_mm512_add_epi32(int, _mm512_set1_epi32(127)));
-    _mm512_mul_ps(p, _mm512_castsi512_ps(scale))
+    // p · 2ⁿ, rounded once as the product with the power of two built from its bits is.
+    _mm512_scalef_ps(p, n)
 }
 
 #[cfg(all(test, target_arch = "x86_64"))]
@@ -453,6 +461,57 @@ mod tests {
                 std::array::from_fn(|k| f32::from_bits((bits + 61 * k as u32).min(one)));
             check(&vals);
             bits += 61 * 16;
+        }
+    }
+
+    /// `f` (one of the vector functions) of sixteen values, or `None` without AVX-512.
+    fn vector16(
+        f: unsafe fn(std::arch::x86_64::__m512) -> std::arch::x86_64::__m512,
+        values: &[f32; 16],
+    ) -> Option<[f32; 16]> {
+        if !has_avx512() {
+            return None;
+        }
+        let mut out = [0f32; 16];
+        // SAFETY: `has_avx512` has checked the CPU; sixteen f32 in and out.
+        unsafe {
+            use std::arch::x86_64::*;
+            _mm512_storeu_ps(out.as_mut_ptr(), f(_mm512_loadu_ps(values.as_ptr())));
+        }
+        Some(out)
+    }
+
+    #[test]
+    fn the_vector_log2_and_exp2_are_the_scalar_ones_bit_for_bit() {
+        use crate::fastmath;
+        // log2: every 97th f32 from the smallest normal to +∞ (the kernel's inputs).
+        let mut bits = f32::MIN_POSITIVE.to_bits();
+        while bits <= f32::INFINITY.to_bits() {
+            let vals: [f32; 16] = std::array::from_fn(|k| {
+                f32::from_bits((bits + 97 * k as u32).min(f32::INFINITY.to_bits()))
+            });
+            let Some(got) = vector16(log2, &vals) else {
+                eprintln!("no AVX-512 on this CPU: its log2 and exp2 are not tested");
+                return;
+            };
+            for (v, g) in vals.iter().zip(got) {
+                assert_eq!(g.to_bits(), fastmath::log2(*v).to_bits(), "log2 {v:e}");
+            }
+            bits += 97 * 16;
+        }
+        // exp2: past both clamps, every 2⁻¹⁶ (so the halves that round to even), and values
+        // whose power of two is the smallest normal (results below it are subnormal).
+        let mut xs: Vec<f32> = (-130 * 65_536..=130 * 65_536)
+            .map(|i| i as f32 / 65_536.0)
+            .collect();
+        xs.extend([-126.5, -125.5, -126.49, f32::NEG_INFINITY, f32::INFINITY]);
+        for chunk in xs.chunks(16) {
+            let mut vals = [0f32; 16];
+            vals[..chunk.len()].copy_from_slice(chunk);
+            let got = vector16(exp2, &vals).expect("AVX-512 found above");
+            for (v, g) in vals.iter().zip(got) {
+                assert_eq!(g.to_bits(), fastmath::exp2(*v).to_bits(), "exp2 {v:e}");
+            }
         }
     }
 }

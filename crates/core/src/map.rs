@@ -217,6 +217,30 @@ fn check_row(
     Ok(())
 }
 
+/// Whether a pixel has a NaN or infinite value, and whether it has a negative one (what
+/// [`RowStats`] counts).
+#[inline(always)]
+fn unusual_pixel(r: f32, g: f32, b: f32) -> (bool, bool) {
+    // Exponent all ones: NaN or ±∞. Below zero (not −0, not NaN): negative.
+    let exp = |v: f32| v.to_bits() & 0x7f80_0000 == 0x7f80_0000;
+    let neg = |v: f32| v < 0.0;
+    (exp(r) | exp(g) | exp(b), neg(r) | neg(g) | neg(b))
+}
+
+/// The counts of [`RowStats`] over pixels of `SC` values (for the AVX-512 kernel's blocks
+/// with unusual values).
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+#[rustversion::attr(before(1.89), allow(dead_code))]
+pub(crate) fn count_unusual<const SC: usize>(src: &[f32]) -> RowStats {
+    let mut stats = RowStats::default();
+    for p in src.chunks_exact(SC) {
+        let (nf, neg) = unusual_pixel(p[0], p[1], p[2]);
+        stats.nonfinite += u64::from(nf);
+        stats.negative += u64::from(neg);
+    }
+    stats
+}
+
 impl Mapper {
     /// A mapper for `estimate` under `params` (which supplies `Lda`, `Cmax`, `Ldmax`, the
     /// luminance weights and the saturation).
@@ -465,11 +489,9 @@ impl Mapper {
         let [wr, wg, wb] = self.weights32;
         for (i, p) in src.chunks_exact(SC).enumerate() {
             let (r, g, b) = (p[0], p[1], p[2]);
-            // Exponent all ones: NaN or ±∞. Sign bit on a non-zero value: negative.
-            let exp = |v: f32| v.to_bits() & 0x7f80_0000 == 0x7f80_0000;
-            let neg = |v: f32| v < 0.0;
-            nonfinite += u32::from(exp(r) | exp(g) | exp(b));
-            negative += u32::from(neg(r) | neg(g) | neg(b));
+            let (nf, neg) = unusual_pixel(r, g, b);
+            nonfinite += u32::from(nf);
+            negative += u32::from(neg);
             let (r, g, b) = (sanitize(r), sanitize(g), sanitize(b));
             rgb[0][i] = r;
             rgb[1][i] = g;
@@ -836,8 +858,9 @@ mod tests {
         assert_eq!(a16, b16);
     }
 
-    /// A row of `width × 4` values over twelve decades, negatives, NaN, ±∞, zeros,
-    /// subnormals and values near `f32::MAX` (the luminance overflows), at random places.
+    /// A row of `width × 4` values over twelve decades, negatives, NaN, ±∞, ±0, subnormals
+    /// of both signs, exact ones and values near `f32::MAX` (the luminance overflows), at
+    /// random places.
     fn hostile_row(width: usize) -> Vec<f32> {
         let mut s = 7u32;
         let mut row = vec![0f32; 4 * width];
@@ -852,6 +875,10 @@ mod tests {
                 3 => 0.0,
                 4 => 1e-40,
                 5 => f32::MAX / 2.0,
+                // Classes of their own for the AVX-512 kernel's sanitising.
+                6 => 1.0,
+                7 => -0.0,
+                8 => -1e-40,
                 _ => *v,
             };
         }
