@@ -209,7 +209,7 @@ fn kernel<S: Source, const SC: usize, const DC: usize>(
         let mut planes = [[zero; BLOCK]; 4];
         let mut lsel = [one; BLOCK];
         let mut inv = [zero; BLOCK];
-        let mut odd: __mmask16 = 0;
+        let mut flagged: __mmask16 = 0;
         for j in 0..BLOCK {
             let i = i0 + 16 * j;
             // SAFETY: pixels i..i + 16 lie inside `src` (i + 16 <= n64 <= n).
@@ -241,7 +241,7 @@ fn kernel<S: Source, const SC: usize, const DC: usize>(
                     _mm512_shuffle_ps::<0xee>(t1, t3),
                 )
             };
-            odd |= unusual(r) | unusual(g) | unusual(b);
+            flagged |= unusual(r) | unusual(g) | unusual(b);
             let (r, g, b) = (clean(r), clean(g), clean(b));
             let l = _mm512_add_ps(
                 _mm512_add_ps(_mm512_mul_ps(wr, r), _mm512_mul_ps(wg, g)),
@@ -255,7 +255,7 @@ fn kernel<S: Source, const SC: usize, const DC: usize>(
             planes[2][j] = b;
             planes[3][j] = a;
         }
-        if odd != 0 {
+        if flagged != 0 {
             // As the portable kernel counts them, from the block's values.
             let block = &src[i0 * SC..(i0 + 16 * BLOCK) * SC];
             let counts = S::with_f32(block, crate::map::count_unusual::<SC>);
