@@ -228,17 +228,29 @@ fn build_lut(min: usize, bitmap: &[u8], s: &mut Scratch) -> u16 {
     s.lut.resize(1 << 16, 0);
     let mut n = 1; // lut[0] = 0
     s.lut[0] = 0;
-    for (i, &byte) in bitmap.iter().enumerate() {
-        let base = (min + i) * 8;
-        let mut bits = byte;
+    // Eight bytes at a time, as one little-endian word (bit `j` of word `k` marks value
+    // `8 · min + 64k + j`), which skips the zero bytes eight at a time: the matrix photograph
+    // as 64 × 64 PIZ tiles builds 1881 of these tables, and this function's samples went
+    // from 185 to 100 over five runs (`perf`, 5000 Hz), about 2 % of the run's.
+    let mut push = |base: usize, mut bits: u64| {
         while bits != 0 {
-            let bit = bits.trailing_zeros() as usize;
+            let value = base + bits.trailing_zeros() as usize;
             bits &= bits - 1;
-            if base + bit != 0 {
-                s.lut[n] = (base + bit) as u16;
+            if value != 0 {
+                s.lut[n] = value as u16;
                 n += 1;
             }
         }
+    };
+    let words = bitmap.chunks_exact(8);
+    let tail = words.remainder();
+    for (k, word) in words.enumerate() {
+        let bits = u64::from_le_bytes(word.try_into().expect("eight bytes"));
+        push(8 * min + 64 * k, bits);
+    }
+    let tail_base = 8 * (min + bitmap.len() - tail.len());
+    for (i, &byte) in tail.iter().enumerate() {
+        push(tail_base + 8 * i, u64::from(byte));
     }
     // Indices past the values used map to 0, as in the crate (corrupt data only).
     if s.lut_used > n {
