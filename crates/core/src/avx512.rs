@@ -317,6 +317,13 @@ fn kernel<S: Source, const SC: usize, const DC: usize>(
     stats
 }
 
+/// Rounding to the nearest integer, ties to even (the default rounding of `fastmath`'s
+/// `1.5 · 2²³` trick), without raising the inexact exception.
+#[cfg(target_arch = "x86_64")]
+#[rustversion::since(1.89)]
+const NEAREST: i32 =
+    std::arch::x86_64::_MM_FROUND_TO_NEAREST_INT | std::arch::x86_64::_MM_FROUND_NO_EXC;
+
 /// The coefficients of `srgb::Cubics`, one register a degree.
 #[cfg(target_arch = "x86_64")]
 #[rustversion::since(1.89)]
@@ -341,9 +348,8 @@ fn encode(
     use crate::srgb::{CUBIC_EXPONENT, LINEAR_SLOPE, LINEAR_TOP, LUT_SIZE};
     use std::arch::x86_64::*;
     let ps = |v: f32| _mm512_set1_ps(v);
-    // Rounding to the nearest integer, ties to even, in one instruction: what adding and
-    // subtracting `fastmath::MAGIC` does for values below 2²² (these are below 2¹²).
-    const NEAREST: i32 = _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC;
+    // Rounded in one instruction, as adding and subtracting `fastmath::MAGIC` rounds values
+    // below 2²² (these are below 2¹²).
     let qf = _mm512_roundscale_ps::<NEAREST>(_mm512_mul_ps(v, ps((LUT_SIZE - 1) as f32)));
     let bits = _mm512_castps_si512(qf);
     let k = _mm512_sub_epi32(
@@ -392,8 +398,8 @@ fn exp2(x: std::arch::x86_64::__m512) -> std::arch::x86_64::__m512 {
     use std::arch::x86_64::*;
     let ps = |v: f32| _mm512_set1_ps(v);
     let x = _mm512_min_ps(_mm512_max_ps(x, ps(-126.0)), ps(126.0));
-    // The nearest integer, ties to even, as `fastmath::MAGIC` rounds.
-    let n = _mm512_roundscale_ps::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(x);
+    // The nearest integer, as `fastmath::MAGIC` rounds.
+    let n = _mm512_roundscale_ps::<NEAREST>(x);
     let f = _mm512_sub_ps(x, n);
     let step = |p: __m512, c: f32| _mm512_add_ps(_mm512_mul_ps(f, p), ps(c));
     let p = _mm512_add_ps(_mm512_mul_ps(f, ps(0.001_326_472_6)), ps(0.009_671_513));

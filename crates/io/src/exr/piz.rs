@@ -232,25 +232,20 @@ fn build_lut(min: usize, bitmap: &[u8], s: &mut Scratch) -> u16 {
     // `8 · min + 64k + j`), which skips the zero bytes eight at a time: the matrix photograph
     // as 64 × 64 PIZ tiles builds 1881 of these tables, and this function's samples went
     // from 185 to 100 over five runs (`perf`, 5000 Hz), about 2 % of the run's.
-    let mut push = |base: usize, mut bits: u64| {
+    let words = bitmap.chunks_exact(8);
+    // The last bytes as one word, zero-padded.
+    let mut last = [0u8; 8];
+    last[..words.remainder().len()].copy_from_slice(words.remainder());
+    for (k, word) in words.chain([&last[..]]).enumerate() {
+        let mut bits = u64::from_le_bytes(word.try_into().expect("eight bytes"));
         while bits != 0 {
-            let value = base + bits.trailing_zeros() as usize;
+            let value = 8 * min + 64 * k + bits.trailing_zeros() as usize;
             bits &= bits - 1;
             if value != 0 {
                 s.lut[n] = value as u16;
                 n += 1;
             }
         }
-    };
-    let words = bitmap.chunks_exact(8);
-    let tail = words.remainder();
-    for (k, word) in words.enumerate() {
-        let bits = u64::from_le_bytes(word.try_into().expect("eight bytes"));
-        push(8 * min + 64 * k, bits);
-    }
-    let tail_base = 8 * (min + bitmap.len() - tail.len());
-    for (i, &byte) in tail.iter().enumerate() {
-        push(tail_base + 8 * i, u64::from(byte));
     }
     // Indices past the values used map to 0, as in the crate (corrupt data only).
     if s.lut_used > n {
