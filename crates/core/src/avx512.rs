@@ -1,12 +1,15 @@
 //! The 8-bit kernel in AVX-512 intrinsics, where the CPU has AVX-512 F, BW, DQ and VBMI.
 //!
 //! The same arithmetic as [`Mapper::map_chunks`] in the same order, without fused
-//! multiply-adds, so the samples are the portable kernel's bit for bit (tested against it). What
-//! AVX-512 adds over the AVX2 kernel (`simd::map_avx2`):
+//! multiply-adds but in the encode's cubics (fused where the table is built too), so the
+//! samples are the portable kernel's bit for bit (tested against it). What AVX-512 adds over
+//! the AVX2 kernel (`simd::map_avx2`):
 //! - the 8-bit sRGB table is not read: its bytes are the cubics it is built from
 //!   (`srgb::level_u8`), evaluated in vectors with the coefficients found by a permutation of
-//!   one register. The table's reads, byte by byte or by a gather a channel, were half of the
-//!   kernel's time (`bandwidth` example, one thread: 32 ms with gathers, 17 ms with none);
+//!   one register, in fused multiply-adds as the table's are. The table's reads, byte by byte
+//!   or by a gather a channel, were half of the kernel's time (`bandwidth` example, one thread:
+//!   32 ms with gathers, 17 ms with none); the fused cubics are 8–9 % faster than the cubics'
+//!   products and sums;
 //! - sixteen pixels a vector, and 32 registers for the blocks of the three loops;
 //! - the bytes of sixteen pixels put in place by one byte permutation (VBMI) and stored at once,
 //!   instead of by scalar stores;
@@ -360,9 +363,9 @@ fn encode(
     let t = _mm512_castsi512_ps(_mm512_or_si512(mantissa, _mm512_castps_si512(ps(1.0))));
     let t = _mm512_sub_ps(t, ps(1.0));
     let coef = |d: usize| _mm512_permutexvar_ps(k, cubics[d]);
-    let poly = _mm512_add_ps(coef(2), _mm512_mul_ps(t, coef(3)));
-    let poly = _mm512_add_ps(coef(1), _mm512_mul_ps(t, poly));
-    let poly = _mm512_add_ps(coef(0), _mm512_mul_ps(t, poly));
+    let poly = _mm512_fmadd_ps(t, coef(3), coef(2));
+    let poly = _mm512_fmadd_ps(t, poly, coef(1));
+    let poly = _mm512_fmadd_ps(t, poly, coef(0));
     let linear = _mm512_cmp_ps_mask::<_CMP_LE_OQ>(qf, ps(LINEAR_TOP));
     let level = _mm512_mask_mul_ps(poly, linear, qf, ps(LINEAR_SLOPE));
     _mm512_cvtepi32_epi8(_mm512_cvt_roundps_epi32::<NEAREST>(level))

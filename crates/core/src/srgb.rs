@@ -104,7 +104,7 @@ pub(crate) const CUBIC_EXPONENT: u32 = 127 + 5;
 /// index: for `2^(k+5) ≤ i < 2^(k+6)` (`k` = 0 to 8), with `t = i / 2^(k+5) − 1` in [0, 1),
 /// `c[0][k] + t·(c[1][k] + t·(c[2][k] + t·c[3][k]))`. Interpolated at the four Chebyshev nodes
 /// of [0, 1] in `f64`: that interpolation's error bound, `max |f⁗| / (2³ · 4!) · ½⁴`, is 0.065
-/// level in the top binade; 0.022 is measured (tested: under 0.03 at every index; 121 of the
+/// level in the top binade; 0.022 is measured (tested: under 0.03 at every index; 122 of the
 /// 16384 bytes differ from the exactly rounded encode's, by one level). Sixteen entries a row
 /// (the rest zero), one AVX-512 register: the AVX-512 kernel finds the coefficients of a
 /// binade with a permutation, no memory read.
@@ -155,8 +155,10 @@ pub(crate) fn cubics() -> &'static Cubics {
 }
 
 /// The encode in levels (unrounded) of the table index `qf` (an integer from 0 to
-/// `LUT_SIZE − 1`, as `f32`): linear up to [`LINEAR_TOP`], else the cubic of its binade. The
-/// AVX-512 kernel performs these operations in this order.
+/// `LUT_SIZE − 1`, as `f32`): linear up to [`LINEAR_TOP`], else the cubic of its binade, in
+/// fused multiply-adds. The AVX-512 kernel performs these operations in this order (its
+/// `vfmadd`s round as `mul_add` does, once, on every target: where the CPU has no FMA,
+/// `mul_add` is libm's, run once a table entry, when the table is built).
 #[inline(always)]
 pub(crate) fn level(c: &Cubics, qf: f32) -> f32 {
     let bits = qf.to_bits();
@@ -164,9 +166,9 @@ pub(crate) fn level(c: &Cubics, qf: f32) -> f32 {
     // segment reads some row and discards it.
     let k = ((bits >> 23).wrapping_sub(CUBIC_EXPONENT) & 15) as usize;
     let t = f32::from_bits(bits & 0x007f_ffff | 0x3f80_0000) - 1.0;
-    let p = c.c[2][k] + t * c.c[3][k];
-    let p = c.c[1][k] + t * p;
-    let p = c.c[0][k] + t * p;
+    let p = t.mul_add(c.c[3][k], c.c[2][k]);
+    let p = t.mul_add(p, c.c[1][k]);
+    let p = t.mul_add(p, c.c[0][k]);
     if qf <= LINEAR_TOP {
         qf * LINEAR_SLOPE
     } else {
