@@ -1,9 +1,9 @@
 //! The 8-bit kernel in AVX-512 intrinsics, where the CPU has AVX-512 F, BW, DQ and VBMI.
 //!
-//! The same arithmetic as [`Mapper::map_chunks`] in the same order, without fused
-//! multiply-adds but in the encode's cubics (fused where the table is built too), so the
-//! samples are the portable kernel's bit for bit (tested against it). What AVX-512 adds over
-//! the AVX2 kernel (`simd::map_avx2`):
+//! The same arithmetic as [`Mapper::map_chunks`] in the same order, with fused multiply-adds
+//! only in the encode's cubics (fused too where the table is built), so the samples are the
+//! portable kernel's bit for bit (tested against it). What AVX-512 adds over the AVX2 kernel
+//! (`simd::map_avx2`):
 //! - the 8-bit sRGB table is not read: its bytes are the cubics it is built from
 //!   (`srgb::level_u8`), evaluated in vectors with the coefficients found by a permutation of
 //!   one register, in fused multiply-adds as the table's are. The table's reads, byte by byte
