@@ -6,10 +6,9 @@
 //! (`simd::map_avx2`):
 //! - the 8-bit sRGB table is not read: its bytes are the cubics it is built from
 //!   (`srgb::level_u8`), evaluated in vectors with the coefficients found by a permutation of
-//!   one register, in fused multiply-adds as the table's are. The table's reads, byte by byte
-//!   or by a gather a channel, were half of the kernel's time (`bandwidth` example, one thread:
-//!   32 ms with gathers, 17 ms with none); the fused cubics are 8–9 % faster than the cubics'
-//!   products and sums;
+//!   one register. The table's reads, byte by byte or by a gather a channel, were half of the
+//!   kernel's time (`bandwidth` example, one thread: 32 ms with gathers, 17 ms with none); the
+//!   fused cubics are 8–9 % faster than their products and sums;
 //! - sixteen pixels a vector, and 32 registers for the blocks of the three loops;
 //! - the bytes of sixteen pixels put in place by one byte permutation (VBMI) and stored at once,
 //!   instead of by scalar stores;
