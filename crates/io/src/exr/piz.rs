@@ -5,13 +5,15 @@
 //! 2¹⁴-entry decoding table of enum values with a small vector for long codes) and allocates
 //! its buffers per chunk; on small chunks (64 × 64 tiles) the tables cost more than the
 //! decoding. Here the tables cover only the symbols a chunk declares (`min..=max`), long codes
-//! are decoded canonically (no per-prefix lists), bits come from a 64-bit buffer refilled
-//! eight bytes at a time, four codes of the lookup table are decoded per refill, the table
-//! has 2¹² entries (16 KiB, in the first-level cache) instead of OpenEXR's 2¹⁴, a long stream
-//! is decoded in two interleaved lanes from its start and its middle that meet where the
-//! code resynchronises (`decode_split`), and all buffers are kept per thread. The output is
-//! the same bytes as the crate's `decompress_image_section_from_le` (tested on the corpus and
-//! on random images the crate writes, `crates/io/tests/piz.rs`), but little-endian.
+//! are decoded canonically (no per-prefix lists), bits come from a 64-bit buffer refilled eight
+//! bytes at a time, four codes of the lookup table are decoded per refill (one bit of an entry
+//! tells whether the fast loop may take it, and neither the table nor the output is
+//! bound-checked per code), the table has 2¹² entries (16 KiB, in the first-level cache)
+//! instead of OpenEXR's 2¹⁴, a long stream is decoded in two interleaved lanes from its start
+//! and its middle that meet where the code resynchronises (`decode_split`), and all buffers are
+//! kept per thread. The output is the same bytes as the crate's
+//! `decompress_image_section_from_le` (tested on the corpus and on random images the crate
+//! writes, `crates/io/tests/piz.rs`), but little-endian.
 //!
 //! The format (OpenEXR's `ImfPizCompressor.cpp` and `ImfHuf.cpp`), in chunk order:
 //! 1. a bitmap of the 16-bit values used (first and last non-zero byte, then those bytes),
@@ -289,8 +291,12 @@ const TABLE_BITS: u32 = 12;
 /// like Fibonacci numbers), and the 64-bit buffer holds 56 bits after a refill.
 const MAX_CODE: usize = 56;
 /// A table entry: `symbol << 8 | length`, `length << 8 | LONG` for a prefix of longer codes
-/// (the shortest of them), 0 for none.
+/// (the shortest of them), `LONG` alone for none (no code of any length has that prefix, so
+/// the search for a long code fails), and `symbol << 8 | SLOW | length` for the run symbol.
+/// So one bit, [`SLOW`], tells the fast loop every code it leaves to the general step.
 const LONG: u32 = 0x80;
+/// The bit of an entry that the fast loop stops at: a long code, none, or the run symbol.
+const SLOW: u32 = 0x80;
 
 /// An entry of a decoding table: one code (`u32`, as above), or up to two (`u64`, the
 /// paired table: the low byte as above for all the bits the entry consumes, then the first
@@ -400,9 +406,9 @@ impl Huffman {
         if bit_count > 8 * input.len() as u64 {
             return Err(invalid("huffman bit count beyond the data"));
         }
-        let canonical = self.build()?;
-        let data = &input[..bit_count.div_ceil(8) as usize];
         let run = max as u32;
+        let canonical = self.build(run)?;
+        let data = &input[..bit_count.div_ceil(8) as usize];
         let (split, mut second) = (split(bit_count), std::mem::take(&mut self.second));
         let decoded = if paired {
             self.pair(run);
@@ -482,7 +488,7 @@ impl Huffman {
 
     /// Assigns canonical codes (OpenEXR's: the longest codes are the smallest numbers) and
     /// builds the lookup table.
-    fn build(&mut self) -> Result<Canonical> {
+    fn build(&mut self, run: u32) -> Result<Canonical> {
         let mut count = [0u64; 59];
         count.copy_from_slice(&self.count);
         if count[MAX_CODE + 1..].iter().any(|&c| c != 0) {
@@ -518,7 +524,7 @@ impl Huffman {
         }
 
         self.table.clear();
-        self.table.resize(1 << bits, 0);
+        self.table.resize(1 << bits, LONG);
         self.long.clear();
         self.long.resize(long_total, 0);
         let mut next = first;
@@ -530,14 +536,15 @@ impl Huffman {
             if l <= bits as usize {
                 let shift = bits as usize - l;
                 let start = (code as usize) << shift;
-                self.table[start..start + (1 << shift)].fill((symbol << 8) | l as u32);
+                let slow = if symbol == run { SLOW } else { 0 };
+                self.table[start..start + (1 << shift)].fill((symbol << 8) | slow | l as u32);
             } else {
                 self.long[placed[l]] = symbol;
                 placed[l] += 1;
                 // The prefix's entry: `LONG` and the shortest length of its codes, where
                 // the canonical search starts.
                 let slot = &mut self.table[(code >> (l - bits as usize)) as usize];
-                if *slot == 0 || *slot >> 8 > l as u32 {
+                if *slot == LONG || *slot >> 8 > l as u32 {
                     *slot = LONG | (l as u32) << 8;
                 }
             }
@@ -585,7 +592,8 @@ fn halves(bit_count: u64) -> Option<u64> {
 /// What the lanes of one stream share.
 struct Code<'t, E> {
     huffman: &'t Huffman,
-    table: &'t [E],
+    /// The lookup table, as an array: an index of [`TABLE_BITS`] bits needs no bound check.
+    table: &'t [E; 1 << TABLE_BITS],
     canonical: &'t Canonical,
     /// The run-length symbol (its 8-bit count repeats the previous symbol).
     run: u32,
@@ -595,7 +603,7 @@ impl<'t, E> Code<'t, E> {
     fn new(huffman: &'t Huffman, table: &'t [E], canonical: &'t Canonical, run: u32) -> Self {
         Code {
             huffman,
-            table,
+            table: table.try_into().expect("a table of TABLE_BITS"),
             canonical,
             run,
         }
@@ -727,9 +735,8 @@ impl<'a, 'o> Lane<'a, 'o> {
         let bits = TABLE_BITS;
         // Codes of the table fit `BURST` at a time in one refill of 56 bits or more.
         const BURST: usize = (56 / TABLE_BITS) as usize;
+        const SLOTS: usize = 2 * BURST;
         let burst_bits = BURST as u64 * u64::from(bits);
-        // The output slots a burst may write: two a code with the paired table.
-        let burst_out = if E::PAIRS { 2 * BURST } else { BURST };
         let reader = &mut self.reader;
         reader.refill_if_below(56);
         // The common case, far from every end: `BURST` codes of the table in a row that are
@@ -738,31 +745,39 @@ impl<'a, 'o> Lane<'a, 'o> {
         // is not one falls through to the general step, unread.
         if u64::from(reader.count) >= burst_bits
             && self.left >= burst_bits
-            && self.n + burst_out <= self.out.len()
+            && self.n + SLOTS <= self.out.len()
         {
-            let (out, mut n, mut left) = (&mut *self.out, self.n, self.left);
-            let mut k = 0;
+            let mut left = self.left;
+            // The burst's slots as an array (two a code with the paired table), so that no
+            // store checks its bound.
+            let out: &mut [u16; SLOTS] = (&mut self.out[self.n..self.n + SLOTS])
+                .try_into()
+                .expect("SLOTS");
+            let (mut k, mut j) = (0, 0);
             while k < BURST {
                 let entry = code.table[reader.peek(bits) as usize];
-                let length = entry.low() & 0x7f;
-                let (symbol, _) = entry.first();
-                if length == 0 || symbol == code.run {
+                if entry.low() & SLOW != 0 {
                     break;
                 }
+                let length = entry.low();
                 reader.consume(length);
                 left -= u64::from(length);
-                out[n] = symbol as u16;
+                let (symbol, _) = entry.first();
                 if E::PAIRS {
                     // Both slots are written; a single code's second is overwritten next.
+                    // (`j < 2k + 1 < SLOTS`: the masks only tell the compiler so.)
                     let (second, count) = entry.second();
-                    out[n + 1] = second;
-                    n += count;
+                    out[j % SLOTS] = symbol as u16;
+                    out[(j + 1) % SLOTS] = second;
+                    j += count;
                 } else {
-                    n += 1;
+                    out[k] = symbol as u16;
+                    j += 1;
                 }
                 k += 1;
             }
-            (self.n, self.left) = (n, left);
+            self.n += j;
+            self.left = left;
             if k == BURST {
                 return Ok(());
             }
@@ -1070,7 +1085,7 @@ mod tests {
         );
         // OpenEXR's canonical order: length 2 codes first from 0 (00, 01), then length 1
         // from (0 + 2) >> 1 = 1 ("1").
-        let c = h.build().unwrap();
+        let c = h.build(1 << 16).unwrap();
         assert_eq!((c.first[2], c.first[1]), (0, 1));
         // Symbol 0 is "1": the table's upper half; symbol 2 is "00", its first quarter, and
         // symbol 3 "01", its second (each end of each range checked).
@@ -1081,6 +1096,24 @@ mod tests {
         assert_eq!(h.table[(1 << (top - 1)) - 1], (2 << 8) | 2);
         assert_eq!(h.table[1 << (top - 1)], (3 << 8) | 2);
         assert_eq!(h.table[(1 << top) - 1], (3 << 8) | 2);
+        // With symbol 3 the run symbol, its entries carry `SLOW` and the others do not.
+        h.build(3).unwrap();
+        assert_eq!(h.table[1 << (top - 1)], (3 << 8) | SLOW | 2);
+        assert_eq!(h.table[(1 << top) - 1], (3 << 8) | SLOW | 2);
+        assert_eq!((h.table[0], h.table[1 << top]), ((2 << 8) | 2, 1));
+        // An incomplete code (one code, "0"): the prefixes no code has are `LONG` with no
+        // length, which the fast loop leaves to the general step and the search rejects.
+        (h.codes, h.count) = (vec![(5, 1)], vec![0; 59]);
+        h.count[1] = 1;
+        h.build(1 << 16).unwrap();
+        assert_eq!(
+            (h.table[0], h.table[(1 << top) - 1]),
+            ((5 << 8) | 1, (5 << 8) | 1)
+        );
+        assert_eq!(
+            (h.table[1 << top], h.table[(1 << TABLE_BITS) - 1]),
+            (LONG, LONG)
+        );
         // A run of 3 zeros (field 60) then length 1 for symbols 0..=4: 111100 000001 then
         // a final length 1 … 000001: 0xf0 0x10 0x40 (18 bits, padded).
         let used = h.read_lengths(&[0xf0, 0x10, 0x40], 0, 4).unwrap();
@@ -1102,7 +1135,7 @@ mod tests {
         let bytes = &packed.to_be_bytes()[5..];
         let mut h = Huffman::default();
         assert_eq!(h.read_lengths(bytes, 0, 13).unwrap(), 11);
-        let c = h.build().unwrap();
+        let c = h.build(1 << 16).unwrap();
         // The all-zero prefix holds only 13-bit codes: `LONG`, searched from length 13.
         assert_eq!(h.table[0], LONG | 13 << 8);
         assert_eq!(h.table[1], (11 << 8) | 12);
@@ -1152,6 +1185,6 @@ mod tests {
         let mut h = Huffman::default();
         h.read_lengths(&[0x04, 0x10, 0x40], 0, 2).unwrap();
         assert_eq!(h.codes, [(0, 1), (1, 1), (2, 1)]);
-        assert!(h.build().is_err());
+        assert!(h.build(1 << 16).is_err());
     }
 }
