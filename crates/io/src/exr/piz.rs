@@ -765,7 +765,7 @@ impl<'a, 'o> Lane<'a, 'o> {
                 let (symbol, _) = entry.first();
                 if E::PAIRS {
                     // Both slots are written; a single code's second is overwritten next.
-                    // (`j < 2k + 1 < SLOTS`: the masks only tell the compiler so.)
+                    // (`j + 1 <= 2k + 1 < SLOTS`: the `% SLOTS` only tells the compiler so.)
                     let (second, count) = entry.second();
                     out[j % SLOTS] = symbol as u16;
                     out[(j + 1) % SLOTS] = second;
@@ -801,6 +801,8 @@ impl<'a, 'o> Lane<'a, 'o> {
             code.huffman
                 .long_code(reader, code.canonical, self.left, shortest)?
         } else {
+            // No table holds such an entry (a prefix without a code is `LONG`); were one to,
+            // it is corrupt data's error, not a code of no length.
             return Err(invalid("huffman code"));
         };
         if length > self.left {
